@@ -1,0 +1,1 @@
+"""seapick missions."""

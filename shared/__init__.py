@@ -1,0 +1,1 @@
+"""seapick common code: messages, bus, clock, config, kinematics."""

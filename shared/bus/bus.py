@@ -1,0 +1,393 @@
+"""The bus: typed publish/subscribe and request/reply over zenoh-python 1.x.
+
+Threading model. Zenoh calls subscriber and queryable callbacks on its own threads. A Bus made
+with an asyncio ``loop`` (every service's is: see shared/runtime/service.py) decodes the payload
+on Zenoh's thread, then hands the typed message to that loop with ``call_soon_threadsafe``: all
+service code runs on the service's one loop thread, so it never blocks Zenoh and never races
+itself. ``latest=True`` subscriptions coalesce: if the loop is behind, only the newest sample
+waits (for video). A Bus without a loop (CLI tools, tests) calls back on Zenoh's thread.
+
+A payload that fails to decode or validate is dropped, counted (``bus.dropped``) and logged at
+most every few seconds per key, with the key, the expected type and the reason.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+import logging
+import threading
+import time
+from collections import Counter
+from collections.abc import Awaitable, Callable
+from typing import Any, TypeVar
+
+import zenoh
+
+from shared.bus.errors import (
+    BY_CODE,
+    CommandFailed,
+    CommandInvalid,
+    CommandTimeout,
+    CommandUnavailable,
+    Reject,
+)
+from shared.bus.qos import QOS
+from shared.bus.ratelimit import RateLimitedLog
+from shared.bus.zenoh_config import ZenohSettings
+from shared.messages import CommandError, DecodeError, decode, encode, encoding_of
+from shared.topics import Topic, alive_key, full_key
+
+T = TypeVar("T")
+log = logging.getLogger("seapick.bus")
+
+Handler = Callable[[Any], Any]
+_RETRY_S = 0.05
+
+
+class Subscription:
+    """A live subscription; ``received`` and ``dropped`` count its samples."""
+
+    def __init__(self, bus: Bus, topic: Topic, key: str, callback: Callable[..., Any],
+                 with_key: bool, latest: bool) -> None:
+        self.bus, self.topic, self.key = bus, topic, key
+        self._callback, self._with_key, self._latest = callback, with_key, latest
+        self.received = 0
+        self.dropped = 0
+        self._pending: tuple[Any, str] | None = None
+        self._lock = threading.Lock()
+        self._zenoh: Any = None
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread
+        key = str(sample.key_expr)
+        try:
+            msg = decode(sample.payload.to_bytes(), self.topic.type)
+        except DecodeError as exc:
+            self.dropped += 1
+            self.bus._dropped(key, self.topic, str(exc))
+            return
+        self.received += 1
+        loop = self.bus.loop
+        if loop is None:
+            self._deliver(msg, key)
+        elif self._latest:
+            with self._lock:
+                scheduled = self._pending is not None
+                self._pending = (msg, key)
+            if not scheduled:
+                self.bus._call_soon(self._deliver_latest)
+        else:
+            self.bus._call_soon(self._deliver, msg, key)
+
+    def _deliver_latest(self) -> None:
+        with self._lock:
+            item, self._pending = self._pending, None
+        if item is not None:
+            self._deliver(*item)
+
+    def _deliver(self, msg: Any, key: str) -> None:
+        try:
+            result = self._callback(msg, key) if self._with_key else self._callback(msg)
+            if inspect.isawaitable(result):
+                self.bus._spawn(result)
+        except Exception:  # a handler bug must not kill Zenoh's thread or the loop
+            self.bus.errors += 1
+            log.exception("handler for %s failed", key)
+
+    def close(self) -> None:
+        if self._zenoh is not None:
+            self._zenoh.undeclare()
+            self._zenoh = None
+
+
+class Bus:
+    """One service's connection to the seapick network of one vehicle."""
+
+    def __init__(self, session: zenoh.Session, vehicle: str, service: str,
+                 loop: asyncio.AbstractEventLoop | None = None, owns_session: bool = True) -> None:
+        self.session, self.vehicle, self.service, self.loop = session, vehicle, service, loop
+        self._owns = owns_session
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subs: list[Subscription] = []
+        self._queryables: list[Any] = []
+        self._tasks: set[asyncio.Future[Any]] = set()
+        self._token: Any = None
+        self.dropped: Counter[str] = Counter()
+        self.published: Counter[str] = Counter()
+        self.commands: Counter[str] = Counter()
+        self.errors = 0
+        self._ratelog = RateLimitedLog(log)
+        self._closed = False
+
+    # -- life cycle ---------------------------------------------------------------------
+    @classmethod
+    def open(cls, vehicle: str, service: str, settings: ZenohSettings | None = None,
+             loop: asyncio.AbstractEventLoop | None = None) -> Bus:
+        settings = settings or ZenohSettings.from_env()
+        session = zenoh.open(settings.to_config())
+        return cls(session, vehicle, service, loop)
+
+    def declare_alive(self) -> None:
+        """The liveliness token ``seapick/<vehicle>/@alive/<service>``."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(alive_key(self.vehicle, self.service))
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for sub in self._subs:
+            sub.close()
+        for q in self._queryables:
+            q.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+        if self._token is not None:
+            self._token.undeclare()
+        if self._owns:
+            self.session.close()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- keys ---------------------------------------------------------------------------
+    def key(self, topic: Topic, **params: str) -> str:
+        return full_key(self.vehicle, topic.relative(**params))
+
+    def pattern(self, topic: Topic) -> str:
+        return full_key(self.vehicle, topic.pattern())
+
+    # -- publish ------------------------------------------------------------------------
+    def publisher(self, topic: Topic, **params: str) -> zenoh.Publisher:
+        key = self.key(topic, **params)
+        pub = self._publishers.get(key)
+        if pub is None:
+            qos = QOS[topic.qos]
+            pub = self.session.declare_publisher(
+                key, encoding=zenoh.Encoding(encoding_of(topic.type)),
+                congestion_control=qos.congestion_control, priority=qos.priority,
+                express=qos.express)
+            self._publishers[key] = pub
+        return pub
+
+    def publish(self, topic: Topic, msg: Any, **params: str) -> None:
+        if not isinstance(msg, topic.type):
+            raise TypeError(f"{topic.key} carries {topic.type.__name__}, not {type(msg).__name__}")
+        pub = self.publisher(topic, **params)
+        pub.put(encode(msg))
+        self.published[topic.key] += 1
+
+    # -- subscribe ----------------------------------------------------------------------
+    def subscribe(self, topic: Topic, callback: Callable[..., Any], *, with_key: bool = False,
+                  latest: bool = False, **params: str) -> Subscription:
+        """Call ``callback(msg)`` (or ``callback(msg, key)``) for each valid sample.
+
+        Missing ``{params}`` of the topic match any value (``*``). The callback may be a
+        coroutine function; it then runs as a task on the bus loop.
+        """
+        rel = topic.key
+        for name in topic.params:
+            rel = rel.replace("{" + name + "}", str(params.get(name, "*")))
+        if any(name not in topic.params for name in params):
+            raise KeyError(f"topic {topic.key} has no parameter among {sorted(params)}")
+        key = full_key(self.vehicle, rel) if params or not topic.params else self.pattern(topic)
+        sub = Subscription(self, topic, key, callback, with_key, latest)
+        sub._zenoh = self.session.declare_subscriber(key, sub._on_sample)
+        self._subs.append(sub)
+        return sub
+
+    # -- commands -----------------------------------------------------------------------
+    def serve(self, topic: Topic, handler: Handler, **params: str) -> None:
+        """Answer requests on a command topic with ``handler(request) -> reply``.
+
+        The handler may be async. Raise ``Reject(reason)`` to refuse; the requester gets
+        ``CommandRejected``. A request that does not decode is answered ``CommandInvalid``.
+        """
+        if topic.kind != "command":
+            raise ValueError(f"{topic.key} is not a command topic")
+        key = self.key(topic, **params)
+
+        def on_query(query: zenoh.Query) -> None:  # Zenoh's thread
+            self.commands[topic.key] += 1
+            payload = query.payload.to_bytes() if query.payload is not None else b"{}"
+            try:
+                request = decode(payload, topic.type)
+            except DecodeError as exc:
+                self._dropped(key, topic, str(exc))
+                self._reply_error(query, str(exc), "invalid")
+                return
+            if self.loop is None:
+                self._answer_sync(query, topic, handler, request)
+            else:
+                self._call_soon(lambda: self._spawn(self._answer(query, topic, handler, request)))
+
+        self._queryables.append(self.session.declare_queryable(key, on_query, complete=True))
+
+    async def _answer(self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any) -> None:
+        try:
+            reply = handler(request)
+            if inspect.isawaitable(reply):
+                reply = await reply
+        except Reject as exc:
+            self._reply_error(query, exc.reason, "rejected")
+        except CommandFailed as exc:
+            self._reply_error(query, exc.reason, exc.code)  # type: ignore[arg-type]
+        except Exception as exc:
+            self.errors += 1
+            log.exception("command %s failed", topic.key)
+            self._reply_error(query, f"internal error: {type(exc).__name__}: {exc}", "internal")
+        else:
+            self._reply_ok(query, topic, reply)
+
+    def _answer_sync(self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any) -> None:
+        try:
+            reply = handler(request)
+        except Reject as exc:
+            self._reply_error(query, exc.reason, "rejected")
+        except Exception as exc:
+            self._reply_error(query, f"internal error: {type(exc).__name__}: {exc}", "internal")
+        else:
+            self._reply_ok(query, topic, reply)
+
+    def _reply_ok(self, query: zenoh.Query, topic: Topic, reply: Any) -> None:
+        assert topic.reply is not None
+        if not isinstance(reply, topic.reply):
+            self._reply_error(query, f"handler returned {type(reply).__name__}, expected {topic.reply.__name__}", "internal")
+            return
+        try:
+            query.reply(query.key_expr, encode(reply), encoding=zenoh.Encoding(encoding_of(topic.reply)))
+        finally:
+            query.drop()
+
+    def _reply_error(self, query: zenoh.Query, reason: str, code: str) -> None:
+        err = CommandError(reason=reason, code=code)  # type: ignore[arg-type]
+        try:
+            query.reply_err(encode(err), encoding=zenoh.Encoding(encoding_of(CommandError)))
+        finally:
+            query.drop()
+
+    def request(self, topic: Topic, request: Any, timeout: float = 2.0, **params: str) -> Any:
+        """Send a command and wait for its answer (blocking). Raises a ``CommandFailed``."""
+        key, payload = self._prepare(topic, request, params)
+        qos = QOS["command"]
+        deadline = time.monotonic() + timeout
+        while True:
+            start = time.monotonic()
+            replies = self.session.get(
+                key, payload=payload, encoding=zenoh.Encoding(encoding_of(topic.type)),
+                timeout=max(deadline - start, 0.01), congestion_control=qos.congestion_control,
+                priority=qos.priority, express=qos.express)
+            for reply in replies:
+                return self._parse_reply(topic, key, reply)
+            if not self._retry_unavailable(key, start, deadline, timeout):
+                continue
+            time.sleep(_RETRY_S)
+
+    async def arequest(self, topic: Topic, request: Any, timeout: float = 2.0, **params: str) -> Any:
+        """``request`` for async code: waits on the loop, not on a thread."""
+        key, payload = self._prepare(topic, request, params)
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[Any] = loop.create_future()
+        start = time.monotonic()
+
+        def settle(result: Any, exc: BaseException | None) -> None:
+            if not fut.done():
+                fut.set_exception(exc) if exc else fut.set_result(result)
+
+        def on_reply(reply: zenoh.Reply) -> None:  # Zenoh's thread
+            try:
+                value = self._parse_reply(topic, key, reply)
+            except CommandFailed as exc:
+                loop.call_soon_threadsafe(settle, None, exc)
+            else:
+                loop.call_soon_threadsafe(settle, value, None)
+
+        deadline = start + timeout
+        qos = QOS["command"]
+
+        def send() -> None:
+            sent = time.monotonic()
+
+            def on_done() -> None:  # Zenoh's thread, after the last reply
+                if fut.done():
+                    return
+                try:
+                    self._retry_unavailable(key, sent, deadline, timeout)
+                except CommandFailed as exc:
+                    loop.call_soon_threadsafe(settle, None, exc)
+                else:
+                    loop.call_soon_threadsafe(loop.call_later, _RETRY_S, send)
+
+            if fut.done():
+                return
+            self.session.get(key, zenoh.handlers.Callback(on_reply, on_done), payload=payload,
+                             encoding=zenoh.Encoding(encoding_of(topic.type)),
+                             timeout=max(deadline - sent, 0.01),
+                             congestion_control=qos.congestion_control, priority=qos.priority,
+                             express=qos.express)
+
+        send()
+        return await fut
+
+    def _prepare(self, topic: Topic, request: Any, params: dict[str, str]) -> tuple[str, bytes]:
+        if topic.kind != "command":
+            raise ValueError(f"{topic.key} is not a command topic")
+        if not isinstance(request, topic.type):
+            raise TypeError(f"{topic.key} takes {topic.type.__name__}, not {type(request).__name__}")
+        return self.key(topic, **params), encode(request)
+
+    def _parse_reply(self, topic: Topic, key: str, reply: zenoh.Reply) -> Any:
+        assert topic.reply is not None
+        if reply.ok is not None:
+            try:
+                return decode(reply.ok.payload.to_bytes(), topic.reply)
+            except DecodeError as exc:
+                raise CommandInvalid(key, f"bad reply: {exc}") from None
+        err = reply.err
+        try:
+            body = decode(err.payload.to_bytes(), CommandError)
+        except DecodeError:
+            text = err.payload.to_bytes().decode("utf-8", "replace")
+            if "timeout" in text.lower():
+                raise CommandTimeout(key, "no answer in time") from None
+            raise CommandFailed(key, text) from None
+        raise BY_CODE.get(body.code, CommandFailed)(key, body.reason)
+
+    @staticmethod
+    def _retry_unavailable(key: str, start: float, deadline: float, timeout: float) -> bool:
+        """After an empty answer: raise if the time is up, else True (retry: a service that
+        just started may not have its queryable known to us yet)."""
+        now = time.monotonic()
+        if now >= deadline - _RETRY_S:
+            if now - start < 0.9 * (deadline - start):
+                raise CommandUnavailable(key, f"no service answers this command (waited {timeout:g} s)")
+            raise CommandTimeout(key, f"no answer within {timeout:g} s")
+        return True
+
+    # -- internals ----------------------------------------------------------------------
+    def _call_soon(self, fn: Callable[..., Any], *args: Any) -> None:
+        loop = self.loop
+        if loop is None or loop.is_closed():
+            return
+        try:
+            loop.call_soon_threadsafe(fn, *args)
+        except RuntimeError:  # loop closed while shutting down
+            pass
+
+    def _spawn(self, awaitable: Awaitable[Any]) -> None:
+        task = asyncio.ensure_future(awaitable)
+        self._tasks.add(task)
+        task.add_done_callback(self._task_done)
+
+    def _task_done(self, task: asyncio.Future[Any]) -> None:
+        self._tasks.discard(task)
+        if not task.cancelled() and task.exception() is not None:
+            self.errors += 1
+            log.error("task failed: %r", task.exception())
+
+    def _dropped(self, key: str, topic: Topic, reason: str) -> None:
+        self.dropped[key] += 1
+        self._ratelog.warning(key, f"dropped a sample on {key} (expected {topic.type.__schema__}): {reason}")

@@ -1,0 +1,87 @@
+"""The `seapick` command line.
+
+Each top-level command lives with the code it drives and is loaded only when it is used, so
+`seapick --help` stays fast and `shared/` never imports a service or the simulator: the table
+below names modules as strings. A command module provides ``add_arguments(parser)``, which
+adds its options (and sub-commands) and sets ``func`` (``func(args) -> int``) with
+``parser.set_defaults``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from importlib import metadata
+
+# command -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "launch": ("shared.runtime.launch_cli", "start the services of a launch file (deploy/*.toml)"),
+    "status": ("shared.runtime.status_cli", "list live services, their health and topic rates"),
+    "run": ("shared.runtime.run_cli", "run one service or sim component in this process"),
+    "arm": ("shared.kinematics.cli", "soft-arm kinematics, calibration, workspace, demos"),
+    "sim": ("sim.cli", "simulated vehicle, pneumatic driver, cameras and world"),
+    "camera": ("services.camera.cli", "camera snapshots and the list of cameras"),
+    "log": ("services.logger.cli", "dive-log tools: info, plot, export, frames, recover"),
+    "replay": ("services.logger.replay_cli", "republish an MCAP dive log onto Zenoh"),
+    "foxglove": ("services.logger.foxglove_cli", "bridge live topics to Foxglove"),
+    "mission": ("services.sequencer.cli", "check or run a mission script"),
+    "dive": ("services.sequencer.dive_cli", "run a whole dive (--sim: the simulated stack)"),
+    "teleop": ("services.teleop.cli", "gamepad teleop and the surface page"),
+    "keys": ("shared.security.cli", "make credentials and TLS certificates for a vehicle"),
+}
+
+
+def version() -> str:
+    try:
+        return metadata.version("seapick")
+    except metadata.PackageNotFoundError:  # running from a source tree without install
+        return "0+unknown"
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported (all when None is not needed)."""
+    parser = argparse.ArgumentParser(
+        prog="seapick",
+        description="seapick: mission stack for a seafood-collecting ROV with a soft arm.",
+    )
+    parser.add_argument("--version", action="version", version=f"seapick {version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        cmd = sub.add_parser(name, help=help_text, description=help_text)
+        if name == command:
+            try:
+                mod = importlib.import_module(module)
+            except ModuleNotFoundError as exc:
+                if exc.name and module.startswith(exc.name):
+                    cmd.set_defaults(func=_unavailable(name, module))
+                    continue
+                raise
+            mod.add_arguments(cmd)
+    return parser
+
+
+def _unavailable(name: str, module: str):
+    def run(_args: argparse.Namespace) -> int:
+        print(f"seapick {name}: not available in this build ({module} is missing)", file=sys.stderr)
+        return 2
+
+    return run
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0 if args.command is None else 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""Messages every service uses: health, logs, the sim clock, command replies."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+
+from shared.messages.base import Message, StampNs
+
+HealthState = Literal["starting", "ok", "degraded", "error", "stopping"]
+
+
+class Health(Message):
+    """A service's health, published at 1 Hz on ``<service>/health``."""
+
+    service: str
+    state: HealthState
+    pid: int = 0
+    uptime_s: float = 0.0
+    last_error: str = ""
+    counters: dict[str, int] = {}
+    # Free-form numeric figures (rates, lags) that the service wants to show in `status`.
+    figures: dict[str, float] = {}
+
+
+class Clock(Message):
+    """The simulated clock (like ROS /clock): all services follow it when in sim time.
+
+    ``stamp_ns`` is the simulated time; ``speed`` the requested real-time factor.
+    """
+
+    __schema__ = "seapick.Clock"
+    speed: Annotated[float, msgspec.Meta(gt=0)] = 1.0
+    paused: bool = False
+
+
+class Empty(Message):
+    """A request or reply with nothing but a stamp."""
+
+
+class Accepted(Message):
+    """The positive answer to a command. Rejections are sent as Zenoh reply errors."""
+
+    detail: str = ""
+
+
+class CommandError(msgspec.Struct, kw_only=True):
+    """The payload of an error reply: why a command was rejected or could not be decoded."""
+
+    __schema__ = "seapick.CommandError"
+    reason: str
+    code: Literal["rejected", "invalid", "timeout", "unavailable", "internal"] = "rejected"
+    stamp_ns: StampNs = 0

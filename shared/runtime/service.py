@@ -1,0 +1,156 @@
+"""Running one component: bus, clock, health at 1 Hz, logs on the bus, clean stop.
+
+``run_component`` is what a launched process (``shared.runtime.child``) and ``seapick run``
+call. SIGTERM/SIGINT cancel the component's task; it gets 1.5 s to clean up (``finally``
+blocks, vent the arm, ...) and the process is gone within 2 s whatever happens.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+import signal
+import sys
+import threading
+from dataclasses import dataclass, field
+from typing import Any
+
+from shared.bus import Bus, ZenohSettings
+from shared.clock import SimClock, WallClock
+from shared.config import Config
+from shared.runtime.buslog import BusLogHandler
+from shared.runtime.component import Component
+from shared.runtime.health import Health
+from shared.topics import CLOCK, HEALTH, LOG
+
+log = logging.getLogger("seapick.runtime")
+
+STOP_GRACE_S = 1.5
+HARD_EXIT_S = 1.9
+
+
+@dataclass(frozen=True)
+class Common:
+    """Settings every component of one launch shares."""
+
+    vehicle: str = "rov1"
+    zenoh: ZenohSettings = field(default_factory=ZenohSettings.from_env)
+    sim_time: bool = False
+    speed: float = 1.0
+    launch_file: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        z = self.zenoh
+        return {"vehicle": self.vehicle, "sim_time": self.sim_time, "speed": self.speed,
+                "launch_file": self.launch_file,
+                "zenoh": {"mode": z.mode, "connect": list(z.connect), "listen": list(z.listen),
+                          "config_file": z.config_file}}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Common:
+        z = data.get("zenoh", {})
+        return cls(vehicle=data["vehicle"], sim_time=bool(data.get("sim_time")),
+                   speed=float(data.get("speed", 1.0)), launch_file=data.get("launch_file", ""),
+                   zenoh=ZenohSettings(mode=z.get("mode", "peer"), connect=tuple(z.get("connect", ())),
+                                       listen=tuple(z.get("listen", ("tcp/127.0.0.1:0",))),
+                                       config_file=z.get("config_file")))
+
+
+def setup_logging(name: str) -> None:
+    level = os.environ.get("SEAPICK_LOG_LEVEL", "INFO").upper()
+    logging.basicConfig(level=level, stream=sys.stderr,
+                        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
+
+
+def make_clock(common: Common, component: Component, bus: Bus) -> WallClock | SimClock:
+    if not (common.sim_time and component.sim_time):
+        return WallClock()
+    clock = SimClock()
+    bus.subscribe(CLOCK, lambda m: clock.on_tick(m.stamp_ns, m.speed, m.paused))
+    return clock
+
+
+def run_component(component: Component, instance: str, config: Config, common: Common) -> int:
+    """Run until the component returns (0), fails (1) or is stopped by a signal (0)."""
+    setup_logging(instance)
+    try:
+        return asyncio.run(_main(component, instance, config, common))
+    except KeyboardInterrupt:
+        return 0
+
+
+async def _main(component: Component, instance: str, config: Config, common: Common) -> int:
+    loop = asyncio.get_running_loop()
+    bus = Bus.open(common.vehicle, instance, common.zenoh, loop=loop)
+    clock = make_clock(common, component, bus)
+    health = Health(instance)
+    handler = BusLogHandler(lambda m: bus.publish(LOG, m, service=instance), clock, logging.WARNING)
+    logging.getLogger().addHandler(handler)
+    bus.declare_alive()
+    stopping = asyncio.Event()
+
+    def on_signal() -> None:
+        if not stopping.is_set():
+            stopping.set()
+            health.state = "stopping"
+            # Whatever the component does, the process is gone within 2 s.
+            timer = threading.Timer(HARD_EXIT_S, lambda: os._exit(0))
+            timer.daemon = True
+            timer.start()
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, on_signal)
+
+    async def publish_health() -> None:
+        while True:
+            extra = {"bus.dropped": sum(bus.dropped.values()), "bus.errors": bus.errors,
+                     "log.suppressed": handler.suppressed}
+            with contextlib.suppress(Exception):
+                bus.publish(HEALTH, health.message(clock.now_ns(), extra), service=instance)
+            await asyncio.sleep(1.0)
+
+    health_task = asyncio.create_task(publish_health())
+    code = 0
+    try:
+        if isinstance(clock, SimClock):
+            await _first(clock.wait_started(30.0), stopping)
+        entry = component.load_entry()
+        task = asyncio.create_task(entry(config, bus, clock, health))
+        stop_wait = asyncio.create_task(stopping.wait())
+        done, _ = await asyncio.wait({task, stop_wait}, return_when=asyncio.FIRST_COMPLETED)
+        if task in done:
+            stop_wait.cancel()
+            exc = task.exception()
+            if exc is not None:
+                raise exc
+        else:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, asyncio.TimeoutError, Exception):
+                await asyncio.wait_for(task, STOP_GRACE_S)
+    except asyncio.CancelledError:
+        pass
+    except Exception as exc:
+        log.exception("%s failed", instance)
+        health.error(f"{type(exc).__name__}: {exc}")
+        with contextlib.suppress(Exception):
+            bus.publish(HEALTH, health.message(clock.now_ns()), service=instance)
+        code = 1
+    finally:
+        health_task.cancel()
+        logging.getLogger().removeHandler(handler)
+        bus.close()
+    return code
+
+
+async def _first(awaitable: Any, stopping: asyncio.Event) -> None:
+    main = asyncio.ensure_future(awaitable)
+    stop = asyncio.ensure_future(stopping.wait())
+    done, pending = await asyncio.wait({main, stop}, return_when=asyncio.FIRST_COMPLETED)
+    for p in pending:
+        p.cancel()
+    if main in done:
+        main.result()
+    else:
+        raise asyncio.CancelledError

@@ -1,0 +1,33 @@
+"""Topics every service has: health, logs, and the simulator's clock."""
+
+from shared.messages import Clock, Health, Log
+from shared.topics.table import Topic
+
+TOPICS = [
+    Topic(
+        "{service}/health",
+        Health,
+        qos="log",
+        rate_hz=1.0,
+        publisher="every service",
+        subscribers=("status", "logger", "sequencer", "teleop"),
+        description="state, last error and counters of one service",
+    ),
+    Topic(
+        "{service}/log",
+        Log,
+        qos="log",
+        publisher="every service",
+        subscribers=("logger", "teleop"),
+        description="service log records (warnings and above, rate-limited)",
+    ),
+    Topic(
+        "sim/clock",
+        Clock,
+        qos="telemetry",
+        rate_hz=200.0,
+        publisher="sim.clock",
+        subscribers=("every service in sim time",),
+        description="simulated time (like ROS /clock); published at a fixed wall rate",
+    ),
+]

@@ -1,0 +1,1 @@
+"""Small components used by the foundation tests (real processes, real Zenoh)."""
