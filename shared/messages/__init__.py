@@ -20,6 +20,13 @@ from shared.messages.codec import (
     schema_name,
 )
 from shared.messages.core import Accepted, Clock, CommandError, Empty, Health
+from shared.messages.arm import *  # noqa: F403
+from shared.messages.camera import *  # noqa: F403
+from shared.messages.logger import *  # noqa: F403
+from shared.messages.mission import *  # noqa: F403
+from shared.messages.sim import *  # noqa: F403
+from shared.messages.teleop import *  # noqa: F403
+from shared.messages.vehicle import *  # noqa: F403
 from shared.messages.foxglove import (
     CameraCalibration,
     CompressedImage,

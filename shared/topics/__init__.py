@@ -7,10 +7,19 @@ from it (a test fails when they drift apart).
 
 from __future__ import annotations
 
-from shared.topics import core
+from shared.topics import arm, camera, core, logger, mission, sim, teleop, vehicle
 from shared.topics.table import Topic, alive_key, full_key
 
-TOPICS: list[Topic] = [*core.TOPICS]
+TOPICS: list[Topic] = [
+    *core.TOPICS,
+    *vehicle.TOPICS,
+    *arm.TOPICS,
+    *camera.TOPICS,
+    *mission.TOPICS,
+    *logger.TOPICS,
+    *teleop.TOPICS,
+    *sim.TOPICS,
+]
 
 _BY_KEY = {t.key: t for t in TOPICS}
 if len(_BY_KEY) != len(TOPICS):

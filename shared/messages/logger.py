@@ -1,0 +1,5 @@
+"""Messages of the logger domain (see docs/architecture.md). Export every type in __all__."""
+
+from __future__ import annotations
+
+__all__: list[str] = []
