@@ -66,12 +66,20 @@ def rot_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return rot_z(yaw) @ ry @ rx
 
 
-def body_to_ned(points_body_m: np.ndarray, position_ned_m, roll: float, pitch: float, yaw: float) -> np.ndarray:
-    return np.asarray(points_body_m, float) @ rot_zyx(roll, pitch, yaw).T + np.asarray(position_ned_m)
+def body_to_ned(
+    points_body_m: np.ndarray, position_ned_m, roll: float, pitch: float, yaw: float
+) -> np.ndarray:
+    return np.asarray(points_body_m, float) @ rot_zyx(roll, pitch, yaw).T + np.asarray(
+        position_ned_m
+    )
 
 
-def ned_to_body(points_ned_m: np.ndarray, position_ned_m, roll: float, pitch: float, yaw: float) -> np.ndarray:
-    return (np.asarray(points_ned_m, float) - np.asarray(position_ned_m)) @ rot_zyx(roll, pitch, yaw)
+def ned_to_body(
+    points_ned_m: np.ndarray, position_ned_m, roll: float, pitch: float, yaw: float
+) -> np.ndarray:
+    return (np.asarray(points_ned_m, float) - np.asarray(position_ned_m)) @ rot_zyx(
+        roll, pitch, yaw
+    )
 
 
 def quaternion_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:

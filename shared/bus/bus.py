@@ -14,6 +14,8 @@ most every few seconds per key, with the key, the expected type and the reason.
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import functools
 import inspect
 import logging
 import threading
@@ -45,11 +47,23 @@ Handler = Callable[[Any], Any]
 _RETRY_S = 0.05
 
 
+@functools.cache
+def _encoding(msg_type: type) -> zenoh.Encoding:
+    return zenoh.Encoding(encoding_of(msg_type))
+
+
 class Subscription:
     """A live subscription; ``received`` and ``dropped`` count its samples."""
 
-    def __init__(self, bus: Bus, topic: Topic, key: str, callback: Callable[..., Any],
-                 with_key: bool, latest: bool) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        topic: Topic,
+        key: str,
+        callback: Callable[..., Any],
+        with_key: bool,
+        latest: bool,
+    ) -> None:
         self.bus, self.topic, self.key = bus, topic, key
         self._callback, self._with_key, self._latest = callback, with_key, latest
         self.received = 0
@@ -103,8 +117,14 @@ class Subscription:
 class Bus:
     """One service's connection to the seapick network of one vehicle."""
 
-    def __init__(self, session: zenoh.Session, vehicle: str, service: str,
-                 loop: asyncio.AbstractEventLoop | None = None, owns_session: bool = True) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        vehicle: str,
+        service: str,
+        loop: asyncio.AbstractEventLoop | None = None,
+        owns_session: bool = True,
+    ) -> None:
         self.session, self.vehicle, self.service, self.loop = session, vehicle, service, loop
         self._owns = owns_session
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -121,8 +141,13 @@ class Bus:
 
     # -- life cycle ---------------------------------------------------------------------
     @classmethod
-    def open(cls, vehicle: str, service: str, settings: ZenohSettings | None = None,
-             loop: asyncio.AbstractEventLoop | None = None) -> Bus:
+    def open(
+        cls,
+        vehicle: str,
+        service: str,
+        settings: ZenohSettings | None = None,
+        loop: asyncio.AbstractEventLoop | None = None,
+    ) -> Bus:
         settings = settings or ZenohSettings.from_env()
         session = zenoh.open(settings.to_config())
         return cls(session, vehicle, service, loop)
@@ -130,7 +155,9 @@ class Bus:
     def declare_alive(self) -> None:
         """The liveliness token ``seapick/<vehicle>/@alive/<service>``."""
         if self._token is None:
-            self._token = self.session.liveliness().declare_token(alive_key(self.vehicle, self.service))
+            self._token = self.session.liveliness().declare_token(
+                alive_key(self.vehicle, self.service)
+            )
 
     def close(self) -> None:
         if self._closed:
@@ -167,9 +194,12 @@ class Bus:
         if pub is None:
             qos = QOS[topic.qos]
             pub = self.session.declare_publisher(
-                key, encoding=zenoh.Encoding(encoding_of(topic.type)),
-                congestion_control=qos.congestion_control, priority=qos.priority,
-                express=qos.express)
+                key,
+                encoding=_encoding(topic.type),
+                congestion_control=qos.congestion_control,
+                priority=qos.priority,
+                express=qos.express,
+            )
             self._publishers[key] = pub
         return pub
 
@@ -181,8 +211,15 @@ class Bus:
         self.published[topic.key] += 1
 
     # -- subscribe ----------------------------------------------------------------------
-    def subscribe(self, topic: Topic, callback: Callable[..., Any], *, with_key: bool = False,
-                  latest: bool = False, **params: str) -> Subscription:
+    def subscribe(
+        self,
+        topic: Topic,
+        callback: Callable[..., Any],
+        *,
+        with_key: bool = False,
+        latest: bool = False,
+        **params: str,
+    ) -> Subscription:
         """Call ``callback(msg)`` (or ``callback(msg, key)``) for each valid sample.
 
         Missing ``{params}`` of the topic match any value (``*``). The callback may be a
@@ -209,6 +246,7 @@ class Bus:
         if topic.kind != "command":
             raise ValueError(f"{topic.key} is not a command topic")
         key = self.key(topic, **params)
+        is_async = inspect.iscoroutinefunction(handler)
 
         def on_query(query: zenoh.Query) -> None:  # Zenoh's thread
             self.commands[topic.key] += 1
@@ -221,12 +259,16 @@ class Bus:
                 return
             if self.loop is None:
                 self._answer_sync(query, topic, handler, request)
-            else:
+            elif is_async:
                 self._call_soon(lambda: self._spawn(self._answer(query, topic, handler, request)))
+            else:  # a plain function: no task needed, one hop onto the loop
+                self._call_soon(self._answer_sync, query, topic, handler, request)
 
         self._queryables.append(self.session.declare_queryable(key, on_query, complete=True))
 
-    async def _answer(self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any) -> None:
+    async def _answer(
+        self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any
+    ) -> None:
         try:
             reply = handler(request)
             if inspect.isawaitable(reply):
@@ -242,30 +284,46 @@ class Bus:
         else:
             self._reply_ok(query, topic, reply)
 
-    def _answer_sync(self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any) -> None:
+    def _answer_sync(
+        self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any
+    ) -> None:
         try:
             reply = handler(request)
+            if inspect.isawaitable(reply):  # a callable object returning a coroutine
+                self._spawn(self._finish(query, topic, reply))
+                return
         except Reject as exc:
             self._reply_error(query, exc.reason, "rejected")
+        except CommandFailed as exc:
+            self._reply_error(query, exc.reason, exc.code)
         except Exception as exc:
+            self.errors += 1
+            log.exception("command %s failed", topic.key)
             self._reply_error(query, f"internal error: {type(exc).__name__}: {exc}", "internal")
         else:
             self._reply_ok(query, topic, reply)
 
+    async def _finish(self, query: zenoh.Query, topic: Topic, pending: Awaitable[Any]) -> None:
+        await self._answer(query, topic, lambda _req: pending, None)
+
     def _reply_ok(self, query: zenoh.Query, topic: Topic, reply: Any) -> None:
         assert topic.reply is not None
         if not isinstance(reply, topic.reply):
-            self._reply_error(query, f"handler returned {type(reply).__name__}, expected {topic.reply.__name__}", "internal")
+            self._reply_error(
+                query,
+                f"handler returned {type(reply).__name__}, expected {topic.reply.__name__}",
+                "internal",
+            )
             return
         try:
-            query.reply(query.key_expr, encode(reply), encoding=zenoh.Encoding(encoding_of(topic.reply)))
+            query.reply(query.key_expr, encode(reply), encoding=_encoding(topic.reply))
         finally:
             query.drop()
 
     def _reply_error(self, query: zenoh.Query, reason: str, code: str) -> None:
         err = CommandError(reason=reason, code=code)  # type: ignore[arg-type]
         try:
-            query.reply_err(encode(err), encoding=zenoh.Encoding(encoding_of(CommandError)))
+            query.reply_err(encode(err), encoding=_encoding(CommandError))
         finally:
             query.drop()
 
@@ -277,16 +335,23 @@ class Bus:
         while True:
             start = time.monotonic()
             replies = self.session.get(
-                key, payload=payload, encoding=zenoh.Encoding(encoding_of(topic.type)),
-                timeout=max(deadline - start, 0.01), congestion_control=qos.congestion_control,
-                priority=qos.priority, express=qos.express)
+                key,
+                payload=payload,
+                encoding=_encoding(topic.type),
+                timeout=max(deadline - start, 0.01),
+                congestion_control=qos.congestion_control,
+                priority=qos.priority,
+                express=qos.express,
+            )
             for reply in replies:
                 return self._parse_reply(topic, key, reply)
             if not self._retry_unavailable(key, start, deadline, timeout):
                 continue
             time.sleep(_RETRY_S)
 
-    async def arequest(self, topic: Topic, request: Any, timeout: float = 2.0, **params: str) -> Any:
+    async def arequest(
+        self, topic: Topic, request: Any, timeout: float = 2.0, **params: str
+    ) -> Any:
         """``request`` for async code: waits on the loop, not on a thread."""
         key, payload = self._prepare(topic, request, params)
         loop = asyncio.get_running_loop()
@@ -323,11 +388,16 @@ class Bus:
 
             if fut.done():
                 return
-            self.session.get(key, zenoh.handlers.Callback(on_reply, on_done), payload=payload,
-                             encoding=zenoh.Encoding(encoding_of(topic.type)),
-                             timeout=max(deadline - sent, 0.01),
-                             congestion_control=qos.congestion_control, priority=qos.priority,
-                             express=qos.express)
+            self.session.get(
+                key,
+                zenoh.handlers.Callback(on_reply, on_done),
+                payload=payload,
+                encoding=_encoding(topic.type),
+                timeout=max(deadline - sent, 0.01),
+                congestion_control=qos.congestion_control,
+                priority=qos.priority,
+                express=qos.express,
+            )
 
         send()
         return await fut
@@ -336,7 +406,9 @@ class Bus:
         if topic.kind != "command":
             raise ValueError(f"{topic.key} is not a command topic")
         if not isinstance(request, topic.type):
-            raise TypeError(f"{topic.key} takes {topic.type.__name__}, not {type(request).__name__}")
+            raise TypeError(
+                f"{topic.key} takes {topic.type.__name__}, not {type(request).__name__}"
+            )
         return self.key(topic, **params), encode(request)
 
     def _parse_reply(self, topic: Topic, key: str, reply: zenoh.Reply) -> Any:
@@ -363,7 +435,9 @@ class Bus:
         now = time.monotonic()
         if now >= deadline - _RETRY_S:
             if now - start < 0.9 * (deadline - start):
-                raise CommandUnavailable(key, f"no service answers this command (waited {timeout:g} s)")
+                raise CommandUnavailable(
+                    key, f"no service answers this command (waited {timeout:g} s)"
+                )
             raise CommandTimeout(key, f"no answer within {timeout:g} s")
         return True
 
@@ -372,10 +446,8 @@ class Bus:
         loop = self.loop
         if loop is None or loop.is_closed():
             return
-        try:
+        with contextlib.suppress(RuntimeError):  # the loop closed while shutting down
             loop.call_soon_threadsafe(fn, *args)
-        except RuntimeError:  # loop closed while shutting down
-            pass
 
     def _spawn(self, awaitable: Awaitable[Any]) -> None:
         task = asyncio.ensure_future(awaitable)
@@ -390,4 +462,6 @@ class Bus:
 
     def _dropped(self, key: str, topic: Topic, reason: str) -> None:
         self.dropped[key] += 1
-        self._ratelog.warning(key, f"dropped a sample on {key} (expected {topic.type.__schema__}): {reason}")
+        self._ratelog.warning(
+            key, f"dropped a sample on {key} (expected {topic.type.__schema__}): {reason}"
+        )

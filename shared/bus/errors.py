@@ -37,7 +37,10 @@ class CommandUnavailable(CommandFailed):
     code = "unavailable"
 
 
-BY_CODE = {c.code: c for c in (CommandRejected, CommandInvalid, CommandTimeout, CommandUnavailable, CommandFailed)}
+BY_CODE = {
+    c.code: c
+    for c in (CommandRejected, CommandInvalid, CommandTimeout, CommandUnavailable, CommandFailed)
+}
 
 
 class Reject(Exception):

@@ -36,7 +36,10 @@ class ZenohSettings:
     @classmethod
     def from_env(cls, **overrides: Any) -> ZenohSettings:
         connect = tuple(e for e in os.environ.get(ENV_CONNECT, "").split(",") if e.strip())
-        values: dict[str, Any] = {"connect": connect, "config_file": os.environ.get(ENV_CONFIG) or None}
+        values: dict[str, Any] = {
+            "connect": connect,
+            "config_file": os.environ.get(ENV_CONFIG) or None,
+        }
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
 

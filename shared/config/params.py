@@ -20,8 +20,14 @@ class ConfigError(ValueError):
         super().__init__(f"{source}: {key}: {reason}")
 
 
-_TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-               list: "a list", dict: "a table"}
+_TYPE_NAMES = {
+    bool: "a boolean",
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    list: "a list",
+    dict: "a table",
+}
 
 
 @dataclass(frozen=True)
@@ -43,20 +49,32 @@ class Param:
         ok = isinstance(value, want) and not (want is not bool and isinstance(value, bool))
         if not ok:
             got = type(value).__name__
-            raise ConfigError(source, key, f"expected {_TYPE_NAMES.get(want, want.__name__)}, got {got} {value!r}")
+            raise ConfigError(
+                source, key, f"expected {_TYPE_NAMES.get(want, want.__name__)}, got {got} {value!r}"
+            )
         if want is float and not math.isfinite(value):
             raise ConfigError(source, key, f"must be finite, got {value!r}")
         if want in (int, float):
             if self.minimum is not None and value < self.minimum:
-                raise ConfigError(source, key, f"{value} is below the minimum {self.minimum}{self._unit()}")
+                raise ConfigError(
+                    source, key, f"{value} is below the minimum {self.minimum}{self._unit()}"
+                )
             if self.maximum is not None and value > self.maximum:
-                raise ConfigError(source, key, f"{value} is above the maximum {self.maximum}{self._unit()}")
+                raise ConfigError(
+                    source, key, f"{value} is above the maximum {self.maximum}{self._unit()}"
+                )
         if self.choices and value not in self.choices:
-            raise ConfigError(source, key, f"{value!r} is not one of {', '.join(map(repr, self.choices))}")
+            raise ConfigError(
+                source, key, f"{value!r} is not one of {', '.join(map(repr, self.choices))}"
+            )
         if want is list and self.item_type is not None:
             for i, item in enumerate(value):
                 if not isinstance(item, self.item_type):
-                    raise ConfigError(source, f"{key}[{i}]", f"expected {_TYPE_NAMES.get(self.item_type, self.item_type.__name__)}, got {item!r}")
+                    raise ConfigError(
+                        source,
+                        f"{key}[{i}]",
+                        f"expected {_TYPE_NAMES.get(self.item_type, self.item_type.__name__)}, got {item!r}",
+                    )
         return value
 
     def _unit(self) -> str:
@@ -69,9 +87,18 @@ class Param:
         return f"{self.name} = {self.default!r}{self._unit()}{bounds}  {self.help}".rstrip()
 
 
-def param(name: str, type: type, default: Any, *, unit: str = "", min: float | None = None,
-          max: float | None = None, choices: Iterable[Any] = (), help: str = "",
-          item_type: type | None = None) -> Param:
+def param(
+    name: str,
+    type: type,
+    default: Any,
+    *,
+    unit: str = "",
+    min: float | None = None,
+    max: float | None = None,
+    choices: Iterable[Any] = (),
+    help: str = "",
+    item_type: type | None = None,
+) -> Param:
     """Declare one parameter: ``param("depth_m", float, 5.0, unit="m", min=0, max=50)``."""
     p = Param(name, type, default, unit, min, max, tuple(choices), help, item_type)
     if default is not None:

@@ -152,7 +152,7 @@ class DepthCompensation:
         name = CHANNEL_NAMES[channel] if pd.shape[-1] == 4 else f"channel {channel}"
         depth = float(h[sample]) if h.ndim else float(h)
         max_depth = float(self.max_depth_m(p0[sample]))
-        where = f"sample {sample}: " if sample else ""
+        where = f"sample {', '.join(str(i) for i in sample)}: " if sample else ""
         if limit == "channel maximum":
             value, cap = float(pd[idx]), self.channel_max_pa
             msg = (

@@ -17,7 +17,9 @@ goes linearly from -285 to -320 mm. See docs/kinematics.md.
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -37,11 +39,12 @@ PAPER_ARC_SPEED_M_S = 0.045
 PAPER_ARC_CENTER_XY_M = (0.0, 0.0)
 
 
-class Trajectory(NamedTuple):
+@dataclass(frozen=True, eq=False)
+class Trajectory:
     """A planned trajectory; unpacks as ``t_s, points_m, lengths_m, pressures_pa``.
 
     Attributes:
-        t_s: (N,) time of each target from the start (s).
+        t_s: (N,) time of each target from the start (s), by the distance along the samples.
         points_m: (N, 3) tip targets (m).
         lengths_m: (N, 4) chamber lengths (l1, l2, l3, le) (m).
         pressures_pa: (N, 4) channel commands (Pa, gauge) at ``depth_m``: the calibration's
@@ -55,6 +58,12 @@ class Trajectory(NamedTuple):
     lengths_m: np.ndarray
     pressures_pa: np.ndarray
     depth_m: float = 0.0
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return iter((self.t_s, self.points_m, self.lengths_m, self.pressures_pa))
+
+    def __len__(self) -> int:
+        return len(self.t_s)
 
     @property
     def duration_s(self) -> float:

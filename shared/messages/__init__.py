@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import msgspec
 
+from shared.messages.arm import *  # noqa: F403
 from shared.messages.base import FoxgloveMessage, Message, Time, now_ns
+from shared.messages.camera import *  # noqa: F403
 from shared.messages.codec import (
     DecodeError,
     decode,
@@ -20,13 +22,6 @@ from shared.messages.codec import (
     schema_name,
 )
 from shared.messages.core import Accepted, Clock, CommandError, Empty, Health
-from shared.messages.arm import *  # noqa: F403
-from shared.messages.camera import *  # noqa: F403
-from shared.messages.logger import *  # noqa: F403
-from shared.messages.mission import *  # noqa: F403
-from shared.messages.sim import *  # noqa: F403
-from shared.messages.teleop import *  # noqa: F403
-from shared.messages.vehicle import *  # noqa: F403
 from shared.messages.foxglove import (
     CameraCalibration,
     CompressedImage,
@@ -35,6 +30,11 @@ from shared.messages.foxglove import (
     Log,
     SceneUpdate,
 )
+from shared.messages.logger import *  # noqa: F403
+from shared.messages.mission import *  # noqa: F403
+from shared.messages.sim import *  # noqa: F403
+from shared.messages.teleop import *  # noqa: F403
+from shared.messages.vehicle import *  # noqa: F403
 
 __all__ = [
     "Accepted",

@@ -36,7 +36,7 @@ def encode(msg: Any) -> bytes:
     return _encoder.encode(msg)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _decoder(msg_type: type) -> msgspec.json.Decoder:
     return msgspec.json.Decoder(msg_type)
 
@@ -50,7 +50,7 @@ def decode(data: bytes | bytearray | memoryview, msg_type: type[T]) -> T:
         raise DecodeError(f"malformed JSON for {schema_name(msg_type)}: {exc}") from None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def json_schema(msg_type: type) -> dict[str, Any]:
     """A self-contained JSON Schema (draft 2020-12) generated from the type.
 

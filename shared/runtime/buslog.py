@@ -8,7 +8,13 @@ import time
 
 from shared.messages import Log, Time
 
-_LEVELS = {logging.DEBUG: 1, logging.INFO: 2, logging.WARNING: 3, logging.ERROR: 4, logging.CRITICAL: 5}
+_LEVELS = {
+    logging.DEBUG: 1,
+    logging.INFO: 2,
+    logging.WARNING: 3,
+    logging.ERROR: 4,
+    logging.CRITICAL: 5,
+}
 
 
 class BusLogHandler(logging.Handler):
@@ -31,9 +37,20 @@ class BusLogHandler(logging.Handler):
                 self.suppressed += 1
                 return
         try:
-            level = max(v for k, v in _LEVELS.items() if k <= record.levelno) if record.levelno >= 10 else 0
-            self._publish(Log(timestamp=Time.from_ns(self._clock.now_ns()), level=level,
-                              message=record.getMessage(), name=record.name,
-                              file=record.pathname, line=record.lineno))
+            level = (
+                max(v for k, v in _LEVELS.items() if k <= record.levelno)
+                if record.levelno >= 10
+                else 0
+            )
+            self._publish(
+                Log(
+                    timestamp=Time.from_ns(self._clock.now_ns()),
+                    level=level,
+                    message=record.getMessage(),
+                    name=record.name,
+                    file=record.pathname,
+                    line=record.lineno,
+                )
+            )
         except Exception:  # never let logging break the service
             self.handleError(record)

@@ -36,6 +36,12 @@ class Health:
         if extra:
             counters.update(extra)
         return HealthMsg(
-            stamp_ns=stamp_ns, service=self.service, state=self.state, pid=os.getpid(),
-            uptime_s=time.monotonic() - self._start, last_error=self.last_error,
-            counters=counters, figures=dict(self.figures))
+            stamp_ns=stamp_ns,
+            service=self.service,
+            state=self.state,
+            pid=os.getpid(),
+            uptime_s=time.monotonic() - self._start,
+            last_error=self.last_error,
+            counters=counters,
+            figures=dict(self.figures),
+        )

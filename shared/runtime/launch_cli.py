@@ -25,8 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        spec = launchfile.load(args.file, {"speed": args.speed, "duration_s": args.duration,
-                                           "vehicle": args.vehicle})
+        spec = launchfile.load(
+            args.file, {"speed": args.speed, "duration_s": args.duration, "vehicle": args.vehicle}
+        )
     except ConfigError as exc:
         print(f"seapick launch: {exc}", file=sys.stderr)
         return 2
@@ -73,7 +74,11 @@ def supervise(launcher: Launcher, table: bool = False) -> int:
             live.update(render_table(launcher))
             live.stop()
     print(summary(launcher, time.monotonic() - started))
-    failed = [c for c in launcher.children if c.last_exit not in (None, 0) and not launcher.spec.launch.restart]
+    failed = [
+        c
+        for c in launcher.children
+        if c.last_exit not in (None, 0) and not launcher.spec.launch.restart
+    ]
     return 1 if failed else 0
 
 
@@ -84,13 +89,19 @@ def render_table(launcher: Launcher):
     for col in ("service", "pid", "state", "restarts", "uptime"):
         t.add_column(col)
     for c in launcher.children:
-        t.add_row(c.entry.instance, str(c.pid or "-"), c.state, str(c.restarts), f"{c.uptime():.0f} s")
+        t.add_row(
+            c.entry.instance, str(c.pid or "-"), c.state, str(c.restarts), f"{c.uptime():.0f} s"
+        )
     return t
 
 
 def summary(launcher: Launcher, elapsed: float) -> str:
-    lines = [f"seapick launch: {launcher.spec.source} ran {elapsed:.1f} s "
-             f"(vehicle {launcher.common.vehicle}, speed {launcher.common.speed:g}x)"]
+    lines = [
+        f"seapick launch: {launcher.spec.source} ran {elapsed:.1f} s "
+        f"(vehicle {launcher.common.vehicle}, speed {launcher.common.speed:g}x)"
+    ]
     for c in launcher.children:
-        lines.append(f"  {c.entry.instance:20s} restarts {c.restarts}  last exit {c.last_exit}  {c.state}")
+        lines.append(
+            f"  {c.entry.instance:20s} restarts {c.restarts}  last exit {c.last_exit}  {c.state}"
+        )
     return "\n".join(lines)

@@ -67,8 +67,12 @@ class Launcher:
     # -- network ------------------------------------------------------------------------
     def open_network(self) -> None:
         z = self.spec.zenoh
-        settings = ZenohSettings(mode=z.mode, listen=tuple(z.listen), connect=tuple(z.connect),
-                                 config_file=z.config_file or None)
+        settings = ZenohSettings(
+            mode=z.mode,
+            listen=tuple(z.listen),
+            connect=tuple(z.connect),
+            config_file=z.config_file or None,
+        )
         self.session = zenoh.open(settings.to_config())
         self.bus = Bus(self.session, self.common.vehicle, "launcher")
         self.bus.declare_alive()
@@ -76,8 +80,12 @@ class Launcher:
     # -- processes ----------------------------------------------------------------------
     def _spawn(self, child: Child) -> None:
         e = child.entry
-        spec = {"module": e.module, "instance": e.instance, "config": dict(e.config),
-                "common": self.common.to_json()}
+        spec = {
+            "module": e.module,
+            "instance": e.instance,
+            "config": dict(e.config),
+            "common": self.common.to_json(),
+        }
         env = dict(os.environ)
         env.update(self.common.zenoh.env())
         env["SEAPICK_SIM_SPEED"] = repr(self.common.speed)
@@ -90,8 +98,11 @@ class Launcher:
             child._log_file = out
         child.proc = subprocess.Popen(
             [sys.executable, "-m", "shared.runtime.child", json.dumps(spec)],
-            env=env, stdout=out, stderr=subprocess.STDOUT if out else None,
-            start_new_session=True)  # Ctrl-C reaches the launcher only; it stops them in order
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT if out else None,
+            start_new_session=True,
+        )  # Ctrl-C reaches the launcher only; it stops them in order
         child.started_at = time.monotonic()
         child.restart_at = None
         child.state = "running"
@@ -111,12 +122,19 @@ class Launcher:
                 if up > STABLE_S:
                     child.backoff_s = FIRST_BACKOFF_S
                 if self._stopping or not self.spec.launch.restart:
-                    child.state = "exited" if proc.returncode == 0 else f"failed ({proc.returncode})"
+                    child.state = (
+                        "exited" if proc.returncode == 0 else f"failed ({proc.returncode})"
+                    )
                     continue
                 child.restart_at = now + child.backoff_s
                 child.state = f"restarting (exit {proc.returncode})"
-                log.warning("%s exited with %s after %.1f s; restart in %.1f s",
-                            child.entry.instance, proc.returncode, up, child.backoff_s)
+                log.warning(
+                    "%s exited with %s after %.1f s; restart in %.1f s",
+                    child.entry.instance,
+                    proc.returncode,
+                    up,
+                    child.backoff_s,
+                )
                 child.backoff_s = min(child.backoff_s * 2, MAX_BACKOFF_S)
             if child.restart_at is not None and now >= child.restart_at and not self._stopping:
                 child.restarts += 1
@@ -137,8 +155,10 @@ class Launcher:
             log.debug("launcher health publish failed", exc_info=True)
 
     def all_exited(self) -> bool:
-        return all(c.proc is None or (c.proc.poll() is not None and c.restart_at is None)
-                   for c in self.children)
+        return all(
+            c.proc is None or (c.proc.poll() is not None and c.restart_at is None)
+            for c in self.children
+        )
 
     def stop(self) -> None:
         """SIGTERM in reverse start order, each given STOP_TIMEOUT_S, then SIGKILL."""
@@ -152,7 +172,9 @@ class Launcher:
             try:
                 proc.wait(STOP_TIMEOUT_S)
             except subprocess.TimeoutExpired:
-                log.warning("%s did not stop in %.0f s: killed", child.entry.instance, STOP_TIMEOUT_S)
+                log.warning(
+                    "%s did not stop in %.0f s: killed", child.entry.instance, STOP_TIMEOUT_S
+                )
                 proc.kill()
                 proc.wait()
             child.last_exit = proc.returncode

@@ -24,19 +24,50 @@ from shared.config import Config, ConfigError, Params, param
 from shared.runtime.component import Component, find_component
 from shared.runtime.service import Common
 
-LAUNCH_PARAMS = Params((
-    param("vehicle", str, "rov1", help="vehicle id: the <vehicle> in seapick/<vehicle>/..."),
-    param("simulation", bool, True, help="start the [sim.*] twins and run on the sim clock"),
-    param("speed", float, 1.0, unit="x", min=0.01, max=1000.0, help="sim clock speed (real-time factor)"),
-    param("duration_s", float, 0.0, unit="s", min=0.0, help="stop after this long (0: until Ctrl-C)"),
-    param("restart", bool, True, help="restart a component that exits or crashes"),
-))
-ZENOH_PARAMS = Params((
-    param("mode", str, "router", choices=("router", "peer", "client"), help="the launcher's session"),
-    param("listen", list, ["tcp/127.0.0.1:7447"], item_type=str, help="endpoints the launcher listens on; port 0 picks a free one"),
-    param("connect", list, [], item_type=str, help="endpoints to join (e.g. BlueOS's zenohd)"),
-    param("config_file", str, "", help="a Zenoh JSON5 file for security/TLS settings"),
-))
+LAUNCH_PARAMS = Params(
+    (
+        param("vehicle", str, "rov1", help="vehicle id: the <vehicle> in seapick/<vehicle>/..."),
+        param("simulation", bool, True, help="start the [sim.*] twins and run on the sim clock"),
+        param(
+            "speed",
+            float,
+            1.0,
+            unit="x",
+            min=0.01,
+            max=1000.0,
+            help="sim clock speed (real-time factor)",
+        ),
+        param(
+            "duration_s",
+            float,
+            0.0,
+            unit="s",
+            min=0.0,
+            help="stop after this long (0: until Ctrl-C)",
+        ),
+        param("restart", bool, True, help="restart a component that exits or crashes"),
+    )
+)
+ZENOH_PARAMS = Params(
+    (
+        param(
+            "mode",
+            str,
+            "router",
+            choices=("router", "peer", "client"),
+            help="the launcher's session",
+        ),
+        param(
+            "listen",
+            list,
+            ["tcp/127.0.0.1:7447"],
+            item_type=str,
+            help="endpoints the launcher listens on; port 0 picks a free one",
+        ),
+        param("connect", list, [], item_type=str, help="endpoints to join (e.g. BlueOS's zenohd)"),
+        param("config_file", str, "", help="a Zenoh JSON5 file for security/TLS settings"),
+    )
+)
 COMMON_KEYS = {"component", "module"}
 
 
@@ -59,9 +90,14 @@ class LaunchSpec:
     def common(self) -> Common:
         endpoints = tuple(self.zenoh.listen) + tuple(self.zenoh.connect)
         return Common(
-            vehicle=self.launch.vehicle, sim_time=self.launch.simulation, speed=self.launch.speed,
+            vehicle=self.launch.vehicle,
+            sim_time=self.launch.simulation,
+            speed=self.launch.speed,
             launch_file=self.source,
-            zenoh=ZenohSettings(mode="peer", connect=endpoints, config_file=self.zenoh.config_file or None))
+            zenoh=ZenohSettings(
+                mode="peer", connect=endpoints, config_file=self.zenoh.config_file or None
+            ),
+        )
 
 
 def free_port() -> int:
@@ -94,16 +130,21 @@ def load(path: str | Path, overrides: dict[str, Any] | None = None) -> LaunchSpe
 def parse(data: dict[str, Any], source: str, overrides: dict[str, Any] | None = None) -> LaunchSpec:
     unknown = set(data) - {"launch", "zenoh", "sim", "services"}
     if unknown:
-        raise ConfigError(source, sorted(unknown)[0], "unknown table (expected launch, zenoh, sim, services)")
+        raise ConfigError(
+            source, sorted(unknown)[0], "unknown table (expected launch, zenoh, sim, services)"
+        )
     launch_data = dict(data.get("launch", {}))
     launch_data.update({k: v for k, v in (overrides or {}).items() if v is not None})
-    spec = LaunchSpec(source, LAUNCH_PARAMS.load(launch_data, f"{source} [launch]"),
-                      ZENOH_PARAMS.load(data.get("zenoh", {}), f"{source} [zenoh]"))
+    spec = LaunchSpec(
+        source,
+        LAUNCH_PARAMS.load(launch_data, f"{source} [launch]"),
+        ZENOH_PARAMS.load(data.get("zenoh", {}), f"{source} [zenoh]"),
+    )
     spec.zenoh["listen"] = _resolve_listen(spec.zenoh.listen)
     for kind in ("sim", "services"):
         tables = data.get(kind, {})
         if not isinstance(tables, dict):
-            raise ConfigError(source, kind, "expected tables like [%s.<name>]" % kind)
+            raise ConfigError(source, kind, f"expected tables like [{kind}.<name>]")
         for instance, section in tables.items():
             where = f"{kind}.{instance}"
             if not isinstance(section, dict):
@@ -115,8 +156,15 @@ def parse(data: dict[str, Any], source: str, overrides: dict[str, Any] | None = 
                 raise ConfigError(source, f"{where}.component", "expected a string")
             comp = find_component(module, source, where)
             config = comp.params.load(section, f"{source} [{where}]")
-            spec.entries.append(Entry(instance if kind == "services" else f"sim.{instance}",
-                                      module, comp, config, kind))
+            spec.entries.append(
+                Entry(
+                    instance if kind == "services" else f"sim.{instance}",
+                    module,
+                    comp,
+                    config,
+                    kind,
+                )
+            )
     if not spec.launch.simulation:
         spec.entries = [e for e in spec.entries if e.kind != "sim"]
     names = [e.instance for e in spec.entries]

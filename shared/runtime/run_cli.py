@@ -27,7 +27,10 @@ def run(args: argparse.Namespace) -> int:
     entries = {e.instance: e for e in spec.entries}
     entry = entries.get(args.instance)
     if entry is None:
-        print(f"seapick run: {args.launch}: no section {args.instance!r} (have: {', '.join(entries)})", file=sys.stderr)
+        print(
+            f"seapick run: {args.launch}: no section {args.instance!r} (have: {', '.join(entries)})",
+            file=sys.stderr,
+        )
         return 2
     common = spec.common()
     if args.connect:

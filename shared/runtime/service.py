@@ -43,25 +43,43 @@ class Common:
 
     def to_json(self) -> dict[str, Any]:
         z = self.zenoh
-        return {"vehicle": self.vehicle, "sim_time": self.sim_time, "speed": self.speed,
-                "launch_file": self.launch_file,
-                "zenoh": {"mode": z.mode, "connect": list(z.connect), "listen": list(z.listen),
-                          "config_file": z.config_file}}
+        return {
+            "vehicle": self.vehicle,
+            "sim_time": self.sim_time,
+            "speed": self.speed,
+            "launch_file": self.launch_file,
+            "zenoh": {
+                "mode": z.mode,
+                "connect": list(z.connect),
+                "listen": list(z.listen),
+                "config_file": z.config_file,
+            },
+        }
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> Common:
         z = data.get("zenoh", {})
-        return cls(vehicle=data["vehicle"], sim_time=bool(data.get("sim_time")),
-                   speed=float(data.get("speed", 1.0)), launch_file=data.get("launch_file", ""),
-                   zenoh=ZenohSettings(mode=z.get("mode", "peer"), connect=tuple(z.get("connect", ())),
-                                       listen=tuple(z.get("listen", ("tcp/127.0.0.1:0",))),
-                                       config_file=z.get("config_file")))
+        return cls(
+            vehicle=data["vehicle"],
+            sim_time=bool(data.get("sim_time")),
+            speed=float(data.get("speed", 1.0)),
+            launch_file=data.get("launch_file", ""),
+            zenoh=ZenohSettings(
+                mode=z.get("mode", "peer"),
+                connect=tuple(z.get("connect", ())),
+                listen=tuple(z.get("listen", ("tcp/127.0.0.1:0",))),
+                config_file=z.get("config_file"),
+            ),
+        )
 
 
 def setup_logging(name: str) -> None:
     level = os.environ.get("SEAPICK_LOG_LEVEL", "INFO").upper()
-    logging.basicConfig(level=level, stream=sys.stderr,
-                        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=level,
+        stream=sys.stderr,
+        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s",
+    )
 
 
 def make_clock(common: Common, component: Component, bus: Bus) -> WallClock | SimClock:
@@ -105,8 +123,11 @@ async def _main(component: Component, instance: str, config: Config, common: Com
 
     async def publish_health() -> None:
         while True:
-            extra = {"bus.dropped": sum(bus.dropped.values()), "bus.errors": bus.errors,
-                     "log.suppressed": handler.suppressed}
+            extra = {
+                "bus.dropped": sum(bus.dropped.values()),
+                "bus.errors": bus.errors,
+                "log.suppressed": handler.suppressed,
+            }
             with contextlib.suppress(Exception):
                 bus.publish(HEALTH, health.message(clock.now_ns(), extra), service=instance)
             await asyncio.sleep(1.0)

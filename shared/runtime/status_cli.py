@@ -16,7 +16,11 @@ from shared.messages import DecodeError, Health, decode
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--connect", action="append", help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)")
+    parser.add_argument(
+        "--connect",
+        action="append",
+        help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)",
+    )
     parser.add_argument("--vehicle", default="*", help="vehicle id (default: every vehicle)")
     parser.add_argument("--window", type=float, default=2.0, help="seconds to measure topic rates")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -39,11 +43,22 @@ def collect(session: zenoh.Session, vehicle: str, window_s: float) -> dict:
                 return
             with lock:
                 health[key.split("/")[1] + "/" + h.service] = {
-                    "state": h.state, "pid": h.pid, "uptime_s": round(h.uptime_s, 1),
-                    "last_error": h.last_error, "counters": h.counters, "figures": h.figures}
+                    "state": h.state,
+                    "pid": h.pid,
+                    "uptime_s": round(h.uptime_s, 1),
+                    "last_error": h.last_error,
+                    "counters": h.counters,
+                    "figures": h.figures,
+                }
 
     sub = session.declare_subscriber(f"seapick/{vehicle}/**", on_sample)
-    alive = sorted({str(r.ok.key_expr) for r in session.liveliness().get(f"seapick/{vehicle}/@alive/*", timeout=2.0) if r.ok})
+    alive = sorted(
+        {
+            str(r.ok.key_expr)
+            for r in session.liveliness().get(f"seapick/{vehicle}/@alive/*", timeout=2.0)
+            if r.ok
+        }
+    )
     time.sleep(window_s)
     sub.undeclare()
     services = {}
@@ -59,7 +74,9 @@ def collect(session: zenoh.Session, vehicle: str, window_s: float) -> dict:
 def run(args: argparse.Namespace) -> int:
     settings = ZenohSettings.from_env(mode="client")
     connect = tuple(args.connect or settings.connect or ("tcp/127.0.0.1:7447",))
-    settings = ZenohSettings(mode="client", connect=connect, listen=(), config_file=settings.config_file)
+    settings = ZenohSettings(
+        mode="client", connect=connect, listen=(), config_file=settings.config_file
+    )
     try:
         session = zenoh.open(settings.to_config())
     except zenoh.ZError as exc:
@@ -87,8 +104,15 @@ def run(args: argparse.Namespace) -> int:
                 if k.startswith("restarts."):
                     restarts[f"{veh}/{k[9:]}"] = v
     for name, s in report["services"].items():
-        t.add_row(name, "yes" if s["alive"] else "no", s.get("state", "?"), str(s.get("pid", "")),
-                  f"{s.get('uptime_s', 0):.0f} s", str(restarts.get(name, "")), s.get("last_error", ""))
+        t.add_row(
+            name,
+            "yes" if s["alive"] else "no",
+            s.get("state", "?"),
+            str(s.get("pid", "")),
+            f"{s.get('uptime_s', 0):.0f} s",
+            str(restarts.get(name, "")),
+            s.get("last_error", ""),
+        )
     console.print(t)
     r = Table(title=f"topics (rate over {args.window:g} s)")
     r.add_column("key")

@@ -25,7 +25,7 @@ TOPICS = [
         "sim/clock",
         Clock,
         qos="telemetry",
-        rate_hz=200.0,
+        rate_hz=100.0,
         publisher="sim.clock",
         subscribers=("every service in sim time",),
         description="simulated time (like ROS /clock); published at a fixed wall rate",

@@ -18,3 +18,13 @@ class Tick(Message):
 
 PING = Topic("pinger/ping", Ping, kind="command", qos="command", reply=Accepted)
 TICKS = Topic("pinger/ticks", Tick, qos="telemetry")
+
+
+class Report(Message):
+    __schema__ = "seapick_test.Report"
+    ticks: int
+    last_tick: int
+    reply: str
+
+
+REPORT = Topic("listener/report", Report, qos="telemetry")

@@ -8,10 +8,22 @@ from shared.messages import Accepted
 from shared.runtime import Component
 from tests.components.messages import PING, TICKS, Ping, Tick
 
-PARAMS = Params((
-    param("timer_hz", float, 10.0, unit="Hz", min=0.1, max=1000.0, help="timer rate in service time"),
-    param("crash_after_s", float, 0.0, unit="s", min=0.0, help="raise after this long (0: never)"),
-))
+PARAMS = Params(
+    (
+        param(
+            "timer_hz",
+            float,
+            10.0,
+            unit="Hz",
+            min=0.1,
+            max=1000.0,
+            help="timer rate in service time",
+        ),
+        param(
+            "crash_after_s", float, 0.0, unit="s", min=0.0, help="raise after this long (0: never)"
+        ),
+    )
+)
 
 
 async def run(config, bus, clock, health) -> None:

@@ -26,7 +26,9 @@ def test_eq1_to_3_match_the_paper_formulas(geometry):
     kappa = 2 * root / ((l1 + l2 + l3) * d)  # Eq. 1
     np.testing.assert_allclose(theta / centre, kappa, rtol=1e-6, atol=1e-6)
     # Eq. 2 up to the quadrant, which atan2 fixes
-    np.testing.assert_allclose(np.tan(phi), (l2 + l3 - 2 * l1) / (math.sqrt(3) * (l2 - l3)), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(
+        np.tan(phi), (l2 + l3 - 2 * l1) / (math.sqrt(3) * (l2 - l3)), rtol=1e-6, atol=1e-9
+    )
 
 
 def test_bending_towards_the_short_chamber(geometry):
@@ -74,11 +76,15 @@ def test_backbone_and_joints(geometry):
     np.testing.assert_allclose(pts[:, -2], forward(lengths, geometry), atol=1e-15)
     j = joints(lengths, geometry)
     np.testing.assert_allclose(pts[:, 10], j[:, 1], atol=1e-15)
-    np.testing.assert_allclose(j[:, 4] - j[:, 3], [[0, 0, -geometry.gripper_length_m]] * 7, atol=1e-14)
+    np.testing.assert_allclose(
+        j[:, 4] - j[:, 3], [[0, 0, -geometry.gripper_length_m]] * 7, atol=1e-14
+    )
     # the backbone is a curve of the right length: two arcs of L, l_e and the gripper
     seg = np.linalg.norm(np.diff(backbone(lengths, geometry, 400), axis=1), axis=2).sum(axis=1)
     _t, _phi, centre = arc_parameters(lengths, geometry)
-    np.testing.assert_allclose(seg, 2 * centre + lengths[:, 3] + geometry.gripper_length_m, rtol=1e-5)
+    np.testing.assert_allclose(
+        seg, 2 * centre + lengths[:, 3] + geometry.gripper_length_m, rtol=1e-5
+    )
 
 
 def test_bad_lengths(geometry):

@@ -10,7 +10,9 @@ def test_default_is_the_paper_prototype(geometry):
     assert geometry == DEFAULT_GEOMETRY
     assert geometry.diameter_m == pytest.approx(0.034)
     assert geometry.chamber_offset_m == pytest.approx(0.017)  # surface lengths: d = radius
-    mid = 2 * geometry.bending_length_m + 0.5 * (geometry.elongation_min_m + geometry.elongation_max_m)
+    mid = 2 * geometry.bending_length_m + 0.5 * (
+        geometry.elongation_min_m + geometry.elongation_max_m
+    )
     assert mid == pytest.approx(0.300)  # the 300 mm soft arm, at mid-stroke
     # the Fig. 8 line crosses the axis 282.5 mm below the mount: the rest length must be shorter
     assert geometry.rest_length_m < 0.2825
@@ -52,4 +54,6 @@ def test_dict_round_trip(geometry):
     assert g2 == geometry
     with pytest.raises(ValueError, match="unknown"):
         ArmGeometry.from_dict({"length": 1.0})
-    assert geometry.replace(tool_offset_m=0.06).rest_length_m == pytest.approx(geometry.rest_length_m + 0.06)
+    assert geometry.replace(tool_offset_m=0.06).rest_length_m == pytest.approx(
+        geometry.rest_length_m + 0.06
+    )

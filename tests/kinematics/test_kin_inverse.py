@@ -6,7 +6,15 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from shared.kinematics import ArmGeometry, UnreachableError, forward, inverse, nearest_reachable, reachable, solve
+from shared.kinematics import (
+    ArmGeometry,
+    UnreachableError,
+    forward,
+    inverse,
+    nearest_reachable,
+    reachable,
+    solve,
+)
 from shared.kinematics.workspace import arm_lengths
 
 from .conftest import reachable_points
@@ -22,7 +30,7 @@ def _point(g, phi, frac, le_frac):
     return forward(arm_lengths(theta, phi, le, g), g)
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=400, deadline=None, database=None)
 @given(phi=st.floats(0.0, 2 * math.pi), frac=unit, le_frac=unit, tool=st.booleans())
 @example(phi=0.0, frac=0.0, le_frac=0.0, tool=False)  # on the axis, top
 @example(phi=1.0, frac=0.0, le_frac=1.0, tool=False)  # on the axis, bottom
@@ -39,7 +47,7 @@ def test_round_trip_whole_workspace(phi, frac, le_frac, tool):
     np.testing.assert_allclose(batch, lengths, rtol=0, atol=1e-15)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, database=None)
 @given(
     x=st.floats(-0.25, 0.25),
     y=st.floats(-0.25, 0.25),
@@ -137,7 +145,9 @@ def test_paper_line_through_the_axis_is_smooth(geometry):
         out = inverse(pts, geometry)
     assert np.all(np.isfinite(out))
     np.testing.assert_allclose(out[mid, :3], geometry.bending_length_m)
-    assert np.max(np.abs(np.diff(out, axis=0))) < 1e-3  # < 1 mm per 0.5 mm step, no jump at the axis
+    assert (
+        np.max(np.abs(np.diff(out, axis=0))) < 1e-3
+    )  # < 1 mm per 0.5 mm step, no jump at the axis
 
 
 def test_sector_boundaries_are_continuous(geometry):
@@ -194,7 +204,9 @@ def test_nearest_is_nearest(geometry):
         phi = math.atan2(p[1], p[0])
         theta = np.linspace(0, float(geometry.bend_limit_rad(phi)), 600)
         le = np.linspace(geometry.elongation_min_m, geometry.elongation_max_m, 300)
-        grid = forward(arm_lengths(theta[:, None], phi, le[None, :], geometry), geometry).reshape(-1, 3)
+        grid = forward(arm_lengths(theta[:, None], phi, le[None, :], geometry), geometry).reshape(
+            -1, 3
+        )
         brute = np.min(np.linalg.norm(grid - p, axis=1))
         ours = np.linalg.norm(near - p)
         assert ours <= brute + 1e-9
