@@ -138,7 +138,7 @@ def _theta_batch(half_rho: np.ndarray, c: np.ndarray, g: ArmGeometry) -> np.ndar
     t10 = flat[k + _N_Q]
     t11 = flat[k + _N_Q + 1]
     theta = (1.0 - a) * (t00 + b * (t01 - t00)) + a * (t10 + b * (t11 - t10))
-    for _ in range(1):
+    for _ in range(4):
         t = 0.5 * theta
         sn = np.sin(t)
         cs = np.cos(t)
@@ -170,7 +170,7 @@ def _theta_one(half_rho: float, c: float, g: ArmGeometry) -> float:
     t00, t01, t10, t11 = table[k], table[k + 1], table[k + _N_Q], table[k + _N_Q + 1]
     theta = (1.0 - a) * (t00 + b * (t01 - t00)) + a * (t10 + b * (t11 - t10))
     sin, cos = math.sin, math.cos
-    for _ in range(1):
+    for _ in range(4):
         t = 0.5 * theta
         sn = sin(t)
         cs = cos(t)
