@@ -172,7 +172,6 @@ def plan(
     bad = flags != 0
     if bad.any():
         i = int(np.argmax(bad))
-        i = i + 1
         ctx = f"trajectory refused: point {i} of {len(pts)} (t = {t[i]:.3f} s):"
         raise _error(pts[i], int(flags[i]), lengths[i], float(theta[i]), g, index=i, context=ctx)
     differential = cal.lengths_to_pressures(lengths)
