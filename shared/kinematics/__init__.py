@@ -17,15 +17,14 @@ from .calibration import (
     Curve,
     default_calibration,
     expand_to_chambers,
-    fit_calibration,
     load_calibration,
-    read_measurements,
     save_calibration,
 )
 from .depth import DepthCompensation, PressureLimitError, compensate
 from .forward import arc_parameters, backbone, forward, joints
 from .geometry import CHAMBER_ANGLES_RAD, DEFAULT_GEOMETRY, ArmGeometry
 from .inverse import UnreachableError, inverse, nearest_reachable, reachable, solve
+from .measurements import fit_calibration, read_measurements
 from .trajectory import Trajectory, arc, line, paper_arc, paper_line, plan
 from .workspace import sample_workspace, workspace_size
 

@@ -21,9 +21,7 @@ File I/O happens only in ``measurements.read_measurements``, :func:`load_calibra
 
 from __future__ import annotations
 
-import csv
 import functools
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from . import calibration as calib
+from . import measurements as meas_mod
 from .depth import SEAWATER_DENSITY, DepthCompensation, PressureLimitError
 from .forward import arc_parameters, forward
 from .forward import check_lengths as _check_lengths
@@ -485,13 +486,13 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     try:
         if args.knots < 2 or args.degree < 1:
             raise calib.CalibrationError("--knots must be >= 2 and --degree >= 1")
-        meas = calib.read_measurements(args.measurements)
+        meas = meas_mod.read_measurements(args.measurements)
         limits = None
         if args.max_differential_kpa:
             limits = {
                 n: v * 1e3 for n, v in zip(calib.CHAMBERS, args.max_differential_kpa, strict=True)
             }
-        cal, report = calib.fit_calibration(
+        cal, report = meas_mod.fit_calibration(
             meas,
             degree=args.degree,
             knots=args.knots,

@@ -249,5 +249,3 @@ def fit_calibration(
         pres[name], lens[name] = p, ln
     cal = Calibration(curves["bending"], curves["elongation"], measurements.source)
     return cal, FitReport(pres, lens, res)
-
-

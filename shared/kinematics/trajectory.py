@@ -62,9 +62,6 @@ class Trajectory:
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.t_s, self.points_m, self.lengths_m, self.pressures_pa))
 
-    def __len__(self) -> int:
-        return len(self.t_s)
-
     @property
     def duration_s(self) -> float:
         return float(self.t_s[-1])

@@ -20,8 +20,8 @@ from shared.kinematics.calibration import (
     data_path,
     dumps_calibration,
     loads_calibration,
-    parse_measurements,
 )
+from shared.kinematics.measurements import parse_measurements
 
 
 def _csv(rows, header="chamber,pressure_kpa,length_mm"):
