@@ -1,5 +1,156 @@
-"""Messages of the mission domain (see docs/architecture.md). Export every type in __all__."""
+"""Messages of the mission domain: the sequencer's state, events and summary, its surface
+commands, and perception's targets.
+
+Frames: ``ned`` (local world, the DVL's), ``base_link`` (FRD) and ``arm_mount`` (z up), see
+shared/frames.py. Positions a detection could not be placed in (no altitude yet, no
+calibration, no local position) are ``None``, never NaN.
+"""
 
 from __future__ import annotations
 
-__all__: list[str] = []
+from typing import Annotated, Literal
+
+import msgspec
+
+from shared.messages.base import Message
+
+__all__ = [
+    "AbortRequest",
+    "Detection",
+    "MissionCounts",
+    "MissionEvent",
+    "MissionSummary",
+    "SequencerState",
+    "Targets",
+]
+
+Vec3 = tuple[float, float, float]
+Species = Literal["sea_cucumber", "urchin", "scallop"]
+SPECIES: tuple[str, ...] = ("sea_cucumber", "urchin", "scallop")
+
+# The mission's states (services/sequencer/machine.py holds the transitions and guards).
+StateName = Literal[
+    "idle",  # loaded, not started
+    "prepare",  # arming, switching modes
+    "descend",  # going down to the search altitude
+    "search",  # flying the search pattern, looking for targets
+    "approach",  # moving over a target
+    "settle",  # sinking to just above the seabed, holding depth and heading
+    "pick",  # the arm reaches, grips, lifts
+    "place",  # the arm puts the animal in the basket
+    "surface",  # going up at the end (or after an abort/failsafe)
+    "paused",  # holding station on the operator's request
+    "done",  # final: the mission ended normally
+    "aborted",  # final: ended by the operator, a failsafe or a safety guard
+    "failed",  # final: the mission script raised
+]
+Outcome = Literal["running", "completed", "aborted", "failed"]
+EventKind = Literal[
+    "state",  # a transition (detail: from -> to)
+    "target_seen",  # a new target tracked
+    "target_lost",  # a target not found again where it was: back to search
+    "pick_attempt",
+    "pick_result",  # ok: grasped or not
+    "place",
+    "pause",
+    "resume",
+    "abort",
+    "failsafe",  # the vehicle or manipulator reported a failsafe
+    "navigation",  # DVL or timed legs, search legs
+    "info",  # a mission script's own note (rov.note)
+    "error",
+]
+
+
+class MissionCounts(msgspec.Struct, kw_only=True):
+    """What the mission achieved so far. ``attempts`` counts gripper closures on a target."""
+
+    seen: int = 0
+    attempts: int = 0
+    picked: int = 0
+    placed: int = 0
+    lost: int = 0
+
+
+class SequencerState(Message):
+    """The sequencer's state at 2 Hz and on every change (``sequencer/state``)."""
+
+    state: StateName
+    mission: str  # the mission file
+    outcome: Outcome = "running"
+    paused: bool = False
+    detail: str = ""  # the step in words ("pick sea_cucumber #3, try 2 of 3")
+    target_id: int | None = None
+    counts: MissionCounts = msgspec.field(default_factory=MissionCounts)
+    elapsed_s: float = 0.0  # mission time (sim time in a simulation)
+    navigation: Literal["dvl", "timed", "unknown"] = "unknown"
+
+
+class MissionEvent(Message):
+    """One thing that happened in the mission (``sequencer/event``)."""
+
+    kind: EventKind
+    state: StateName
+    detail: str = ""
+    species: str = ""
+    target_id: int | None = None
+    ok: bool | None = None
+    position_ned_m: Vec3 | None = None
+    attempt: int = 0
+
+
+class MissionSummary(Message):
+    """The end of a mission (``sequencer/summary``), published when it ends and then at 1 Hz.
+
+    ``success_rate`` is placed / attempts (0 with no attempt).
+    """
+
+    mission: str
+    outcome: Literal["completed", "aborted", "failed"]
+    reason: str = ""
+    seen: int = 0
+    attempts: int = 0
+    picked: int = 0
+    placed: int = 0
+    lost: int = 0
+    success_rate: float = 0.0
+    dive_time_s: float = 0.0
+    max_depth_m: float = 0.0
+    distance_m: float = 0.0
+    navigation: Literal["dvl", "timed", "unknown"] = "unknown"
+    species_placed: dict[str, int] = {}
+
+
+class AbortRequest(Message):
+    """Abort the mission (``sequencer/cmd/abort``): the arm stops and vents, the vehicle
+    surfaces (``surface``) or holds its depth."""
+
+    reason: Annotated[str, msgspec.Meta(max_length=200)] = "operator abort"
+    surface: bool = True
+
+
+class Detection(msgspec.Struct, kw_only=True):
+    """One animal in one frame: what, how sure, where in the image and around the vehicle."""
+
+    species: Species
+    confidence: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
+    box_px: tuple[int, int, int, int]  # x, y, width, height (OpenCV's boundingRect)
+    center_px: tuple[float, float]
+    size_m: float | None = None  # longest side on the seabed plane
+    position_base_link_m: Vec3 | None = None
+    position_arm_m: Vec3 | None = None  # arm_mount frame: the point to reach
+    position_ned_m: Vec3 | None = None
+
+
+class Targets(Message):
+    """Perception's answer for one top-camera frame (``perception/targets``).
+
+    ``stamp_ns`` is the frame's stamp; ``altitude_m`` the range used to place the targets.
+    """
+
+    camera: str
+    sequence: int = 0
+    detector: str = ""
+    altitude_m: float | None = None
+    detections: list[Detection] = []
+    latency_ms: float = 0.0
