@@ -1,0 +1,43 @@
+"""``seapick keys init``: credentials and TLS certificates for a new vehicle."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from shared.security.keys import IDENTITIES, KeyError_, init_keys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="keys_command", metavar="ACTION", required=True)
+    init = sub.add_parser("init", help="make passwords, a CA and the router's TLS certificate")
+    init.add_argument(
+        "--out", default="~/.config/seapick/keys", help="directory (outside the repo)"
+    )
+    init.add_argument("--vehicle", default="rov1", help="vehicle id (names the CA)")
+    init.add_argument(
+        "--host",
+        action="append",
+        help="router host name or IP for its certificate (repeat; default 127.0.0.1 and localhost)",
+    )
+    init.add_argument("--force", action="store_true", help="replace existing keys")
+    init.set_defaults(func=run_init)
+
+
+def run_init(args: argparse.Namespace) -> int:
+    import os
+
+    out = os.path.expanduser(args.out)
+    try:
+        keys = init_keys(
+            out, args.vehicle, tuple(args.host or ("127.0.0.1", "localhost")), force=args.force
+        )
+    except (KeyError_, OSError) as exc:
+        print(f"seapick keys init: {exc}", file=sys.stderr)
+        return 2
+    print(f"keys for {args.vehicle} in {keys.directory} (secrets mode 0600):")
+    print(f"  router dictionary {keys.passwords}")
+    for i in IDENTITIES:
+        print(f"  {i:8s} password {keys.secret(i)}")
+    print(f"  CA {keys.ca_cert}, router certificate {keys.router_cert}")
+    return 0
