@@ -63,10 +63,15 @@ EventKind = Literal[
 
 
 class MissionCounts(msgspec.Struct, kw_only=True):
-    """What the mission achieved so far. ``attempts`` counts gripper closures on a target."""
+    """What the mission achieved so far.
+
+    ``attempts``: targets the arm tried to pick (a failed grasp is retried within the same
+    attempt); ``grasps``: gripper closures, retries included.
+    """
 
     seen: int = 0
     attempts: int = 0
+    grasps: int = 0
     picked: int = 0
     placed: int = 0
     lost: int = 0
@@ -102,7 +107,8 @@ class MissionEvent(Message):
 class MissionSummary(Message):
     """The end of a mission (``sequencer/summary``), published when it ends and then at 1 Hz.
 
-    ``success_rate`` is placed / attempts (0 with no attempt).
+    ``success_rate`` is placed / attempts (targets tried; 0 with no attempt);
+    ``grasp_rate`` is picked / grasps (gripper closures, retries included).
     """
 
     mission: str
@@ -110,10 +116,12 @@ class MissionSummary(Message):
     reason: str = ""
     seen: int = 0
     attempts: int = 0
+    grasps: int = 0
     picked: int = 0
     placed: int = 0
     lost: int = 0
     success_rate: float = 0.0
+    grasp_rate: float = 0.0
     dive_time_s: float = 0.0
     max_depth_m: float = 0.0
     distance_m: float = 0.0

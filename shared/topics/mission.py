@@ -1,5 +1,83 @@
-"""Topics of the mission domain: rows of the topic table (see shared/topics/table.py)."""
+"""Topics of the mission domain: the sequencer and perception (see shared/topics/table.py)."""
 
+from shared.messages import Accepted, Empty
+from shared.messages.mission import (
+    AbortRequest,
+    MissionEvent,
+    MissionSummary,
+    SequencerState,
+    Targets,
+)
 from shared.topics.table import Topic
 
-TOPICS: list[Topic] = []
+_SURFACE = ("teleop", "logger", "seapick dive", "seapick mission")
+
+TOPICS: list[Topic] = [
+    Topic(
+        "sequencer/state",
+        SequencerState,
+        rate_hz=2.0,
+        publisher="sequencer",
+        subscribers=_SURFACE,
+        description="mission state (search, descend, settle, pick, place, surface, ...), counts, "
+        "step; at 2 Hz and on every change",
+    ),
+    Topic(
+        "sequencer/event",
+        MissionEvent,
+        qos="log",
+        publisher="sequencer",
+        subscribers=_SURFACE,
+        description="mission events: state changes, target seen/lost, pick attempt/result, "
+        "place, pause, abort, failsafe",
+    ),
+    Topic(
+        "sequencer/summary",
+        MissionSummary,
+        qos="log",
+        rate_hz=1.0,
+        publisher="sequencer",
+        subscribers=_SURFACE,
+        description="the mission's result (seen, picked, placed, success rate, dive time, max "
+        "depth, distance); when it ends, then at 1 Hz",
+    ),
+    Topic(
+        "sequencer/cmd/pause",
+        Empty,
+        kind="command",
+        qos="command",
+        reply=Accepted,
+        publisher="sequencer",
+        subscribers=("teleop", "seapick mission"),
+        description="pause the mission: the vehicle holds station, the arm holds",
+    ),
+    Topic(
+        "sequencer/cmd/resume",
+        Empty,
+        kind="command",
+        qos="command",
+        reply=Accepted,
+        publisher="sequencer",
+        subscribers=("teleop", "seapick mission"),
+        description="resume a paused mission",
+    ),
+    Topic(
+        "sequencer/cmd/abort",
+        AbortRequest,
+        kind="command",
+        qos="command",
+        reply=Accepted,
+        publisher="sequencer",
+        subscribers=("teleop", "seapick mission"),
+        description="abort: the arm stops and vents, the vehicle surfaces (or holds depth)",
+    ),
+    Topic(
+        "perception/targets",
+        Targets,
+        rate_hz=5.0,
+        publisher="perception",
+        subscribers=("sequencer", "logger"),
+        description="animals detected in each top-camera frame: species, confidence, pixel box, "
+        "position in base_link, arm_mount and ned",
+    ),
+]

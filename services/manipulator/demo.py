@@ -1,0 +1,148 @@
+"""``seapick arm demo fig8-line|fig8-arc|fig6 [--depth M] [--json] [--plot out.png]``
+
+Re-runs one of the paper's lab experiments against the model: it launches the simulated
+pneumatic driver and soft arm with the real manipulator service (each its own process, talking
+over the pty and the bus, on the sim clock), drives it through the bus, measures the tip from
+sim/arm/truth, prints the figures beside the paper's and plots them like the paper's figure.
+With ``--port`` it drives a real driver on that serial port instead (no simulation; the error
+is then the model's own estimate, until cameras publish the true tip).
+
+``--json`` prints one object with at least ``max_error_mm``, ``mean_error_mm``, ``points`` and
+``plot``; on failure ``{"error": ...}`` and exit status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from services.manipulator.experiments import Result, Rig, fig6, fig8
+from shared.bus import Bus, CommandFailed, ZenohSettings
+from shared.config import ConfigError
+from shared.runtime import launchfile
+from shared.runtime.launcher import Launcher
+
+EXPERIMENTS = ("fig8-line", "fig8-arc", "fig6")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("experiment", choices=EXPERIMENTS, help="which of the paper's experiments")
+    parser.add_argument("--depth", type=float, default=0.0, metavar="M",
+                        help="vehicle depth in m (the manipulator compensates with Eq. 15)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="PNG", help="write the figure to this PNG file")
+    parser.add_argument("--speed", type=float, default=3.0,
+                        help="sim clock speed (x real time; default 3)")
+    parser.add_argument("--directions", type=int, default=6, help="fig6: number of directions")
+    parser.add_argument("--z", type=float, default=-0.28, metavar="M", help="fig6: target height in m")
+    parser.add_argument("--port", help="a real driver's serial port (no simulation)")
+    parser.add_argument("--baud", type=int, default=115200, help="baud rate with --port")
+    parser.add_argument("--log-dir", help="keep the components' logs here")
+    parser.set_defaults(func=run)  # fmt: skip
+
+
+def launch_spec(args: argparse.Namespace, port: str) -> launchfile.LaunchSpec:
+    real = bool(args.port)
+    data = {
+        "launch": {"vehicle": "armdemo", "simulation": not real, "speed": args.speed,
+                   "restart": False},
+        "zenoh": {"listen": ["tcp/127.0.0.1:0"]},
+        "services": {"manipulator": {"port": args.port or port, "baud": args.baud}},
+    }  # fmt: skip
+    if not real:
+        data["sim"] = {"clock": {}, "pneumatic": {"port": port}, "arm": {}}
+    return launchfile.parse(data, "<seapick arm demo>")
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0.0 <= args.depth <= 100.0:
+        return _fail(args, f"--depth {args.depth:g} m: expected 0..100 m")
+    if not 0.1 <= args.speed <= 20.0:
+        return _fail(args, f"--speed {args.speed:g}: expected 0.1..20")
+    if not 1 <= args.directions <= 36:
+        return _fail(args, f"--directions {args.directions}: expected 1..36")
+    work = Path(tempfile.mkdtemp(prefix="seapick-arm-demo-"))
+    try:
+        spec = launch_spec(args, str(work / "pneumatic"))
+    except ConfigError as exc:
+        return _fail(args, str(exc))
+    launcher = Launcher(spec, log_dir=args.log_dir or str(work / "logs"))
+    launcher.open_network()
+    launcher.start()
+    bus = Bus.open(spec.launch.vehicle, "arm-demo", ZenohSettings(connect=tuple(spec.zenoh.listen)))
+    rig = Rig(bus, depth_m=args.depth, clock_speed=spec.launch.speed if not args.port else 1.0,
+              truth=not args.port)  # fmt: skip
+    try:
+        rig.start()
+        ready = rig.wait_ready(60.0)
+        result = _experiment(rig, args)
+    except (CommandFailed, TimeoutError, RuntimeError) as exc:
+        return _fail(args, str(exc), launcher.log_dir)
+    finally:
+        rig.close()
+        bus.close()
+        launcher.stop()
+    out = result.summary()
+    out.update(depth_m=args.depth, arm_depth_m=round(ready.depth_m, 3),
+               source="sim/arm/truth" if not args.port else "model estimate (measured pressures)",
+               plot=None)  # fmt: skip
+    if args.plot:
+        from services.manipulator.demo_plot import plot_fig6, plot_fig8
+
+        out["plot"] = str((plot_fig6 if result.experiment == "fig6" else plot_fig8)(result, args.plot))
+    print(json.dumps(out, indent=2) if args.json else _text(out))
+    return 0
+
+
+def _experiment(rig: Rig, args: argparse.Namespace) -> Result:
+    if args.experiment == "fig6":
+        return fig6(rig, args.directions, args.z)
+    return fig8(rig, args.experiment.split("-")[1])
+
+
+def _text(out: dict) -> str:
+    lines = [f"seapick arm demo {out['experiment']} at {out['depth_m']:g} m "
+             f"(arm at {out['arm_depth_m']:.2f} m), tip from {out['source']}"]  # fmt: skip
+    paper = out.get("paper_max_error_mm")
+    if out["experiment"] == "fig6":
+        lines.append("  d (mm)  mean error (mm)  max error (mm)")
+        lines += [f"  {b['d_mm']:6d}  {b['mean_error_mm']:15.2f}  {b['max_error_mm']:14.2f}"
+                  for b in out["by_distance"]]  # fmt: skip
+        lines.append("  paper: 2.7 .. 13.4 mm over 0 .. 100 mm")
+    else:
+        lines.append(f"  {out['path_length_mm']:.0f} mm at {out['speed_mm_s']:.0f} mm/s in "
+                     f"{out['duration_s']:.2f} s (planned {out['planned_duration_s']:.2f} s)")
+    lines.append(f"  points {out['points']}, max error {out['max_error_mm']:.2f} mm, "
+                 f"mean {out['mean_error_mm']:.2f} mm"
+                 + (f" (paper: < {paper} mm)" if paper and out["experiment"] != "fig6" else ""))
+    if out["plot"]:
+        lines.append(f"  plot: {out['plot']}")
+    return "\n".join(lines)
+
+
+def _fail(args: argparse.Namespace, message: str, logs: str | None = None) -> int:
+    if getattr(args, "json", False):
+        print(json.dumps({"error": message, "logs": logs}))
+    else:
+        print(f"seapick arm demo: {message}" + (f" (component logs: {logs})" if logs else ""),
+              file=sys.stderr)
+    return 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="seapick arm demo", description=__doc__.split("\n\n")[1])
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    started = time.monotonic()
+    code = args.func(args)
+    if not args.json:
+        print(f"  ({time.monotonic() - started:.1f} s wall)", file=sys.stderr)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

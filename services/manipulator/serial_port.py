@@ -1,0 +1,90 @@
+"""The driver's serial port on the service's asyncio loop, never blocking it.
+
+pyserial opens and configures the port (baud, raw 8N1, exclusive lock) in non-blocking mode;
+the loop watches its file descriptor (``add_reader``) and reads what is there; writes are single
+non-blocking ``os.write`` calls (a full buffer drops the frame and counts it: the driver's
+watchdog, not a stalled loop, handles a port that stopped draining). A read error or an empty
+read on a readable port is an unplug: the port is closed and ``on_lost`` says why.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+from collections.abc import Callable
+
+import serial
+
+
+class SerialPort:
+    def __init__(self, path: str, baud: int, loop: asyncio.AbstractEventLoop,
+                 on_data: Callable[[bytes], None], on_lost: Callable[[str], None]) -> None:
+        self.path, self.baud, self.loop = path, baud, loop
+        self.on_data, self.on_lost = on_data, on_lost
+        self._serial: serial.Serial | None = None
+        self.bytes_out = 0
+        self.tx_dropped = 0
+
+    @property
+    def is_open(self) -> bool:
+        return self._serial is not None
+
+    def open(self) -> str:
+        """Open the port; returns "" or why it could not be opened."""
+        if self._serial is not None:
+            return ""
+        try:
+            ser = serial.Serial(self.path, self.baud, timeout=0, write_timeout=0, exclusive=True)
+            ser.reset_input_buffer()  # stale bytes from before we opened it
+        except (serial.SerialException, OSError, ValueError) as exc:
+            return f"cannot open {self.path}: {exc}"
+        self._serial = ser
+        self.loop.add_reader(ser.fileno(), self._readable)
+        return ""
+
+    def close(self) -> None:
+        ser, self._serial = self._serial, None
+        if ser is None:
+            return
+        with contextlib.suppress(Exception):
+            self.loop.remove_reader(ser.fileno())
+        with contextlib.suppress(Exception):
+            ser.close()
+
+    def _lost(self, reason: str) -> None:
+        self.close()
+        self.on_lost(reason)
+
+    def _readable(self) -> None:
+        if self._serial is None:
+            return
+        try:
+            data = os.read(self._serial.fileno(), 4096)
+        except BlockingIOError:
+            return
+        except OSError as exc:
+            self._lost(f"{self.path}: read failed: {exc.strerror or exc}")
+            return
+        if not data:
+            self._lost(f"{self.path}: device disconnected")
+            return
+        self.on_data(data)
+
+    def write(self, data: bytes) -> bool:
+        """Write one frame now; False if it was dropped (full buffer) or the port is gone."""
+        if self._serial is None:
+            return False
+        try:
+            n = os.write(self._serial.fileno(), data)
+        except BlockingIOError:
+            self.tx_dropped += 1
+            return False
+        except OSError as exc:
+            self._lost(f"{self.path}: write failed: {exc.strerror or exc}")
+            return False
+        self.bytes_out += n
+        if n < len(data):  # the driver sees a truncated frame, rejects it and resynchronises
+            self.tx_dropped += 1
+            return False
+        return True

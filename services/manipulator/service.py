@@ -1,0 +1,244 @@
+"""The manipulator service: the bus and the serial port wired to the pure controller.
+
+Tasks on the one loop: the control tick (``control_hz``: open/reopen the port, handshake,
+Eq. 15 re-compensation, a SETPOINTS frame), the state publisher (``state_hz``) and the Foxglove
+scene/frames (``viz_hz``). Serial bytes arrive through ``add_reader`` (serial_port.py). A
+command's first setpoint frame is written from its handler, before the reply. On stop
+(SIGTERM) the driver is sent VENT; if the process dies instead, the driver's watchdog vents.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from services.manipulator.controller import ArmController, ControllerConfig, Event, Refused
+from services.manipulator.driver import DriverSession
+from services.manipulator.motion import Planner
+from services.manipulator.report import arm_state, estimate, scene, transforms
+from services.manipulator.serial_port import SerialPort
+from shared.bus import Bus, Reject
+from shared.clock import Clock
+from shared.config import Config
+from shared.kinematics import DEFAULT_GEOMETRY, default_calibration, load_calibration
+from shared.kinematics.calibration import calibrated_geometry
+from shared.messages import (
+    ArmCommandReply,
+    ArmGoto,
+    ArmGripper,
+    ArmStop,
+    ArmTrajectory,
+    ArmVent,
+    VehicleTelemetry,
+)
+from shared.runtime import Health
+from shared.topics import topic
+
+STATE = topic("manipulator/state")
+SCENE = topic("manipulator/scene")
+TF = topic("manipulator/tf")
+GOTO = topic("manipulator/cmd/goto")
+TRAJECTORY = topic("manipulator/cmd/trajectory")
+GRIPPER = topic("manipulator/cmd/gripper")
+STOP = topic("manipulator/cmd/stop")
+VENT = topic("manipulator/cmd/vent")
+TELEMETRY = topic("vehicle/telemetry")
+
+
+def build_controller(config: Config) -> ArmController:
+    """The controller for a checked config section (raises ValueError naming a bad value)."""
+    if config.calibration:
+        calibration = load_calibration(config.calibration)
+        geometry = calibrated_geometry(calibration, DEFAULT_GEOMETRY)
+    else:
+        calibration, geometry = default_calibration(), DEFAULT_GEOMETRY
+    calibration.check_geometry(geometry)
+    cfg = ControllerConfig(
+        arm_channels=tuple(config.channels), gripper_channel=config.gripper_channel,
+        control_period_s=1.0 / config.control_hz, depth_max_age_s=config.depth_max_age_s,
+        mount_depth_offset_m=config.mount_z_m, water_density_kg_m3=config.water_density_kg_m3,
+        differential_max_pa=tuple(calibration.differential_limits_pa),
+        depth_margin_m=config.depth_margin_m, default_speed_m_s=config.default_speed_m_s,
+        max_speed_m_s=config.max_speed_m_s, gripper_close_pa=config.gripper_close_pa,
+        gripper_max_pa=config.gripper_max_pa, settle_tolerance_pa=config.settle_tolerance_pa,
+        settle_timeout_s=config.settle_timeout_s,
+    )  # fmt: skip
+    return ArmController(cfg, Planner(geometry, calibration, cfg.acceptance()))
+
+
+class Manipulator:
+    def __init__(self, config: Config, bus: Bus, clock: Clock, health: Health) -> None:
+        self.config, self.bus, self.clock, self.health = config, bus, clock, health
+        self.ctrl = build_controller(config)
+        self.calibration = self.ctrl.planner.calibration
+        self.session = DriverSession(config.hello_period_s, config.readback_timeout_s)
+        self.path = config.port.format(vehicle=bus.vehicle)
+        self.port = SerialPort(self.path, config.baud, asyncio.get_running_loop(),
+                               self._on_data, self._on_lost)  # fmt: skip
+        self.waiters: dict[int, asyncio.Future[Event]] = {}
+        self._readbacks = 0
+        self._next_open_s = 0.0
+
+    # -- serial ------------------------------------------------------------------------------
+    def _on_data(self, data: bytes) -> None:
+        now = self.clock.now()
+        self.session.receive(data, now)
+        if self.session.readbacks != self._readbacks and self.session.readback is not None:
+            self._readbacks = self.session.readbacks
+            self.ctrl.set_measured(self.session.readback.pressures_pa, now)
+        self.ctrl.set_link(self.session.state)
+
+    def _on_lost(self, reason: str) -> None:
+        self.session.closed(reason)
+        self.ctrl.set_link("disconnected")
+        self.health.count("link_lost")
+        self._next_open_s = self.clock.now() + self.config.reconnect_s
+
+    def _send(self, frame: bytes) -> None:
+        if self.port.write(frame):
+            self.health.count("frames_out")
+
+    def _send_setpoints(self) -> None:
+        if self.session.connected:
+            self._send(self.session.setpoints(self.ctrl.gauge_pa))
+        self._resolve()
+
+    def _resolve(self) -> None:
+        for ev in self.ctrl.take_events():
+            fut = self.waiters.pop(ev.command_id, None)
+            if fut is not None and not fut.done():
+                fut.set_result(ev)
+
+    # -- loops -------------------------------------------------------------------------------
+    async def control(self) -> None:
+        async for _ in self.clock.every(1.0 / self.config.control_hz):
+            now = self.clock.now()
+            if not self.port.is_open and now >= self._next_open_s:
+                problem = self.port.open()
+                if problem:
+                    self.session.fault = problem
+                    self._next_open_s = now + self.config.reconnect_s
+                else:
+                    self.session.opened(now)
+            for frame in self.session.poll(now):
+                self._send(frame)
+            self.ctrl.set_link(self.session.state)
+            self.ctrl.tick(now)
+            self._send_setpoints()
+
+    async def publish_state(self) -> None:
+        async for _ in self.clock.every(1.0 / self.config.state_hz):
+            now = self.clock.now()
+            est = estimate(self.ctrl, self.calibration, self.config.backbone_points)
+            state = arm_state(self.ctrl, self.session, self.path, now, self.clock.now_ns(), est)
+            self.bus.publish(STATE, state)
+            self.health.figures["depth_m"] = round(state.depth_m, 3)
+            if state.motion_allowed:
+                self.health.ok()
+            else:
+                self.health.degraded(state.refuse_reason)
+
+    async def publish_viz(self) -> None:
+        mount = (self.config.mount_x_m, self.config.mount_y_m, self.config.mount_z_m)
+        async for _ in self.clock.every(1.0 / self.config.viz_hz):
+            stamp = self.clock.now_ns()
+            est = estimate(self.ctrl, self.calibration, self.config.backbone_points)
+            self.bus.publish(SCENE, scene(self.ctrl, est, stamp))
+            self.bus.publish(TF, transforms(mount, None if est is None else est[0], stamp))
+
+    # -- commands ----------------------------------------------------------------------------
+    def _refused(self, exc: Refused) -> Reject:
+        self.health.count("refused")
+        return Reject(exc.reason)
+
+    async def _answer(self, cid: int, wait: bool, reply: ArmCommandReply) -> ArmCommandReply:
+        fut = asyncio.get_running_loop().create_future() if wait else None
+        if fut is not None:
+            self.waiters[cid] = fut
+        self._send_setpoints()  # the first setpoint frame goes out now, before the reply
+        if fut is None:
+            return reply
+        ev = await fut
+        if not ev.ok:
+            raise Reject(f"command {cid} aborted: {ev.detail}")
+        reply.detail, reply.motion = ev.detail, self.ctrl.mode
+        return reply
+
+    async def on_goto(self, req: ArmGoto) -> ArmCommandReply:
+        try:
+            cid, motion = self.ctrl.goto(req.point_m, req.speed_m_s, self.clock.now())
+        except Refused as exc:
+            raise self._refused(exc) from None
+        reply = ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion=self.ctrl.mode,
+                                points=len(motion), duration_s=motion.duration_s,
+                                detail=f"moving to {_mm(req.point_m)} mm")  # fmt: skip
+        return await self._answer(cid, req.wait, reply)
+
+    async def on_trajectory(self, req: ArmTrajectory) -> ArmCommandReply:
+        try:
+            cid, motion = self.ctrl.trajectory(
+                req.kind, req.points_m, req.speed_m_s, self.clock.now(), spacing_m=req.spacing_m,
+                center_xy_m=tuple(req.center_xy_m), clockwise=req.clockwise,
+                approach_speed_m_s=req.approach_speed_m_s)  # fmt: skip
+        except Refused as exc:
+            raise self._refused(exc) from None
+        approach = f" after a {motion.path_start_s:.2f} s approach" if motion.path_start_s else ""
+        reply = ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion=self.ctrl.mode,
+                                points=len(motion), duration_s=motion.duration_s,
+                                detail=f"{req.kind} of {len(motion)} points{approach}")  # fmt: skip
+        return await self._answer(cid, req.wait, reply)
+
+    async def on_gripper(self, req: ArmGripper) -> ArmCommandReply:
+        try:
+            cid = self.ctrl.gripper(req.action == "close", self.clock.now())
+        except Refused as exc:
+            raise self._refused(exc) from None
+        self.ctrl.tick(self.clock.now())
+        reply = ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion=self.ctrl.mode,
+                                detail=f"gripper {self.ctrl.gripper_mode}")  # fmt: skip
+        return await self._answer(cid, req.wait, reply)
+
+    def on_stop(self, req: ArmStop) -> ArmCommandReply:
+        cid = self.ctrl.stop(req.reason)
+        self._resolve()
+        return ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion=self.ctrl.mode,
+                               detail="holding" if self.ctrl.mode != "vented" else "vented")
+
+    def on_vent(self, req: ArmVent) -> ArmCommandReply:
+        cid = self.ctrl.vent(req.reason or "vent command")
+        self.health.count("vents")
+        if self.session.connected:
+            self._send(self.session.vent())
+            detail = "every channel vented"
+        else:
+            detail = f"driver link {self.session.state}: its watchdog vents within 500 ms"
+        self._resolve()
+        return ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion="vented",
+                               detail=detail)
+
+    def on_telemetry(self, msg: VehicleTelemetry) -> None:
+        stamp_s = msg.stamp_ns / 1e9 if msg.stamp_ns else self.clock.now()
+        self.ctrl.set_depth(msg.depth_m, stamp_s)
+
+    def vent_on_exit(self) -> None:
+        with contextlib.suppress(Exception):
+            if self.session.connected:
+                self.port.write(self.session.vent())
+        self.port.close()
+
+
+def _mm(p) -> str:
+    return "(" + ", ".join(f"{v * 1e3:.1f}" for v in p) + ")"
+
+
+async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
+    m = Manipulator(config, bus, clock, health)
+    bus.subscribe(TELEMETRY, m.on_telemetry)
+    for t, handler in ((GOTO, m.on_goto), (TRAJECTORY, m.on_trajectory), (GRIPPER, m.on_gripper),
+                       (STOP, m.on_stop), (VENT, m.on_vent)):  # fmt: skip
+        bus.serve(t, handler)
+    health.degraded("starting: no driver link yet")
+    try:
+        await asyncio.gather(m.control(), m.publish_state(), m.publish_viz())
+    finally:
+        m.vent_on_exit()

@@ -1,0 +1,172 @@
+"""The mission API's building blocks: the vehicle and the arm, one bus command each.
+
+``rov.vehicle`` and ``rov.arm`` are these. Each call sends one command of the vehicle or
+manipulator service (shared/topics) and returns when it is answered; a refusal raises
+``MissionError`` with the service's reason. Timeouts are in service time (sim time in a
+simulation); the bus request's own (wall) timeout is scaled by the clock's speed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from services.sequencer.checks import MissionError, arm_point, depth, number
+from shared.bus import CommandFailed
+from shared.messages import (
+    ArmGoto,
+    ArmGripper,
+    ArmRequest,
+    ArmState,
+    ArmStop,
+    ArmTrajectory,
+    ArmVent,
+    GotoRequest,
+    HoldAltitudeRequest,
+    HoldDepthRequest,
+    HoldHeadingRequest,
+    MoveRequest,
+    ReleaseRequest,
+    SetModeRequest,
+    VehicleTelemetry,
+)
+from shared.topics import topic
+
+WALL_MARGIN_S = 3.0
+
+
+def wall_timeout(clock: Any, sim_s: float) -> float:
+    """Wall seconds to wait for something that takes ``sim_s`` of service time."""
+    return sim_s / max(float(getattr(clock, "speed", 1.0)), 1e-3) + WALL_MARGIN_S
+
+
+class _Link:
+    def __init__(self, bus: Any, clock: Any) -> None:
+        self.bus, self.clock = bus, clock
+
+    async def _call(self, key: str, request: Any, sim_timeout_s: float = 5.0) -> Any:
+        try:
+            return await self.bus.arequest(
+                topic(key), request, timeout=wall_timeout(self.clock, sim_timeout_s)
+            )
+        except CommandFailed as exc:
+            raise MissionError(f"{key}: {exc.reason}") from None
+
+
+class VehicleLink(_Link):
+    """``rov.vehicle``: arm, modes, depth, altitude, heading, motion, goto; ``telemetry``."""
+
+    def __init__(self, bus: Any, clock: Any, max_depth_m: float) -> None:
+        super().__init__(bus, clock)
+        self.max_depth_m = max_depth_m
+        self.telemetry: VehicleTelemetry | None = None
+
+    async def arm(self) -> None:
+        await self._call("vehicle/cmd/arm", ArmRequest(), 10.0)
+
+    async def disarm(self) -> None:
+        await self._call("vehicle/cmd/disarm", ArmRequest(), 10.0)
+
+    async def set_mode(self, mode: str) -> None:
+        await self._call("vehicle/cmd/set_mode", SetModeRequest(mode=mode), 10.0)
+
+    async def hold_depth(self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1,
+                         timeout_s: float = 60.0) -> None:
+        d = depth(depth_m, self.max_depth_m)
+        req = HoldDepthRequest(depth_m=d, wait=wait, tolerance_m=tolerance_m,
+                               timeout_s=timeout_s, switch_mode=True)
+        await self._call("vehicle/cmd/hold_depth", req, timeout_s + 5.0)
+
+    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.1,
+                            timeout_s: float = 60.0) -> None:
+        alt = number(altitude_m, "altitude", 0.1, 50.0, "m")
+        req = HoldAltitudeRequest(altitude_m=alt, wait=wait, tolerance_m=tolerance_m,
+                                  timeout_s=timeout_s, switch_mode=True)
+        await self._call("vehicle/cmd/hold_altitude", req, timeout_s + 5.0)
+
+    async def hold_heading(self, heading_rad: float, wait: bool = True,
+                           tolerance_rad: float = 0.05, timeout_s: float = 30.0) -> None:
+        h = number(heading_rad, "heading", -10.0, 10.0, "rad") % (2 * math.pi)
+        req = HoldHeadingRequest(heading_rad=h, wait=wait, tolerance_rad=tolerance_rad,
+                                 timeout_s=timeout_s, switch_mode=True)
+        await self._call("vehicle/cmd/hold_heading", req, timeout_s + 5.0)
+
+    async def move(self, x: int = 0, y: int = 0, z: int = 500, r: int = 0,
+                   duration_s: float = 1.0) -> None:
+        """MANUAL_CONTROL axes (x forward, y right, r yaw: -1000..1000; z 0..1000, 500
+        neutral) for ``duration_s``; returns when done."""
+        req = MoveRequest(x=int(x), y=int(y), z=int(z), r=int(r), duration_s=duration_s)
+        await self._call("vehicle/cmd/move", req, duration_s + 5.0)
+
+    async def goto(self, north_m: float, east_m: float, tolerance_m: float = 0.25,
+                   hold: bool = True, timeout_s: float = 120.0) -> None:
+        """Go to a local NED position (needs a DVL) and, with ``hold``, keep station there."""
+        req = GotoRequest(north_m=number(north_m, "north", -1e4, 1e4, "m"),
+                          east_m=number(east_m, "east", -1e4, 1e4, "m"),
+                          tolerance_m=tolerance_m, timeout_s=timeout_s, hold=hold)
+        await self._call("vehicle/cmd/goto", req, timeout_s + 5.0)
+
+    async def release(self, depth: bool = False, heading: bool = False, motion: bool = True) -> None:
+        await self._call("vehicle/cmd/release", ReleaseRequest(depth=depth, heading=heading,
+                                                                motion=motion))
+
+    # -- what the telemetry says ---------------------------------------------------------
+    @property
+    def has_dvl(self) -> bool:
+        t = self.telemetry
+        return bool(t and t.local_position_valid and t.position_ned_m is not None)
+
+    def require(self) -> VehicleTelemetry:
+        if self.telemetry is None:
+            raise MissionError("no vehicle telemetry (is the vehicle service running?)")
+        return self.telemetry
+
+
+class ArmLink(_Link):
+    """``rov.arm``: goto, trajectory, grip, stop, vent; ``state`` (manipulator/state)."""
+
+    def __init__(self, bus: Any, clock: Any, geometry: Any = None) -> None:
+        super().__init__(bus, clock)
+        self.geometry = geometry
+        self.state: ArmState | None = None
+
+    async def goto(self, point_m: Any, speed_m_s: float = 0.0, timeout_s: float = 30.0) -> None:
+        """Move the tip to a point in arm_mount (m); returns on arrival."""
+        p = arm_point(point_m, self.geometry)
+        req = ArmGoto(point_m=list(p), speed_m_s=speed_m_s, wait=True)
+        await self._call("manipulator/cmd/goto", req, timeout_s)
+
+    async def trajectory(self, kind: str, points_m: list[Any], speed_m_s: float,
+                         timeout_s: float = 60.0, **options: Any) -> None:
+        pts = [list(arm_point(p, self.geometry)) for p in points_m]
+        req = ArmTrajectory(kind=kind, points_m=pts, speed_m_s=speed_m_s, wait=True, **options)  # type: ignore[arg-type]
+        await self._call("manipulator/cmd/trajectory", req, timeout_s)
+
+    async def grip(self, action: str, timeout_s: float = 15.0) -> None:
+        if action not in ("open", "close"):
+            raise MissionError(f"grip takes 'open' or 'close', got {action!r}")
+        await self._call("manipulator/cmd/gripper", ArmGripper(action=action, wait=True), timeout_s)  # type: ignore[arg-type]
+
+    async def open(self) -> None:
+        await self.grip("open")
+
+    async def close(self) -> None:
+        await self.grip("close")
+
+    async def stop(self, reason: str = "") -> None:
+        await self._call("manipulator/cmd/stop", ArmStop(reason=reason))
+
+    async def vent(self, reason: str = "") -> None:
+        await self._call("manipulator/cmd/vent", ArmVent(reason=reason))
+
+    @property
+    def fault(self) -> str:
+        """Why the manipulator cannot work now ("" when it can)."""
+        s = self.state
+        if s is None:
+            return "no manipulator state (is the manipulator service running?)"
+        if s.faults:
+            return ", ".join(s.faults)
+        if s.link != "connected":
+            return f"driver link {s.link}"
+        return ""

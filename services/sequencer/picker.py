@@ -1,0 +1,262 @@
+"""Picking and placing (``rov.pick``, ``rov.place``), as in the paper's field procedure.
+
+approach: put the target under the arm's axis (a DVL goto; without a DVL, a timed nudge);
+settle: sink to just above the seabed and hold depth and heading (the vehicle service keeps
+station); then, per try: re-find the target in fresh top-camera frames (the arm parked over
+the basket, out of the camera's way), plan the grasp from the new position, open, reach over
+it, lower, close, lift and carry to the basket, and look at the spot again: an animal still
+there means the grasp failed (retry); none means it is in the gripper. A target not re-found
+where it was is *lost*: ``pick`` returns False and the search yields it again when it is seen.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from services.sequencer.checks import MissionError
+from services.sequencer.picking import GraspPlan, horizontal_offset_m, plan_grasp, vehicle_goal_ned
+from services.sequencer.tracker import DONE, Target
+from shared.frames import DEFAULT_MOUNTS, body_to_arm, body_to_ned
+from shared.messages import Detection
+
+if TYPE_CHECKING:
+    from services.sequencer.rov import Rov
+
+MAX_REPOSITIONS = 2
+MAX_LOST = 2  # a target lost this many times is given up
+BASKET_IGNORE_M = 0.14  # detections this close to the basket's image on the seabed are its contents
+
+
+class Picker:
+    def __init__(self, rov: Rov) -> None:
+        self.rov = rov
+        self.current: Target | None = None
+        self.reachable = False
+        self.basket_arm_m = tuple(float(v) for v in body_to_arm(np.asarray(rov.settings.basket_m)))
+        self._camera_m = np.asarray(DEFAULT_MOUNTS.camera_top_m)
+        self._rangefinder_z = DEFAULT_MOUNTS.rangefinder_m[2]
+
+    # -- what perception sees of the vehicle itself --------------------------------------
+    def basket_on_seabed_body(self) -> np.ndarray | None:
+        """Where the basket's contents appear on the seabed plane (base_link xy)."""
+        alt = self.rov.altitude_m
+        if alt is None:
+            return None
+        b = np.asarray(self.rov.settings.basket_m, float)
+        c = self._camera_m
+        if b[2] <= c[2]:
+            return b[:2]
+        k = (self._rangefinder_z + alt - c[2]) / (b[2] - c[2])
+        return (c + (b - c) * k)[:2]
+
+    def ignore(self, point_body_m: tuple[float, float, float]) -> bool:
+        """True for detections that are the vehicle's own cargo, or while the arm is out."""
+        if self.rov.runtime.state in ("pick", "place"):
+            return True
+        spot = self.basket_on_seabed_body()
+        if spot is None:
+            return False
+        return math.hypot(point_body_m[0] - spot[0], point_body_m[1] - spot[1]) < BASKET_IGNORE_M
+
+    def detection_ne(self, det: Detection) -> tuple[float, float] | None:
+        rov = self.rov
+        t = rov.telemetry
+        if t is None or det.position_base_link_m is None:
+            return None
+        n, e = rov.position_ne()
+        ned = body_to_ned(np.asarray(det.position_base_link_m), (n, e, t.depth_m or 0.0),
+                          t.roll_rad, t.pitch_rad, t.yaw_rad)
+        return float(ned[0]), float(ned[1])
+
+    # -- pick ------------------------------------------------------------------------------
+    async def pick(self, target: Target, tries: int) -> bool:
+        rov = self.rov
+        if target.status in DONE:
+            raise MissionError(f"target #{target.id} is already {target.status}")
+        if rov.holding is not None:
+            raise MissionError(f"the gripper holds #{rov.holding.id}: place it first")
+        if rov.basket.full:
+            raise MissionError(f"the basket is full ({rov.basket.count} animals)")
+        self.current = target
+        target.status = "active"
+        try:
+            return await self._pick(target, tries)
+        finally:
+            self.current, self.reachable = None, False
+
+    async def _pick(self, target: Target, tries: int) -> bool:
+        rov, rt, s = self.rov, self.rov.runtime, self.rov.settings
+        moves = 0
+        await self._approach(target)
+        await self._settle(target)
+        while target.attempts < tries:
+            seen = await self._reacquire(target, s.reacquire_radius_m)
+            if seen is None:
+                return self._lost(target)
+            arm_point, size, spot = seen
+            target.position_ned_m = spot
+            plan: GraspPlan | None = None
+            if horizontal_offset_m(arm_point) <= s.reach_radius_m or moves >= MAX_REPOSITIONS:
+                try:
+                    plan = plan_grasp(arm_point, target.species, size)
+                except MissionError as exc:
+                    if moves >= MAX_REPOSITIONS:
+                        rt.event("error", detail=f"#{target.id}: {exc}", target_id=target.id)
+                        break
+            if plan is None:
+                moves += 1
+                rt.note(f"#{target.id} is {horizontal_offset_m(arm_point):.2f} m off the arm: moving")
+                await self._approach(target, arm_point)
+                await self._settle(target)
+                continue
+            self.reachable = True
+            if await self._grasp(target, plan, spot, tries):
+                return True
+        target.status = "failed"
+        rt.event("pick_result", ok=False, species=target.species, target_id=target.id,
+                 attempt=target.attempts, detail=f"gave up #{target.id} after {target.attempts} tries")
+        await self._park()
+        return False
+
+    def _lost(self, target: Target) -> bool:
+        rt = self.rov.runtime
+        target.lost += 1
+        target.status = "lost" if target.lost < MAX_LOST else "failed"
+        rt.record.counts.lost += 1
+        rt.event("target_lost", species=target.species, target_id=target.id,
+                 detail=f"#{target.id} not seen again near where it was: back to search")
+        return False
+
+    async def _approach(self, target: Target, arm_point: np.ndarray | None = None) -> None:
+        rov, s = self.rov, self.rov.settings
+        rov.runtime.enter("approach", f"to {target.species} #{target.id}", target.id)
+        await self._park()
+        mount = DEFAULT_MOUNTS.arm_mount_m
+        if rov.vehicle.has_dvl:
+            goal = vehicle_goal_ned(target.position_ned_m, rov.heading_rad, (mount[0], mount[1]))
+            await rov.vehicle.goto(goal[0], goal[1], tolerance_m=s.goto_tolerance_m, hold=True,
+                                   timeout_s=min(s.step_timeout_s, 120.0))
+            return
+        # No DVL: nudge by the offset seen in the body frame, with timed surge/sway.
+        if arm_point is None:
+            return
+        dx, dy = float(arm_point[0]), -float(arm_point[1])  # arm_mount -> body x, y
+        for axis, dist in (("x", dx), ("y", dy)):
+            if abs(dist) > 0.03:
+                duration = abs(dist) / s.search_speed_m_s
+                push = int(math.copysign(s.search_surge, dist))
+                await rov.vehicle.move(**{axis: push}, duration_s=max(duration, 0.1))
+
+    async def _settle(self, target: Target) -> None:
+        rov, s = self.rov, self.rov.settings
+        rov.runtime.enter("settle", f"{s.pick_altitude_m:.2f} m over #{target.id}", target.id)
+        await rov.vehicle.hold_altitude(s.pick_altitude_m, wait=True, tolerance_m=0.04,
+                                        timeout_s=60.0)
+
+    async def _park(self) -> None:
+        """The arm over the basket: out of the top camera's view of the target."""
+        await self.rov.arm.goto(self.basket_arm_m)
+
+    async def _reacquire(self, target: Target, radius_m: float):
+        """(arm point, size, spot ne) of the target in fresh frames, or None."""
+        rov, s = self.rov, self.rov.settings
+        after = rov.clock.now_ns()
+        arm_pts, sizes, spots = [], [], []
+        looked = 0
+        while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
+            msg = await rov.next_frame(after, timeout_s=3.0)
+            if msg is None:
+                break
+            after, looked = msg.stamp_ns, looked + 1
+            best, best_d = None, radius_m
+            for det in msg.detections:
+                ne = self.detection_ne(det)
+                if det.species != target.species or ne is None or det.position_arm_m is None:
+                    continue
+                d = target.distance_to(*ne)
+                if d <= best_d:
+                    best, best_d = (det, ne), d
+            if best is not None:
+                arm_pts.append(best[0].position_arm_m)
+                sizes.append(best[0].size_m)
+                spots.append(best[1])
+        if not arm_pts or len(arm_pts) * 2 < looked:
+            return None
+        arm = np.median(np.asarray(arm_pts, float), axis=0)
+        known = [v for v in sizes if v is not None]
+        size = statistics.median(known) if known else None
+        spot = (statistics.median(p[0] for p in spots), statistics.median(p[1] for p in spots))
+        return arm, size, spot
+
+    async def _grasp(self, target: Target, plan: GraspPlan, spot: tuple[float, float],
+                     tries: int) -> bool:
+        rov, rt = self.rov, self.rov.runtime
+        counts = rt.record.counts
+        k = target.attempts + 1
+        rt.enter("pick", f"{target.species} #{target.id}: try {k} of {tries}", target.id)
+        await rov.arm.grip("open")
+        await rov.arm.goto(plan.hover_m)
+        await rov.arm.goto(plan.grasp_m)
+        target.attempts += 1
+        counts.grasps += 1
+        if target.attempts == 1:
+            counts.attempts += 1
+        rt.event("pick_attempt", species=target.species, target_id=target.id, attempt=k,
+                 detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount")
+        await rov.arm.grip("close")
+        await rov.arm.goto(plan.lift_m)
+        await self._park()
+        taken = await self._verify(target, spot)
+        rt.event("pick_result", ok=taken, species=target.species, target_id=target.id, attempt=k,
+                 detail=f"#{target.id} {'in the gripper' if taken else 'still on the seabed'}")
+        if taken:
+            target.status = "picked"
+            rov.holding = target
+            counts.picked += 1
+            return True
+        await rov.arm.grip("open")
+        rt.enter("settle", f"retry #{target.id}", target.id)
+        return False
+
+    async def _verify(self, target: Target, spot: tuple[float, float]) -> bool:
+        """True when the spot is empty in most fresh frames (the animal left with the gripper)."""
+        rov, s = self.rov, self.rov.settings
+        after = rov.clock.now_ns()
+        empty = there = 0
+        for _ in range(s.frames_to_confirm):
+            msg = await rov.next_frame(after, timeout_s=3.0)
+            if msg is None:
+                break
+            after = msg.stamp_ns
+            near = False
+            for det in msg.detections:
+                ne = self.detection_ne(det)
+                if det.species == target.species and ne is not None and math.dist(ne, spot) <= s.verify_radius_m:
+                    near = True
+            empty, there = empty + (not near), there + near
+        if empty + there == 0:
+            rov.runtime.event("error", detail="no perception frames to check the grasp",
+                              target_id=target.id)
+            return False
+        return empty > there
+
+    # -- place -----------------------------------------------------------------------------
+    async def place(self) -> bool:
+        rov, rt = self.rov, self.rov.runtime
+        held = rov.holding
+        if held is None:
+            raise MissionError("place: the gripper holds nothing")
+        rt.enter("place", f"{held.species} #{held.id} into the basket", held.id)
+        await rov.arm.goto(self.basket_arm_m)
+        await rov.arm.grip("open")
+        rov.holding = None
+        rov.basket.add(held.species)
+        rt.record.counts.placed += 1
+        rt.record.species_placed[held.species] = rt.record.species_placed.get(held.species, 0) + 1
+        rt.event("place", species=held.species, target_id=held.id,
+                 detail=f"#{held.id} in the basket ({rov.basket.count}/{rov.basket.capacity})")
+        return True

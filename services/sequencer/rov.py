@@ -1,0 +1,399 @@
+"""The mission API: ``rov``, what a mission script talks to (see docs/mission.md).
+
+    async def mission(rov):
+        await rov.dive(to_altitude=0.6)
+        async for target in rov.search(area=rov.patch(10, 10), species={"urchin"}):
+            if await rov.pick(target):
+                await rov.place("basket")
+            if rov.basket.full:
+                break
+        await rov.surface()
+
+High-level steps (``dive``, ``search``, ``pick``, ``place``, ``surface``, ``collect``) are built
+from the building blocks ``rov.vehicle`` and ``rov.arm`` (services/sequencer/links.py), the
+telemetry (``rov.telemetry``, ``rov.arm.state``), the targets perception reports
+(``rov.targets``) and time on the service clock (``rov.wait``, ``rov.timeout``). Every step
+goes through the mission's state machine (services/sequencer/machine.py), so a step that is not
+safe now is refused with the reason.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections import deque
+from collections.abc import AsyncIterator
+from typing import Any
+
+import numpy as np
+
+from services.sequencer import checks
+from services.sequencer.checks import MissionError
+from services.sequencer.links import ArmLink, VehicleLink
+from services.sequencer.machine import Context
+from services.sequencer.picker import Picker
+from services.sequencer.runtime import MissionRuntime
+from services.sequencer.search import Area
+from services.sequencer.searching import Searcher
+from services.sequencer.settings import Settings
+from services.sequencer.tracker import Target, Tracker
+from shared.frames import body_to_ned
+from shared.messages import ArmState, CameraCalibration, Targets, VehicleTelemetry
+from shared.messages.mission import SPECIES
+from shared.topics import topic
+
+SURFACE_DEPTH_M = 0.3
+
+
+class Basket:
+    """The collecting basket: ``count``, ``capacity``, ``full``, ``species`` (counts)."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self.species: dict[str, int] = {}
+
+    @property
+    def count(self) -> int:
+        return sum(self.species.values())
+
+    @property
+    def full(self) -> bool:
+        return self.count >= self.capacity
+
+    def add(self, species: str) -> None:
+        self.species[species] = self.species.get(species, 0) + 1
+
+
+class Odometry:
+    """Distance, deepest depth and (without a DVL) the dead-reckoned position."""
+
+    def __init__(self) -> None:
+        self.distance_m = 0.0
+        self.max_depth_m = 0.0
+        self.dead_reckoned_ne = (0.0, 0.0)
+        self._last: tuple[float, float, float] | None = None
+
+    def on_telemetry(self, t: VehicleTelemetry) -> None:
+        if t.depth_m is not None:
+            self.max_depth_m = max(self.max_depth_m, t.depth_m)
+        if t.local_position_valid and t.position_ned_m is not None:
+            p = t.position_ned_m
+            if self._last is not None:
+                step = math.dist(p, self._last)
+                if step < 2.0:  # a DVL reset is not distance travelled
+                    self.distance_m += step
+            self._last = p
+
+    def dead_reckon(self, heading_rad: float, distance_m: float) -> None:
+        n, e = self.dead_reckoned_ne
+        self.dead_reckoned_ne = (
+            n + distance_m * math.cos(heading_rad),
+            e + distance_m * math.sin(heading_rad),
+        )
+        if self._last is None:
+            self.distance_m += abs(distance_m)
+
+
+class Rov:
+    """One vehicle, its arm, its cameras' targets and the mission's state, over the bus."""
+
+    def __init__(
+        self,
+        bus: Any,
+        clock: Any,
+        settings: Settings | None = None,
+        runtime: MissionRuntime | None = None,
+    ) -> None:
+        self.bus, self.clock = bus, clock
+        self.settings = settings or Settings()
+        self.vehicle = VehicleLink(bus, clock, self.settings.max_depth_m)
+        self.arm = ArmLink(bus, clock)
+        self.basket = Basket(self.settings.basket_capacity)
+        self.tracker = Tracker()
+        self.odometry = Odometry()
+        self.runtime = runtime or MissionRuntime(clock, self.context)
+        self.frames: deque[Targets] = deque(maxlen=50)
+        self.calibration: CameraCalibration | None = None
+        self.holding: Target | None = None
+        self.navigation = "unknown"
+        self._frame_event = asyncio.Event()
+        self._searcher = Searcher(self)
+        self._picker = Picker(self)
+        s = self.settings
+        bus.subscribe(topic("vehicle/telemetry"), self._on_telemetry)
+        bus.subscribe(topic("manipulator/state"), self._on_arm_state, latest=True)
+        bus.subscribe(topic("perception/targets"), self._on_targets)
+        bus.subscribe(topic("camera/{camera}/calibration"), self._on_calibration, camera=s.camera)
+
+    # -- what the vehicle reports ----------------------------------------------------------
+    @property
+    def telemetry(self) -> VehicleTelemetry | None:
+        return self.vehicle.telemetry
+
+    @property
+    def targets(self) -> list[Target]:
+        """Every tracked target (see services/sequencer/tracker.py for the statuses)."""
+        return list(self.tracker.tracks)
+
+    @property
+    def depth_m(self) -> float | None:
+        return self.telemetry.depth_m if self.telemetry else None
+
+    @property
+    def altitude_m(self) -> float | None:
+        t = self.telemetry
+        return t.altitude_m if t and t.altitude_valid else None
+
+    @property
+    def heading_rad(self) -> float:
+        t = self.telemetry
+        return float(t.heading_rad if t and t.heading_rad is not None else 0.0)
+
+    def position_ne(self) -> tuple[float, float]:
+        """Local north/east: the DVL's, else the dead-reckoned estimate (timed legs)."""
+        t = self.telemetry
+        if self.vehicle.has_dvl and t is not None and t.position_ned_m is not None:
+            return t.position_ned_m[0], t.position_ned_m[1]
+        return self.odometry.dead_reckoned_ne
+
+    def context(self) -> Context:
+        """The snapshot the state machine's guards read."""
+        t = self.telemetry
+        failsafes = tuple(t.failsafe) + (("leak",) if t.leak and "leak" not in t.failsafe else ()) if t else ()
+        fault = self.arm.fault
+        return Context(
+            link=t.link if t else "waiting",
+            armed=bool(t and t.armed),
+            depth_m=t.depth_m if t else None,
+            altitude_m=self.altitude_m,
+            failsafes=failsafes,
+            manipulator_ok=not fault,
+            manipulator_fault=fault,
+            has_target=self._picker.current is not None,
+            target_reachable=self._picker.reachable,
+            holding=self.holding is not None,
+            max_depth_m=self.settings.max_depth_m,
+            min_pick_altitude_m=0.15,
+            max_pick_altitude_m=max(0.6, self.settings.pick_altitude_m + 0.15),
+            depth_target_m=self._depth_target,
+        )
+
+    _depth_target: float | None = None
+
+    # -- subscriptions ---------------------------------------------------------------------
+    def _on_telemetry(self, msg: VehicleTelemetry) -> None:
+        self.vehicle.telemetry = msg
+        self.odometry.on_telemetry(msg)
+
+    def _on_arm_state(self, msg: ArmState) -> None:
+        self.arm.state = msg
+
+    def _on_calibration(self, msg: CameraCalibration) -> None:
+        self.calibration = msg
+
+    def _on_targets(self, msg: Targets) -> None:
+        self.frames.append(msg)
+        self._frame_event.set()
+        self._frame_event = asyncio.Event()
+        t = self.telemetry
+        if t is None:
+            return
+        n, e = self.position_ne()
+        pos = (n, e, t.depth_m or 0.0)
+        now = self.clock.now()
+        for det in msg.detections:
+            if det.position_base_link_m is None or self._picker.ignore(det.position_base_link_m):
+                continue
+            ned = body_to_ned(np.asarray(det.position_base_link_m), pos, t.roll_rad, t.pitch_rad, t.yaw_rad)
+            track = self.tracker.update(det.species, float(ned[0]), float(ned[1]), now,
+                                        det.size_m, det.confidence)
+            if track.hits == self.tracker.min_hits:
+                self.runtime.record.counts.seen += 1
+                self.runtime.event("target_seen", species=track.species, target_id=track.id,
+                                   position_ned_m=(*track.position_ned_m, float(ned[2])),
+                                   detail=f"{track.species} #{track.id} ({det.confidence:.2f})")
+
+    async def next_frame(self, after_ns: int, timeout_s: float = 2.0) -> Targets | None:
+        """The next perception frame stamped after ``after_ns`` (None if none in time)."""
+        deadline = self.clock.now() + timeout_s
+        while True:
+            for msg in self.frames:
+                if msg.stamp_ns > after_ns:
+                    return msg
+            remaining = deadline - self.clock.now()
+            if remaining <= 0:
+                return None
+            waiter = asyncio.ensure_future(self._frame_event.wait())
+            sleeper = asyncio.ensure_future(self.clock.sleep(min(remaining, 0.5)))
+            try:
+                await asyncio.wait({waiter, sleeper}, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                waiter.cancel()
+                sleeper.cancel()
+
+    # -- time ------------------------------------------------------------------------------
+    def now(self) -> float:
+        return self.clock.now()
+
+    async def wait(self, seconds: float) -> None:
+        s = checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
+        await self.runtime.step("wait", lambda: self.clock.sleep(s))
+
+    def timeout(self, seconds: float):
+        """``async with rov.timeout(30):`` — TimeoutError after 30 s of service time."""
+        return self.runtime.timeout(checks.timeout(seconds))
+
+    def note(self, text: str) -> None:
+        """Put a note of the script's in the mission's events (kind ``info``)."""
+        self.runtime.event("info", detail=str(text)[:500])
+
+    # -- high-level steps ------------------------------------------------------------------
+    def patch(self, length_m: float, width_m: float, center: tuple[float, float] = (0.0, 0.0),
+              heading_deg: float = 0.0) -> Area:
+        """A rectangle on the seabed (m), centred on ``center`` (NED; default: the dive start)."""
+        try:
+            return Area(float(length_m), float(width_m), (float(center[0]), float(center[1])),
+                        math.radians(float(heading_deg)))
+        except (TypeError, ValueError) as exc:
+            raise MissionError(f"patch: {exc}") from None
+
+    async def wait_ready(self, timeout_s: float, require_manipulator: bool = True) -> None:
+        """Wait for vehicle telemetry with a live autopilot link (and manipulator state)."""
+        async def ready() -> None:
+            while True:
+                t = self.telemetry
+                if t is not None and t.link == "connected" and (
+                    not require_manipulator or self.arm.state is not None
+                ):
+                    return
+                await self.clock.sleep(0.2)
+
+        try:
+            await self.runtime.with_timeout(ready(), timeout_s, "waiting for the stack")
+        except MissionError:
+            missing = "vehicle telemetry with a connected autopilot" if (
+                self.telemetry is None or self.telemetry.link != "connected") else "manipulator state"
+            raise MissionError(f"the stack is not ready after {timeout_s:g} s: no {missing}") from None
+
+    async def dive(self, to_altitude: float | None = None, to_depth: float | None = None,
+                   timeout_s: float | None = None) -> None:
+        """Arm if needed and go down to a height above the seabed or to a depth; returns
+        once there (holding depth and heading)."""
+        if (to_altitude is None) == (to_depth is None):
+            raise MissionError("dive: give exactly one of to_altitude or to_depth")
+        if to_depth is not None:
+            target = checks.depth(to_depth, self.settings.max_depth_m, "dive depth")
+        else:
+            target = checks.altitude(to_altitude, "dive altitude")
+        limit = timeout_s or self.settings.step_timeout_s
+
+        async def run() -> None:
+            if self.runtime.state == "idle":
+                self.runtime.enter("prepare", "arming")
+            t = self.vehicle.require()
+            if not t.armed:
+                await self.vehicle.arm()
+            await self.vehicle.hold_heading(self.heading_rad, wait=False)
+            if to_depth is not None:
+                self._depth_target = target
+                self.runtime.enter("descend", f"to {target:.1f} m depth")
+                await self.vehicle.hold_depth(target, wait=True, timeout_s=limit)
+            else:
+                self.runtime.enter("descend", f"to {target:.2f} m above the seabed")
+                await self._descend_to_altitude(target, limit)
+
+        await self.runtime.step("dive", run, limit + 30.0)
+
+    async def _descend_to_altitude(self, altitude_m: float, limit_s: float) -> None:
+        # Sink in steps until the rangefinder sees the seabed, then hold the altitude.
+        while self.altitude_m is None:
+            depth = (self.depth_m or 0.0) + 2.0
+            if depth > self.settings.max_depth_m:
+                raise MissionError(f"no seabed seen down to the depth limit {self.settings.max_depth_m:g} m")
+            self._depth_target = depth
+            await self.vehicle.hold_depth(depth, wait=True, tolerance_m=0.3, timeout_s=limit_s)
+        await self.vehicle.hold_altitude(altitude_m, wait=True, tolerance_m=0.08, timeout_s=limit_s)
+        self._depth_target = None
+
+    def search(self, area: Area | None = None, pattern: str = "lawnmower",
+               species: Any = SPECIES, altitude_m: float | None = None,
+               spacing_m: float | None = None) -> AsyncIterator[Target]:
+        """Fly a search pattern over ``area`` (default: 10 x 10 m around the dive start) and
+        yield each new target of the wanted species; a target lost during a pick is yielded
+        again when it is seen again."""
+        return self._searcher.run(area or self.patch(10, 10), checks.pattern(pattern),
+                                  checks.species(species), altitude_m, spacing_m)
+
+    async def pick(self, target: Target, retries: int | None = None) -> bool:
+        """Settle over ``target`` and grasp it, retrying a failed grasp; True if it is in the
+        gripper. False when it was lost (the search will offer it again) or all tries failed."""
+        tries = 1 + int(checks.number(self.settings.retries if retries is None else retries,
+                                      "retries", 0, 10))
+        return await self.runtime.step(f"pick #{target.id}", lambda: self._picker.pick(target, tries),
+                                       self.settings.step_timeout_s)
+
+    async def place(self, where: str = "basket") -> bool:
+        """Put what the gripper holds into the basket."""
+        if where != "basket":
+            raise MissionError(f"place: only 'basket' is known, got {where!r}")
+        return await self.runtime.step("place", self._picker.place, self.settings.step_timeout_s)
+
+    async def collect(self, area: Area | None = None, species: Any = SPECIES,
+                      pattern: str = "lawnmower", max_animals: int = 1000,
+                      altitude_m: float | None = None) -> int:
+        """Search and pick until the area is covered, the basket full or ``max_animals``
+        placed; returns how many were placed."""
+        placed = 0
+        async for target in self.search(area, pattern, species, altitude_m):
+            if await self.pick(target) and await self.place("basket"):
+                placed += 1
+            if self.basket.full or placed >= max_animals:
+                break
+        return placed
+
+    async def surface(self) -> None:
+        """Stow the arm and go up (ArduSub's SURFACE mode); disarm at the surface."""
+        async def run() -> None:
+            self.runtime.enter("surface", "ascending")
+            await self.safe_arm(vent=self.holding is None)
+            await self.ascend()
+
+        await self.runtime.step("surface", run, self.settings.surface_timeout_s + 30.0)
+
+    # -- safety (also used by the service on abort and failsafe) ---------------------------
+    async def safe_arm(self, vent: bool) -> None:
+        """Stop the arm, then vent it (the safe state) or keep holding."""
+        for call in ((self.arm.stop, self.arm.vent) if vent else (self.arm.stop,)):
+            try:
+                await call("mission safety")
+            except MissionError:
+                pass  # a dead manipulator is as safe as it gets; the vehicle still goes up
+
+    async def ascend(self) -> None:
+        await self.vehicle.release(depth=True, heading=True, motion=True)
+        await self.vehicle.set_mode("SURFACE")
+
+        async def up() -> None:
+            while (self.depth_m or 0.0) > SURFACE_DEPTH_M:
+                await self.clock.sleep(0.5)
+
+        await self.runtime.with_timeout(up(), self.settings.surface_timeout_s, "ascent")
+        t = self.telemetry
+        if t is not None and t.armed:
+            await self.vehicle.disarm()
+
+    async def hold_here(self) -> None:
+        """Hold depth (and station with a DVL) where the vehicle is now."""
+        await self.vehicle.release(motion=True)
+        if self.depth_m is not None:
+            await self.vehicle.hold_depth(max(self.depth_m, 0.0), wait=False)
+        if self.vehicle.has_dvl:
+            n, e = self.position_ne()
+            asyncio.ensure_future(self._quiet(self.vehicle.goto(n, e, hold=True)))
+
+    @staticmethod
+    async def _quiet(awaitable: Any) -> None:
+        try:
+            await awaitable
+        except (MissionError, asyncio.CancelledError):
+            pass

@@ -1,0 +1,517 @@
+"""The teleop service: input device -> core -> vehicle/manual and arm commands, the control
+lease, and the surface page. The thin adapter around the pure parts (core, lease, armjog, hud).
+
+Only the lease holder drives: it streams ``vehicle/manual`` at ``manual_rate_hz`` and sends a
+stick change at once. A loop stalled longer than the lease timeout drops the lease (another
+station may have taken it meanwhile), so a frozen-then-thawed station never drives on stale
+input.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import re
+import socket
+import time
+from typing import Any
+
+from services.teleop.armjog import ArmJog
+from services.teleop.core import Neutral, Step, TeleopCore
+from services.teleop.hud import Hud
+from services.teleop.inputs import make_input
+from services.teleop.lease import Change, Lease
+from services.teleop.mapping import load_mapping
+from services.teleop.web.server import FrameHub, PageServer
+from shared.bus import Bus, CommandFailed, CommandTimeout, CommandUnavailable, Reject
+from shared.clock import Clock
+from shared.config import Config
+from shared.messages import CompressedImage, Empty, Health, Log
+from shared.messages.arm import ArmGoto, ArmGripper
+from shared.messages.mission import AbortRequest
+from shared.messages.teleop import LeaseReply, LeaseRequest, LeaseState, TeleopStatus
+from shared.messages.vehicle import (
+    ArmRequest,
+    ManualInput,
+    ReleaseRequest,
+    SetModeRequest,
+)
+from shared.runtime import Health as HealthReport
+from shared.topics import HEALTH, LOG, topic
+
+log = logging.getLogger("seapick.teleop")
+
+MANUAL = topic("vehicle/manual")
+TELEMETRY = topic("vehicle/telemetry")
+STATUSTEXT = topic("vehicle/statustext")
+LEASE = topic("teleop/lease")
+STATUS = topic("teleop/{station}/status")
+LEASE_CMD = topic("teleop/{station}/lease")
+ARM_STATE = topic("manipulator/state")
+IMAGE = topic("camera/{camera}/image")
+SEQUENCER_STATE = topic("sequencer/state")
+# actions any station may send; the others need the lease (they move the vehicle or arm)
+ANYONE = {
+    "mission_pause",
+    "mission_abort",
+    "take_lease",
+    "camera_next",
+    "camera_prev",
+    "gain_up",
+    "gain_down",
+    "toggle_mode",
+}
+
+
+def default_station() -> str:
+    name = re.sub(r"[^A-Za-z0-9_.-]", "-", socket.gethostname())[:64]
+    return name or "station"
+
+
+class Teleop:
+    def __init__(self, config: Config, bus: Bus, clock: Clock, health: HealthReport) -> None:
+        self.config, self.bus, self.clock, self.health = config, bus, clock, health
+        self.station = config.station or default_station()
+        self.mapping = load_mapping(config.mapping_file)
+        self.input = make_input(config)
+        self.core = TeleopCore(
+            self.mapping,
+            gain=config.gain,
+            gain_step=config.gain_step,
+            arm_speed_m_s=config.arm_speed_m_s,
+            recentre_s=config.recentre_s,
+        )
+        self.lease = Lease(self.station, config.lease_timeout_s)
+        self.jog = ArmJog()
+        self.hud = Hud(self.station, list(config.cameras))
+        self.frames = FrameHub()
+        self.camera = config.cameras[0] if config.cameras else ""
+        self.manual = Neutral
+        self.gripper = ""
+        self.last_action = ""
+        self.last_error = ""
+        self.page: PageServer | None = None
+        self._sent_at = -1.0
+        self._arm_sent_at = -1.0
+        self._arm_pending = False
+        self._arm_target_sent: tuple[float, ...] | None = None
+        self._status_key: tuple[Any, ...] = ()
+        self._tasks: set[asyncio.Task[Any]] = set()
+
+    def _spawn(self, coro: Any) -> None:
+        """Run a command without holding up the control loop."""
+        task = asyncio.ensure_future(coro)
+        self._tasks.add(task)
+        task.add_done_callback(self._done)
+
+    def _done(self, task: asyncio.Task[Any]) -> None:
+        self._tasks.discard(task)
+        if not task.cancelled() and task.exception() is not None:
+            log.error("teleop task failed: %r", task.exception())
+
+    # -- outputs ---------------------------------------------------------------------------
+    def _publish_manual(self, axes: tuple[int, int, int, int]) -> None:
+        x, y, z, r = axes
+        self.bus.publish(
+            MANUAL,
+            ManualInput(stamp_ns=self.clock.now_ns(), x=x, y=y, z=z, r=r, source=self.station),
+        )
+        self.manual = axes
+        self._sent_at = time.monotonic()
+        self.health.count("manual.sent")
+
+    def status(self) -> TeleopStatus:
+        target = self.jog.target
+        return TeleopStatus(
+            stamp_ns=self.clock.now_ns(),
+            station=self.station,
+            holds_lease=self.lease.mine,
+            mode=self.core.mode,
+            input=getattr(self.input, "kind", "none"),
+            input_name=self.core.name if self.core.connected else "",
+            input_connected=self.core.connected,
+            recentre_required=self.core.connected and self.core.recentre_required,
+            gain=self.core.gain,
+            camera=self.camera,
+            manual=self.manual if self.lease.mine else Neutral,
+            arm_target_m=None if target is None else tuple(round(float(v), 5) for v in target),
+            arm_target_clamped=self.jog.clamped,
+            gripper=self.gripper,  # type: ignore[arg-type]
+            last_action=self.last_action,
+            last_error=self.last_error,
+            page_url=self.page.url if self.page else "",
+        )
+
+    def _publish_status(self) -> None:
+        msg = self.status()
+        self.hud.on_station(msg, time.monotonic())
+        self.bus.publish(STATUS, msg, station=self.station)
+
+    def _status_changed(self) -> bool:
+        key = (
+            self.lease.mine,
+            self.core.mode,
+            self.core.connected,
+            self.core.recentre_required,
+            self.core.gain,
+            self.camera,
+            self.gripper,
+            self.last_action,
+            self.last_error,
+        )
+        changed = key != self._status_key
+        self._status_key = key
+        return changed
+
+    def note(self, level: str, text: str) -> None:
+        """Tell the operator: the page's alerts and the service log."""
+        self.hud.alert(level, text, self.station, self.clock.now_ns())
+        getattr(log, "warning" if level != "info" else "info")("%s", text)
+
+    # -- the control loop ------------------------------------------------------------------
+    async def control(self) -> None:
+        period = 1.0 / self.config.poll_hz
+        stream = 1.0 / self.config.manual_rate_hz
+        last = time.monotonic()
+        while True:
+            now = time.monotonic()
+            if now - last > self.config.lease_timeout_s and self.lease.mine:
+                self._apply(
+                    self.lease.release(
+                        self.clock.now_ns(), f"{self.station} stalled for {now - last:.1f} s"
+                    )
+                )
+                self._publish_lease()
+            last = now
+            try:
+                pad = self.input.poll(now)
+            except Exception as exc:  # a device error: neutral, keep serving the page
+                self.health.degraded(f"input: {exc}")
+                log.exception("input poll failed")
+                pad = None
+            step = self.core.step(pad, now) if pad is not None else Step()
+            for text in step.events:
+                self.note("warning" if "disconnected" in text else "info", text)
+            for action in step.actions:
+                self.act(action)
+            if self.core.mode == "arm":
+                self._jog(step, now)
+            if self.lease.mine and (step.manual != self.manual or now - self._sent_at >= stream):
+                self._publish_manual(step.manual)
+            if self._status_changed():
+                self._publish_status()
+            await asyncio.sleep(max(0.0, period - (time.monotonic() - now)))
+
+    def _jog(self, step: Step, now: float) -> None:
+        if step.arm_velocity_m_s is not None and self.lease.mine:
+            self.jog.step(step.arm_velocity_m_s, 1.0 / self.config.poll_hz)
+        target = self.jog.target
+        if (
+            target is not None
+            and self.lease.mine
+            and not self._arm_pending
+            and now - self._arm_sent_at >= 1.0 / self.config.arm_send_hz
+            and tuple(target) != self._arm_target_sent
+        ):
+            self._arm_sent_at, self._arm_pending = now, True
+            self._arm_target_sent = tuple(target)
+            goto = ArmGoto(
+                point_m=[float(v) for v in target], speed_m_s=min(0.1, self.config.arm_speed_m_s)
+            )
+            self._spawn(self._command("goto", "manipulator/cmd/goto", goto, quiet=True))
+        if step.gripper is not None and self.lease.mine:
+            self.gripper = "open" if step.gripper == "open" else "closed"
+            self._spawn(
+                self._command(
+                    f"gripper {step.gripper}",
+                    "manipulator/cmd/gripper",
+                    ArmGripper(action=step.gripper),
+                )
+            )
+
+    # -- actions ---------------------------------------------------------------------------
+    def act(self, action: str) -> None:
+        self.last_action = action
+        if action not in ANYONE and not self.lease.mine:
+            self.note(
+                "warning",
+                f"{action}: this station does not hold the lease ({self.lease.holder or 'nobody'} does)",
+            )
+            return
+        v = self.hud.vehicle
+        if action == "toggle_mode" and self.core.mode == "arm":
+            arm = self.hud.arm
+            start = (arm.setpoint_m or arm.tip_estimate_m) if arm is not None else None
+            self.jog.start(start if start and len(start) == 3 else None)
+            self._arm_target_sent = tuple(self.jog.target) if self.jog.target is not None else None
+        elif action in ("camera_next", "camera_prev"):
+            cams = self.hud.cameras
+            if cams:
+                i = cams.index(self.camera) if self.camera in cams else 0
+                self.camera = cams[(i + (1 if action == "camera_next" else -1)) % len(cams)]
+        elif action == "take_lease":
+            self._spawn(self._take_noted())
+        elif action in ("arm", "disarm"):
+            self._spawn(self._command(action, f"vehicle/cmd/{action}", ArmRequest()))
+        elif action == "depth_hold":
+            if v is not None and v.mode == "ALT_HOLD":
+                self._spawn(self._to_manual())
+            else:
+                self._spawn(
+                    self._command(
+                        "depth hold", "vehicle/cmd/set_mode", SetModeRequest(mode="ALT_HOLD")
+                    )
+                )
+        elif action == "manual":
+            self._spawn(self._to_manual())
+        elif action == "mission_pause":
+            m = self.hud.mission
+            if m is not None and m.paused:
+                self._spawn(self._command("mission resume", "sequencer/cmd/resume", Empty()))
+            else:
+                self._spawn(self._command("mission pause", "sequencer/cmd/pause", Empty()))
+        elif action == "mission_abort":
+            req = AbortRequest(reason=f"operator abort from station {self.station}")
+            self._spawn(self._command("mission abort", "sequencer/cmd/abort", req))
+
+    async def _to_manual(self) -> None:
+        await self._command(
+            "release depth",
+            "vehicle/cmd/release",
+            ReleaseRequest(heading=False, motion=False),
+            quiet=True,
+        )
+        await self._command("manual mode", "vehicle/cmd/set_mode", SetModeRequest(mode="MANUAL"))
+
+    async def _command(self, what: str, key: str, request: Any, quiet: bool = False) -> Any:
+        try:
+            reply = await self.bus.arequest(
+                topic(key), request, timeout=self.config.command_timeout_s
+            )
+        except CommandFailed as exc:
+            self.last_error = f"{what}: {exc.reason}"
+            self.note("warning", f"{what} refused: {exc.reason}")
+            return None
+        finally:
+            if key == "manipulator/cmd/goto":
+                self._arm_pending = False
+        self.health.count("commands.ok")
+        if not quiet:
+            detail = getattr(reply, "detail", "")
+            self.note("info", f"{what}: done" + (f" ({detail})" if detail else ""))
+        return reply
+
+    # -- the lease -------------------------------------------------------------------------
+    def _publish_lease(self) -> None:
+        msg = self.lease.message(self.clock.now_ns())
+        self.hud.on_lease(msg)
+        self.bus.publish(LEASE, msg)
+
+    def _apply(self, change: Change | None) -> None:
+        if change is None:
+            return
+        self.hud.on_lease(self.lease.state)
+        self.note("warning", change.text)
+        if change.lost and self.manual != Neutral:
+            with contextlib.suppress(Exception):  # our last word to the vehicle: neutral
+                self.bus.publish(
+                    MANUAL, ManualInput(stamp_ns=self.clock.now_ns(), source=self.station)
+                )
+            self.manual = Neutral
+        self._publish_status()
+
+    def on_lease_state(self, msg: LeaseState) -> None:
+        change = self.lease.on_state(msg, time.monotonic())
+        self._apply(change)
+        if change is None and self.lease.mine and msg.holder != self.station:
+            self._publish_lease()  # someone has an older view: tell them at once
+        self.hud.on_lease(self.lease.state)
+
+    def _reply(self, detail: str) -> LeaseReply:
+        return LeaseReply(
+            stamp_ns=self.clock.now_ns(),
+            holder=self.lease.holder,
+            epoch=self.lease.state.epoch,
+            detail=detail,
+        )
+
+    async def take(self, reason: str = "") -> LeaseReply:
+        """This station takes control: a vacant lease at once, else by asking the holder."""
+        if self.lease.mine:
+            return self._reply("this station already holds the lease")
+        why = reason or f"requested at {self.station}"
+        if not self.lease.vacant(time.monotonic()):
+            holder = self.lease.holder
+            try:
+                reply = await self.bus.arequest(
+                    LEASE_CMD,
+                    LeaseRequest(action="handover", requester=self.station, reason=why),
+                    timeout=2.0,
+                    station=holder,
+                )
+            except (CommandUnavailable, CommandTimeout) as exc:
+                if not self.lease.vacant(time.monotonic()):
+                    raise Reject(
+                        f"the holder {holder} does not answer ({exc.reason}); it is still heard, try again"
+                    ) from None
+            except CommandFailed as exc:
+                raise Reject(f"{holder} refused the hand-over: {exc.reason}") from None
+            else:
+                self._apply(
+                    self.lease.granted(
+                        reply.holder,
+                        reply.epoch,
+                        self.clock.now_ns(),
+                        f"handed over by {holder}",
+                        time.monotonic(),
+                    )
+                )
+                if self.lease.mine:
+                    self._publish_lease()
+                    return self._reply(f"handed over by {holder}")
+                raise Reject(
+                    f"{holder} answered, but the lease is now {reply.holder or 'nobody'}'s"
+                )
+        self._apply(self.lease.acquire(self.clock.now_ns(), why))
+        self._publish_lease()
+        return self._reply("acquired (the lease was vacant)")
+
+    async def _take_noted(self) -> None:
+        try:
+            await self.take()
+        except Reject as exc:
+            self.note("warning", f"take control: {exc.reason}")
+
+    async def on_lease_request(self, req: LeaseRequest) -> LeaseReply:
+        if req.action == "take":
+            return await self.take(req.reason or f"asked by {req.requester}")
+        if not self.lease.mine:
+            raise Reject(
+                f"{self.station} does not hold the lease ({self.lease.holder or 'nobody'} does)"
+            )
+        now_ns = self.clock.now_ns()
+        if req.action == "handover":
+            why = f"taken over by {req.requester}" + (f": {req.reason}" if req.reason else "")
+            self._apply(self.lease.hand_over(req.requester, now_ns, why))
+        else:
+            self._apply(
+                self.lease.release(
+                    now_ns, f"released ({req.reason or 'asked by ' + req.requester})"
+                )
+            )
+        self._publish_lease()
+        return self._reply(self.lease.state.reason)
+
+    async def lease_loop(self) -> None:
+        if self.config.auto_acquire:
+            await asyncio.sleep(self.config.lease_timeout_s)  # listen for a holder first
+            if self.lease.vacant(time.monotonic()):
+                self._apply(
+                    self.lease.acquire(
+                        self.clock.now_ns(), f"{self.station} started and nobody held it"
+                    )
+                )
+        period = 1.0 / self.config.status_hz
+        while True:
+            if self.lease.mine:
+                self._publish_lease()
+            self._publish_status()
+            self.hud.check(time.monotonic(), self.clock.now_ns())
+            self.health.figures["gain"] = self.core.gain
+            await asyncio.sleep(period)
+
+    # -- the page --------------------------------------------------------------------------
+    async def page_take(self, args: dict[str, Any]) -> dict[str, Any]:
+        try:
+            reply = await self.take("from the page")
+        except Reject as exc:
+            raise ValueError(exc.reason) from None
+        return {"detail": reply.detail, "holder": reply.holder}
+
+    async def page_release(self, args: dict[str, Any]) -> dict[str, Any]:
+        if not self.lease.mine:
+            raise ValueError("this station does not hold the lease")
+        self._apply(self.lease.release(self.clock.now_ns(), "released from the page"))
+        self._publish_lease()
+        return {"detail": "released", "holder": ""}
+
+    async def page_camera(self, args: dict[str, Any]) -> dict[str, Any]:
+        name = args.get("name")
+        if name not in self.hud.cameras:
+            raise ValueError(f"no camera {name!r} (have: {', '.join(self.hud.cameras)})")
+        self.camera = name
+        return {"detail": f"camera {name}", "camera": name}
+
+    def snapshot(self) -> dict[str, Any]:
+        self.hud.me = self.status()
+        return self.hud.snapshot(time.monotonic())
+
+    # -- wiring ----------------------------------------------------------------------------
+    def subscribe(self) -> None:
+        bus, hud = self.bus, self.hud
+        bus.subscribe(
+            TELEMETRY, lambda m: hud.on_telemetry(m, time.monotonic(), self.clock.now_ns())
+        )
+        bus.subscribe(ARM_STATE, lambda m: hud.on_arm(m, time.monotonic()), latest=True)
+        bus.subscribe(SEQUENCER_STATE, lambda m: hud.on_mission(m, time.monotonic()))
+        bus.subscribe(STATUSTEXT, hud.on_statustext)
+        bus.subscribe(LEASE, self.on_lease_state)
+        bus.subscribe(STATUS, self._on_station)
+        bus.subscribe(LOG, self._on_log, with_key=True)
+        bus.subscribe(HEALTH, self._on_health)
+        for name in self.config.cameras:
+            bus.subscribe(IMAGE, self._on_image, latest=True, with_key=True, camera=name)
+        bus.serve(LEASE_CMD, self.on_lease_request, station=self.station)
+
+    def _on_station(self, msg: TeleopStatus) -> None:
+        if msg.station != self.station:
+            self.hud.on_station(msg, time.monotonic())
+
+    def _on_log(self, msg: Log, key: str) -> None:
+        source = key.split("/")[2]
+        if source != self.bus.service:
+            self.hud.on_log(msg, source)
+
+    def _on_health(self, msg: Health) -> None:
+        if msg.service != self.bus.service:
+            self.hud.on_health(msg)
+
+    def _on_image(self, msg: CompressedImage, key: str) -> None:
+        camera = key.split("/")[3]
+        self.frames.put(camera, msg.data, msg.format)
+        self.hud.on_frame(camera, msg.sequence, time.monotonic())
+        self.health.count(f"frames.{camera}")
+
+
+async def run(config: Config, bus: Bus, clock: Clock, health: HealthReport) -> None:
+    t = Teleop(config, bus, clock, health)
+    t.subscribe()
+    if config.page:
+        t.page = PageServer(
+            t.snapshot,
+            lambda: t.hud.version,
+            t.frames,
+            {"lease/take": t.page_take, "lease/release": t.page_release, "camera": t.page_camera},
+            config.http_host,
+            config.http_port,
+        )
+        await t.page.start()
+        log.warning("surface page: %s (station %s)", t.page.url, t.station)
+    health.ok()
+    tasks = [asyncio.create_task(t.control()), asyncio.create_task(t.lease_loop())]
+    try:
+        done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
+        for task in done:
+            task.result()
+    finally:
+        for task in (*tasks, *t._tasks):
+            task.cancel()
+        if t.lease.mine:
+            with contextlib.suppress(Exception):  # leaving: neutral, and say the lease is free
+                bus.publish(MANUAL, ManualInput(stamp_ns=clock.now_ns(), source=t.station))
+                t._apply(t.lease.release(clock.now_ns(), f"{t.station} stopped"))
+                t._publish_lease()
+        if t.page is not None:
+            await t.page.close()
+        t.input.close()

@@ -1,0 +1,460 @@
+"""The vehicle service's logic without I/O: what to send the autopilot, when, and why not.
+
+``VehicleCore`` takes received MAVLink messages and the service clock's ``now``; what it wants
+sent accumulates in ``outbox`` (the service writes it to the link after each call). Commands
+return a ``Ticket`` that settles — accepted, rejected with the reason, timed out — when the
+autopilot confirms; ``Refused`` is raised, with nothing sent, when a request cannot be acted on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from services.vehicle import ardusub, mapping
+from services.vehicle.commands import CommandTracker, Outcome, ParamTracker, Ticket
+from services.vehicle.goto import DEFAULT_GAINS, GotoGains
+from services.vehicle.holds import Holds
+from services.vehicle.motion import Axes, GotoMove, Motion, TimedMove
+from services.vehicle.setpoints import DepthHold
+from services.vehicle.state import LinkMonitor, VehicleState, wrap_2pi
+from shared.frames import quaternion_from_matrix, rot_zyx
+from shared.messages import FrameTransform, FrameTransforms, Time
+from shared.messages.foxglove import Quaternion, Vector3
+from shared.messages.vehicle import VehicleTelemetry
+
+STREAM_RETRY_S = 5.0  # ask for the streams again this long after (re)connecting
+
+
+class Refused(Exception):
+    """A request the service will not act on; nothing was sent. ``reason`` says why."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+@dataclass(frozen=True)
+class CoreSettings:
+    target_system: int = 1
+    target_component: int = 1
+    gcs_sysid: int = 255
+    link_timeout_s: float = 3.0
+    command_timeout_s: float = 3.0
+    command_retry_s: float = 1.0
+    manual_control: str = "always"  # always | active | off
+    manual_timeout_s: float = 0.5
+    manual_deadband: int = 50
+    depth_rate_hz: float = 4.0
+    heading_rate_hz: float = 2.0
+    settle_s: float = 1.0
+    max_depth_m: float = 50.0
+    seabed_tau_s: float = 2.0
+    goto_max_distance_m: float = 200.0
+    goto_gains: GotoGains = DEFAULT_GAINS
+    local_position_timeout_s: float = 1.0
+    surface_pressure_pa: float = 101325.0
+    water_density_kg_m3: float = 1025.0
+    streams: tuple[tuple[int, float], ...] = ()  # (msgid, rate Hz) asked on (re)connect
+
+
+class VehicleCore:
+    def __init__(self, settings: CoreSettings) -> None:
+        s = self.settings = settings
+        self.state = VehicleState(
+            s.surface_pressure_pa,
+            s.water_density_kg_m3,
+            s.local_position_timeout_s,
+            s.gcs_sysid,
+            LinkMonitor(s.link_timeout_s),
+        )
+        self.commands = CommandTracker(s.command_retry_s)
+        self.params = ParamTracker(s.command_retry_s)
+        self.holds = Holds(s.depth_rate_hz, s.heading_rate_hz, s.settle_s)
+        self.motion = Motion(s.manual_control, s.manual_timeout_s, s.manual_deadband)
+        self.outbox: list[Any] = []
+        self.notes: list[str] = []  # things the service should log (warnings)
+        self.stream_refusals = 0
+        self._stream_retry_at: float | None = None
+
+    # -- receiving -----------------------------------------------------------------------
+    def receive(self, msg: Any, now: float) -> mapping.Text | None:
+        """Take one MAVLink message; returns a STATUSTEXT to publish."""
+        s = self.settings
+        event = mapping.decode(self.state, msg, now, s.target_system, s.target_component)
+        if isinstance(event, mapping.Heartbeat):
+            if self.state.link.update(now) == "connected":
+                self._request_streams(now)
+            self.commands.on_state(self.state)
+            self.notes += self.holds.check(self.state)
+        elif isinstance(event, mapping.Ack):
+            if (
+                event.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+                and event.command not in self.commands.pending
+            ):
+                self.stream_refusals += event.result != mavlink.MAV_RESULT_ACCEPTED
+            else:
+                self.commands.on_ack(event.command, event.result, now, self.state)
+        elif isinstance(event, mapping.ParamValue):
+            self.params.on_value(event.name, event.value)
+        elif isinstance(event, mapping.Rebooted):
+            self.notes.append(
+                "the autopilot restarted (its uptime went back): asking for its streams again"
+            )
+            self._request_streams(now)
+        elif isinstance(event, mapping.Text):
+            self.commands.on_text(event.text, now)
+            return event
+        return None
+
+    # -- periodic work -------------------------------------------------------------------
+    def heartbeat(self) -> None:
+        self.outbox.append(mapping.gcs_heartbeat())
+
+    def supervise(self, now: float) -> None:
+        """Link state, command resends and timeouts, holds and their waiters (call at ~20 Hz)."""
+        s = self.settings
+        change = self.state.link.update(now)
+        if change == "lost":
+            reason = self.state.link.reason(now)
+            self.notes.append(reason)
+            self.commands.fail_all(reason)
+            self.params.fail_all(reason)
+            self.motion.end(Outcome("rejected", reason))
+            self.holds.end_waiters(None, reason)
+        elif change == "connected":
+            self._request_streams(now)
+        if self._stream_retry_at is not None and now >= self._stream_retry_at:
+            self._stream_retry_at = None
+            self._request_streams(now, retry=False)
+        self._send_due(now)
+        self.commands.expire(now)
+        self.params.expire(now)
+        self.notes += self.holds.check(self.state)
+        self.outbox += self.holds.stream(now, self.state, s.target_system, s.target_component)
+        self.holds.check_waiters(now, self.state)
+
+    def manual_tick(self, now: float) -> None:
+        """The MANUAL_CONTROL to send now (call at the manual rate, 25 Hz)."""
+        axes = self.motion.tick(now, self.state)
+        if axes is not None:
+            self.outbox.append(
+                mapping.manual_control(self.settings.target_system, *axes.as_tuple())
+            )
+        self.notes += self.motion.notes
+        self.motion.notes.clear()
+
+    def on_pilot(self, axes: Axes, now: float, source: str = "") -> None:
+        self.motion.pilot.update(axes, now, source)
+        if self.holds.heading is not None and abs(axes.r) > self.settings.manual_deadband:
+            self.holds.release(False, True, "heading hold released: the pilot is yawing")
+            self.notes.append("heading hold released: the pilot is yawing")
+
+    # -- preconditions -------------------------------------------------------------------
+    def require_link(self, now: float) -> None:
+        self.state.link.update(now)
+        if not self.state.link.connected:
+            raise Refused(self.state.link.reason(now))
+
+    def require_armed(self, what: str) -> None:
+        if not self.state.armed:
+            raise Refused(f"{what} needs the vehicle armed (it is disarmed): arm first")
+
+    def require_mode(self, what: str, modes: frozenset[int]) -> None:
+        if self.state.custom_mode not in modes:
+            names = " or ".join(ardusub.mode_name(m) for m in sorted(modes))
+            raise Refused(
+                f"{what} needs {names} mode (the mode is {self.state.mode or 'unknown'}): "
+                f"set_mode {ardusub.mode_name(min(modes))} first, or ask with switch_mode"
+            )
+
+    def check_depth(self, depth_m: float) -> None:
+        if not math.isfinite(depth_m) or not 0.0 <= depth_m <= self.settings.max_depth_m:
+            raise Refused(
+                f"depth_m must be a number in 0..{self.settings.max_depth_m:g} m, got {depth_m!r}"
+            )
+
+    # -- commands ------------------------------------------------------------------------
+    def arm(self, arm: bool, force: bool, now: float) -> Ticket:
+        self.require_link(now)
+        name = "arm" if arm else "disarm"
+        if self.state.armed == arm:
+            return Ticket.done(name, f"already {'armed' if arm else 'disarmed'}")
+        params = (1.0 if arm else 0.0, ardusub.FORCE_ARM_MAGIC if force else 0.0)
+
+        def accepted() -> None:
+            self.state.armed = arm
+
+        return self._command(
+            name,
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+            params,
+            now,
+            confirm=lambda st: st.armed == arm,
+            on_accept=accepted,
+        )
+
+    def set_mode(self, mode: str, now: float) -> Ticket:
+        try:
+            number = ardusub.mode_number(mode)
+        except ValueError as exc:
+            raise Refused(str(exc)) from None
+        self.require_link(now)
+        name = f"set_mode {ardusub.mode_name(number)}"
+        if self.state.custom_mode == number:
+            return Ticket.done(name, f"already in {ardusub.mode_name(number)}")
+
+        def accepted() -> None:
+            self.state.custom_mode = number
+
+        params = (float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(number))
+        return self._command(
+            name,
+            mavlink.MAV_CMD_DO_SET_MODE,
+            params,
+            now,
+            confirm=lambda st: st.custom_mode == number,
+            on_accept=accepted,
+        )
+
+    def hold_depth(
+        self,
+        depth_m: float,
+        now: float,
+        wait: bool = False,
+        tolerance_m: float = 0.1,
+        timeout_s: float = 30.0,
+    ) -> Ticket:
+        self.check_depth(depth_m)
+        self._hold_preconditions("hold_depth", ardusub.DEPTH_HOLD_MODES, now)
+        self.holds.start_depth(DepthHold(depth_m, self.settings.max_depth_m))
+        return self._hold("depth", f"holding {depth_m:.2f} m", wait, tolerance_m, timeout_s, now)
+
+    def hold_altitude(
+        self,
+        altitude_m: float,
+        now: float,
+        wait: bool = False,
+        tolerance_m: float = 0.1,
+        timeout_s: float = 30.0,
+    ) -> Ticket:
+        if not math.isfinite(altitude_m) or not 0.0 < altitude_m <= self.settings.max_depth_m:
+            raise Refused(
+                f"altitude_m must be a number in 0..{self.settings.max_depth_m:g} m, got {altitude_m!r}"
+            )
+        self._hold_preconditions("hold_altitude", ardusub.DEPTH_HOLD_MODES, now)
+        seabed = self.state.seabed_depth_m(now)
+        if seabed is None:
+            raise Refused(
+                "hold_altitude needs a valid downward rangefinder reading (DISTANCE_SENSOR) "
+                "and a depth: none now (out of range?)"
+            )
+        s = self.settings
+        self.holds.start_depth(
+            DepthHold.at_altitude(altitude_m, seabed, s.max_depth_m, s.seabed_tau_s)
+        )
+        return self._hold(
+            "depth",
+            f"holding {altitude_m:.2f} m above the seabed",
+            wait,
+            tolerance_m,
+            timeout_s,
+            now,
+        )
+
+    def hold_heading(
+        self,
+        heading_rad: float,
+        now: float,
+        wait: bool = False,
+        tolerance_rad: float = 0.05,
+        timeout_s: float = 30.0,
+    ) -> Ticket:
+        if not math.isfinite(heading_rad):
+            raise Refused(f"heading_rad must be a finite number, got {heading_rad!r}")
+        self._hold_preconditions("hold_heading", ardusub.ATTITUDE_TARGET_MODES, now)
+        self.holds.start_heading(heading_rad)
+        detail = f"holding heading {math.degrees(wrap_2pi(heading_rad)):.1f} deg"
+        return self._hold("heading", detail, wait, tolerance_rad, timeout_s, now)
+
+    def release(self, depth: bool, heading: bool, motion: bool) -> str:
+        done = self.holds.release(depth, heading)
+        if motion and self.motion.mover is not None:
+            done.append(self.motion.mover.kind)
+            self.motion.end(Outcome("rejected", f"{self.motion.mover.kind} released"))
+        return "released " + ", ".join(done) if done else "nothing to release"
+
+    def move(self, axes: Axes, duration_s: float, now: float) -> Ticket:
+        if not math.isfinite(duration_s) or duration_s <= 0:
+            raise Refused(f"duration_s must be a positive number, got {duration_s!r}")
+        self._motion_preconditions("move", now)
+        if axes.r and self.holds.heading is not None:
+            raise Refused(
+                "move with r (yaw) while hold_heading is active: ArduSub ignores yaw input "
+                "under an attitude target; release the heading first"
+            )
+        return self.motion.start(
+            TimedMove(axes, now, duration_s), f"move {axes.as_tuple()} for {duration_s:g} s"
+        )
+
+    def goto(
+        self,
+        north_m: float,
+        east_m: float,
+        tolerance_m: float,
+        timeout_s: float,
+        hold: bool,
+        now: float,
+    ) -> Ticket:
+        if not (math.isfinite(north_m) and math.isfinite(east_m)):
+            raise Refused(f"goto needs finite north_m/east_m, got {north_m!r}, {east_m!r}")
+        self._motion_preconditions("goto", now)
+        self.require_mode("goto", ardusub.DEPTH_HOLD_MODES)
+        st = self.state
+        if not st.local_position_valid(now):
+            age = st.local_position_age(now)
+            shown = "never received" if age is None else f"none for {age:.1f} s"
+            raise Refused(f"goto needs the local position (LOCAL_POSITION_NED from a DVL): {shown}")
+        if st.yaw_rad(now) is None:
+            raise Refused("goto needs the heading (ATTITUDE): none for over a second")
+        pos = st.position_ned_m
+        assert pos is not None
+        dist = math.hypot(north_m - pos[0], east_m - pos[1])
+        if dist > self.settings.goto_max_distance_m:
+            raise Refused(
+                f"goto target is {dist:.1f} m away, beyond goto_max_distance_m "
+                f"({self.settings.goto_max_distance_m:g} m)"
+            )
+        mover = GotoMove(
+            north_m, east_m, tolerance_m, now, timeout_s, hold, self.settings.goto_gains
+        )
+        return self.motion.start(mover, f"goto ({north_m:.2f}, {east_m:.2f})")
+
+    def param(self, name: str, value: float | None, now: float) -> Ticket:
+        name = name.strip().upper()
+        if not name or len(name) > 16 or not all(c.isalnum() or c == "_" for c in name):
+            raise Refused(f"bad parameter name {name!r}: up to 16 letters, digits or _")
+        if value is not None and not math.isfinite(value):
+            raise Refused(f"parameter value must be finite, got {value!r}")
+        self.require_link(now)
+        try:
+            ticket = self.params.submit(name, value, now, self.settings.command_timeout_s)
+        except ValueError as exc:
+            raise Refused(str(exc)) from None
+        self._send_due(now)
+        return ticket
+
+    # -- output --------------------------------------------------------------------------
+    def telemetry(self, now: float, stamp_ns: int) -> VehicleTelemetry:
+        depth, heading = self.holds.depth, self.holds.heading
+        mover = self.motion.mover
+        return self.state.telemetry(
+            now,
+            stamp_ns,
+            depth_target_m=depth.depth_m if depth else None,
+            altitude_target_m=depth.altitude_m if depth else None,
+            heading_target_rad=heading.heading_rad if heading else None,
+            motion=self.motion.source
+            if self.motion.source in ("manual", "move", "goto")
+            else "idle",
+            goto_target_ned_m=mover.target if isinstance(mover, GotoMove) else None,
+            manual_sent=self.motion.sent.as_tuple(),
+        )
+
+    def take_outbox(self) -> list[Any]:
+        out, self.outbox = self.outbox, []
+        return out
+
+    def take_notes(self) -> list[str]:
+        out, self.notes = self.notes, []
+        return out
+
+    # -- internals -----------------------------------------------------------------------
+    def _command(
+        self, name: str, command: int, params: tuple[float, ...], now: float, **kw: Any
+    ) -> Ticket:
+        try:
+            ticket = self.commands.submit(
+                name, command, params, now, self.settings.command_timeout_s, **kw
+            )
+        except ValueError as exc:
+            raise Refused(str(exc)) from None
+        self._send_due(now)  # on the wire now, not at the next tick
+        return ticket
+
+    def _send_due(self, now: float) -> None:
+        s = self.settings
+        for cmd, confirmation in self.commands.due(now):
+            self.outbox.append(
+                mapping.command_long(
+                    s.target_system, s.target_component, cmd.command, cmd.params, confirmation
+                )
+            )
+        for p in self.params.due(now):
+            if p.value is None:
+                self.outbox.append(
+                    mapping.param_request_read(s.target_system, s.target_component, p.param)
+                )
+            else:
+                self.outbox.append(
+                    mapping.param_set(s.target_system, s.target_component, p.param, p.value)
+                )
+
+    def _request_streams(self, now: float, retry: bool = True) -> None:
+        s = self.settings
+        for msgid, rate in s.streams:
+            self.outbox.append(
+                mapping.message_interval(s.target_system, s.target_component, msgid, rate)
+            )
+        self._stream_retry_at = now + STREAM_RETRY_S if retry and s.streams else None
+
+    def _hold_preconditions(self, what: str, modes: frozenset[int], now: float) -> None:
+        self.require_link(now)
+        self.require_armed(what)
+        self.require_mode(what, modes)
+
+    def _motion_preconditions(self, what: str, now: float) -> None:
+        if self.settings.manual_control == "off":
+            raise Refused(
+                f"{what} needs MANUAL_CONTROL, which this service does not send (manual_control = off)"
+            )
+        self.require_link(now)
+        self.require_armed(what)
+
+    def _hold(
+        self, kind: str, detail: str, wait: bool, tolerance: float, timeout_s: float, now: float
+    ) -> Ticket:
+        s = self.settings
+        self.outbox += self.holds.stream(
+            now, self.state, s.target_system, s.target_component
+        )  # at once
+        return self.holds.ticket(kind, detail, wait, tolerance, timeout_s, now)
+
+
+def pose_transforms(tm: VehicleTelemetry) -> FrameTransforms | None:
+    """ned -> base_link from the telemetry (local position when valid, else depth only)."""
+    if not tm.attitude_valid:
+        return None
+    if tm.local_position_valid and tm.position_ned_m is not None:
+        x, y, z = tm.position_ned_m
+        if tm.depth_m is not None:
+            z = tm.depth_m
+    elif tm.depth_m is not None:
+        x, y, z = 0.0, 0.0, tm.depth_m
+    else:
+        return None
+    qx, qy, qz, qw = quaternion_from_matrix(rot_zyx(tm.roll_rad, tm.pitch_rad, tm.yaw_rad))
+    return FrameTransforms(
+        transforms=[
+            FrameTransform(
+                timestamp=Time.from_ns(tm.stamp_ns),
+                parent_frame_id="ned",
+                child_frame_id="base_link",
+                translation=Vector3(x, y, z),
+                rotation=Quaternion(qx, qy, qz, qw),
+            )
+        ]
+    )

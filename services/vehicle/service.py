@@ -1,0 +1,395 @@
+"""The vehicle service's adapter: the MAVLink link, the timers and the bus around VehicleCore.
+
+Reading is event-driven (``loop.add_reader`` on the link's descriptor), so COMMAND_ACKs and
+telemetry are handled as they arrive; every rate and timeout follows the service clock (sim
+time in a simulation). A dropped TCP/serial link is reopened with backoff; UDP never closes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from services.vehicle import ardusub, mapping
+from services.vehicle.commands import Outcome, PendingParam, Ticket
+from services.vehicle.core import CoreSettings, Refused, VehicleCore, pose_transforms
+from services.vehicle.goto import GotoGains
+from services.vehicle.link import Codec, Transport, TransportClosed, make_transport, parse_endpoint
+from services.vehicle.motion import NEUTRAL, Axes
+from shared.bus import Bus, CommandTimeout, Reject
+from shared.bus.ratelimit import RateLimitedLog
+from shared.clock import Clock
+from shared.config import Config
+from shared.messages import Accepted, Log, Time
+from shared.messages.vehicle import ManualInput, MavlinkPacket, ParamReply, StatusText
+from shared.runtime import Health
+from shared.topics import LOG, topic
+
+log = logging.getLogger("seapick.vehicle")
+
+TELEMETRY = topic("vehicle/telemetry")
+TF = topic("vehicle/tf")
+STATUSTEXT = topic("vehicle/statustext")
+MAVLINK = topic("vehicle/mavlink")
+MANUAL = topic("vehicle/manual")
+SUPERVISE_HZ = 20.0
+MAX_BACKOFF_S = 10.0
+# MAV_SEVERITY (0 EMERGENCY .. 7 DEBUG) -> foxglove.Log level (1 DEBUG .. 5 FATAL)
+LOG_LEVEL = {0: 5, 1: 5, 2: 4, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
+
+
+def settings_from(config: Config) -> CoreSettings:
+    fast, slow = config.fast_stream_hz, config.slow_stream_hz
+    streams = tuple(
+        (msgid, fast)
+        for msgid in (
+            mavlink.MAVLINK_MSG_ID_ATTITUDE,
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+            mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR,
+        )
+    ) + tuple(
+        (msgid, slow)
+        for msgid in (
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2,
+            mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
+        )
+    )
+    return CoreSettings(
+        target_system=config.target_system,
+        target_component=config.target_component,
+        gcs_sysid=config.gcs_sysid,
+        link_timeout_s=config.link_timeout_s,
+        command_timeout_s=config.command_timeout_s,
+        command_retry_s=config.command_retry_s,
+        manual_control=config.manual_control,
+        manual_timeout_s=config.manual_timeout_s,
+        manual_deadband=config.manual_deadband,
+        depth_rate_hz=config.depth_rate_hz,
+        heading_rate_hz=config.heading_rate_hz,
+        settle_s=config.settle_s,
+        max_depth_m=config.max_depth_m,
+        seabed_tau_s=config.seabed_tau_s,
+        goto_max_distance_m=config.goto_max_distance_m,
+        goto_gains=GotoGains(
+            kp_per_s=config.goto_kp,
+            max_speed_m_s=config.goto_max_speed_m_s,
+            kv_per_m_s=config.goto_kv,
+            ki_per_m=config.goto_ki,
+        ),
+        local_position_timeout_s=config.local_position_timeout_s,
+        surface_pressure_pa=config.surface_pressure_pa,
+        water_density_kg_m3=config.water_density_kg_m3,
+        streams=streams if config.request_streams else (),
+    )
+
+
+class VehicleService:
+    def __init__(self, config: Config, bus: Bus, clock: Clock, health: Health) -> None:
+        self.config, self.bus, self.clock, self.health = config, bus, clock, health
+        try:
+            self.endpoint = parse_endpoint(config.mavlink, config.baud)
+        except ValueError as exc:
+            raise ValueError(f"vehicle: mavlink = {config.mavlink!r}: {exc}") from None
+        self.core = VehicleCore(settings_from(config))
+        self.codec = Codec(config.gcs_sysid, config.gcs_compid)
+        self.transport: Transport = make_transport(self.endpoint)
+        self.loop = asyncio.get_running_loop()
+        self._closed = asyncio.Event()
+        self._reading = False
+        self._ratelog = RateLimitedLog(log)
+        self._link_state = ""
+
+    # -- life cycle ----------------------------------------------------------------------
+    async def run(self) -> None:
+        self._serve()
+        self.bus.subscribe(MANUAL, self._on_manual)
+        self.health.degraded(f"waiting for the autopilot on {self.endpoint}")
+        tasks = [
+            self._maintain_link(),
+            self._every(self.config.heartbeat_hz, self.core.heartbeat),
+            self._every(
+                self.config.manual_rate_hz, lambda: self.core.manual_tick(self.clock.now())
+            ),
+            self._every(SUPERVISE_HZ, self._supervise),
+            self._every(self.config.telemetry_rate_hz, self._publish_telemetry),
+        ]
+        try:
+            await asyncio.gather(*tasks)
+        finally:
+            self._shutdown()
+
+    def _shutdown(self) -> None:
+        with contextlib.suppress(Exception):
+            if self.core.motion.sent != NEUTRAL and self.config.manual_control != "off":
+                self._send(mapping.manual_control(self.config.target_system, *NEUTRAL.as_tuple()))
+        self._stop_reading()
+        with contextlib.suppress(Exception):
+            if hasattr(self.transport, "shutdown"):
+                self.transport.shutdown()  # type: ignore[attr-defined]
+            else:
+                self.transport.close()
+
+    async def _every(self, rate_hz: float, work: Any) -> None:
+        async for _ in self.clock.every(1.0 / rate_hz):
+            try:
+                work()
+            except Exception:  # a bug in one tick must not stop the service
+                self.health.count("errors")
+                log.exception("periodic work failed")
+            self._flush()
+
+    # -- the link ------------------------------------------------------------------------
+    async def _maintain_link(self) -> None:
+        backoff = self.config.reconnect_s
+        while True:
+            try:
+                await asyncio.to_thread(self.transport.open)
+            except Exception as exc:  # refused, no such device, ...: try again later
+                self._ratelog.warning(
+                    "open", f"cannot open the autopilot link {self.endpoint}: {exc}"
+                )
+                self.health.count("link.open_failures")
+                await self.clock.sleep(backoff)
+                backoff = min(backoff * 2, MAX_BACKOFF_S)
+                continue
+            backoff = self.config.reconnect_s
+            self.codec.reset()
+            self.health.count("link.opens")
+            self._closed.clear()
+            self.loop.add_reader(self.transport.fileno(), self._on_readable)
+            self._reading = True
+            await self._closed.wait()
+            self._stop_reading()
+            self.transport.close()
+            await self.clock.sleep(backoff)
+
+    def _stop_reading(self) -> None:
+        if self._reading and self.transport.is_open:
+            with contextlib.suppress(Exception):
+                self.loop.remove_reader(self.transport.fileno())
+        self._reading = False
+
+    def _on_readable(self) -> None:
+        try:
+            data = self.transport.read()
+        except TransportClosed as exc:
+            log.warning("autopilot link closed: %s; reopening", exc)
+            self.health.count("link.closed")
+            self._stop_reading()
+            self._closed.set()
+            return
+        if not data:
+            return
+        now, stamp = self.clock.now(), self.clock.now_ns()
+        bad = self.codec.bad
+        for msg in self.codec.decode(data):
+            if self.config.publish_mavlink:
+                self._publish_packet("rx", msg, bytes(msg.get_msgbuf()), stamp)
+            try:
+                text = self.core.receive(msg, now)
+            except Exception as exc:  # a message we cannot make sense of: count, go on
+                self.health.count("mavlink.errors")
+                self._ratelog.warning(
+                    "decode", f"cannot use {msg.get_type()}: {type(exc).__name__}: {exc}"
+                )
+                continue
+            if text is not None:
+                self._publish_text(text.severity, text.text, stamp)
+        if self.codec.bad != bad:
+            self._ratelog.warning(
+                "bad", f"dropped bad bytes on the autopilot link ({self.codec.bad} so far)"
+            )
+        self._flush()
+
+    def _send(self, msg: Any) -> None:
+        data = self.codec.encode(msg)
+        if self.transport.is_open and self.transport.write(data):
+            self.health.count("mavlink.tx")
+        else:
+            self.health.count("mavlink.tx_dropped")
+        if self.config.publish_mavlink:
+            self._publish_packet("tx", msg, data, self.clock.now_ns())
+
+    def _flush(self) -> None:
+        for msg in self.core.take_outbox():
+            self._send(msg)
+        for note in self.core.take_notes():
+            log.warning(note)
+
+    # -- publishing ----------------------------------------------------------------------
+    def _publish_packet(self, direction: str, msg: Any, data: bytes, stamp: int) -> None:
+        self.bus.publish(
+            MAVLINK,
+            MavlinkPacket(
+                stamp_ns=stamp,
+                direction=direction,
+                data=data,
+                msgid=msg.get_msgId(),
+                name=msg.get_type(),
+                sysid=msg.get_srcSystem(),
+                compid=msg.get_srcComponent(),
+            ),
+        )
+
+    def _publish_text(self, severity: int, text: str, stamp: int) -> None:
+        severity = min(max(severity, 0), 7)
+        self.bus.publish(
+            STATUSTEXT,
+            StatusText(
+                stamp_ns=stamp,
+                severity=severity,
+                severity_name=ardusub.severity_name(severity),
+                text=text,
+            ),
+        )
+        self.bus.publish(
+            LOG,
+            Log(
+                timestamp=Time.from_ns(stamp),
+                level=LOG_LEVEL[severity],
+                message=text,
+                name="autopilot",
+            ),
+            service=self.bus.service,
+        )
+
+    def _publish_telemetry(self) -> None:
+        tm = self.core.telemetry(self.clock.now(), self.clock.now_ns())
+        self.bus.publish(TELEMETRY, tm)
+        tf = pose_transforms(tm)
+        if tf is not None:
+            self.bus.publish(TF, tf)
+        if tm.heartbeat_age_s is not None:
+            self.health.figures["heartbeat_age_s"] = round(tm.heartbeat_age_s, 3)
+
+    def _supervise(self) -> None:
+        now = self.clock.now()
+        self.core.supervise(now)
+        link = self.core.state.link
+        if link.state != self._link_state:
+            self._link_state = link.state
+            if link.connected:
+                self.health.ok()
+                log.info("autopilot link up on %s", self.endpoint)
+            elif link.state == "lost":
+                self.health.degraded(link.reason(now))
+        c = self.health.counters
+        c["mavlink.rx"], c["mavlink.bad"], c["mavlink.unknown"] = (
+            self.codec.received,
+            self.codec.bad,
+            self.codec.unknown,
+        )
+        c["link.losses"], c["autopilot.reboots"] = link.losses, link.reboots
+        c["streams.refused"] = self.core.stream_refusals
+
+    # -- the bus -------------------------------------------------------------------------
+    def _on_manual(self, msg: ManualInput) -> None:
+        self.core.on_pilot(Axes(msg.x, msg.y, msg.z, msg.r), self.clock.now(), msg.source)
+        self._flush()
+
+    def _serve(self) -> None:
+        def handler(name: str, work: Any) -> None:
+            key = f"vehicle/cmd/{name}"
+
+            async def answer(req: Any) -> Any:
+                try:
+                    result = work(req)
+                    if asyncio.iscoroutine(result):
+                        result = await result
+                except Refused as exc:
+                    raise Reject(exc.reason) from None
+                finally:
+                    self._flush()
+                if isinstance(result, Ticket):
+                    return self._reply(key, result, await self._settled(result))
+                return result
+
+            self.bus.serve(topic(key), answer)
+
+        now = self.clock.now
+        core = self.core
+        handler("arm", lambda r: core.arm(True, r.force, now()))
+        handler("disarm", lambda r: core.arm(False, r.force, now()))
+        handler("set_mode", lambda r: core.set_mode(r.mode, now()))
+        handler(
+            "hold_depth",
+            lambda r: self._hold(
+                r,
+                lambda: core.hold_depth(r.depth_m, now(), r.wait, r.tolerance_m, r.timeout_s),
+                check=lambda: core.check_depth(r.depth_m),
+            ),
+        )
+        handler(
+            "hold_altitude",
+            lambda r: self._hold(
+                r,
+                lambda: core.hold_altitude(r.altitude_m, now(), r.wait, r.tolerance_m, r.timeout_s),
+            ),
+        )
+        handler(
+            "hold_heading",
+            lambda r: self._hold(
+                r,
+                lambda: core.hold_heading(
+                    r.heading_rad, now(), r.wait, r.tolerance_rad, r.timeout_s
+                ),
+                modes=ardusub.ATTITUDE_TARGET_MODES,
+            ),
+        )
+        handler(
+            "release",
+            lambda r: Accepted(
+                stamp_ns=self.clock.now_ns(), detail=core.release(r.depth, r.heading, r.motion)
+            ),
+        )
+        handler("move", lambda r: core.move(Axes(r.x, r.y, r.z, r.r), r.duration_s, now()))
+        handler(
+            "goto",
+            lambda r: core.goto(r.north_m, r.east_m, r.tolerance_m, r.timeout_s, r.hold, now()),
+        )
+        handler("param", lambda r: core.param(r.name, r.value, now()))
+
+    async def _hold(
+        self,
+        req: Any,
+        start: Any,
+        check: Any = None,
+        modes: frozenset[int] = ardusub.DEPTH_HOLD_MODES,
+    ) -> Ticket:
+        """A hold request, switching to ALT_HOLD first when asked (``switch_mode``)."""
+        if check is not None:
+            check()  # refuse bad input before switching anything
+        if req.switch_mode and self.core.state.custom_mode not in modes:
+            self.core.require_armed("a hold")
+            ticket = self.core.set_mode("ALT_HOLD", self.clock.now())
+            self._flush()
+            outcome = await self._settled(ticket)
+            if outcome.verdict != "accepted":
+                raise Refused(f"switching to ALT_HOLD first: {outcome.detail}")
+        return start()
+
+    async def _settled(self, ticket: Ticket) -> Outcome:
+        fut: asyncio.Future[Outcome] = self.loop.create_future()
+        ticket.when_done(lambda o: fut.done() or fut.set_result(o))
+        self._flush()
+        return await fut
+
+    def _reply(self, key: str, ticket: Ticket, outcome: Outcome) -> Any:
+        if outcome.verdict == "timeout":
+            raise CommandTimeout(key, outcome.detail)
+        if outcome.verdict == "rejected":
+            raise Reject(outcome.detail)
+        if isinstance(ticket, PendingParam):
+            assert outcome.value is not None
+            return ParamReply(stamp_ns=self.clock.now_ns(), name=ticket.param, value=outcome.value)
+        return Accepted(stamp_ns=self.clock.now_ns(), detail=outcome.detail)
+
+
+async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
+    await VehicleService(config, bus, clock, health).run()

@@ -1,0 +1,126 @@
+"""The sim.camera component: render at ``fps`` (sim time), publish JPEG frames and calibration.
+
+Rendering runs on a worker thread (OpenCV and numpy release the GIL) so the loop keeps serving
+the bus; a frame that is not done when the next is due is simply skipped (clock.every skips
+late ticks), so a slow machine lowers the frame rate, never the simulation's pace.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import cv2
+import msgspec
+
+from shared.messages import ArmTruth, CompressedImage, SimVehicleTruth, Time, WorldState
+from shared.topics import topic
+from sim.camera import DEFAULT_HFOV_DEG
+from sim.camera.geometry import CameraRig
+from sim.camera.inputs import Scene, arm_view, vehicle_pose
+from sim.camera.renderer import Renderer, encode_jpeg
+from sim.world import generate
+
+log = logging.getLogger("seapick.sim.camera")
+
+FRAME = topic("sim/camera/{camera}/frame")
+CALIBRATION = topic("sim/camera/{camera}/calibration")
+VEHICLE = topic("sim/vehicle/truth")
+ARM = topic("sim/arm/truth")
+STATE = topic("sim/world/state")
+
+
+async def run(config, bus, clock, health) -> None:
+    cv2.setNumThreads(1)  # one camera per process, two processes on two cores
+    name = config.name
+    world = generate(dict(config))
+    hfov = math.radians(config.hfov_deg or DEFAULT_HFOV_DEG[name])
+    rig = CameraRig.of(name, config.width, config.height, hfov)
+    loop = asyncio.get_running_loop()
+    pool = ThreadPoolExecutor(1, thread_name_prefix=f"render-{name}")
+    renderer = await loop.run_in_executor(pool, lambda: Renderer(world, rig, noise=config.noise,
+                                                                  snow=config.marine_snow))
+    scene = Scene(world)
+    health.figures.update(animals=len(world.animals), width=rig.width, height=rig.height)
+
+    def guarded(what: str, apply):
+        def handler(msg) -> None:
+            try:
+                apply(msg)
+            except ValueError as exc:
+                health.count(f"bad_{what}")
+                log.warning("ignored %s: %s", what, exc)
+        return handler
+
+    def on_vehicle(msg: SimVehicleTruth) -> None:
+        scene.pose = vehicle_pose(msg)
+        scene.pose_stamp_ns = msg.stamp_ns or clock.now_ns()
+
+    def on_arm(msg: ArmTruth) -> None:
+        view = arm_view(msg)
+        if view is not None:
+            scene.arm = view
+
+    def on_state(msg: WorldState) -> None:
+        scene.on_state(msg)
+
+    bus.subscribe(VEHICLE, guarded("vehicle truth", on_vehicle), latest=True)
+    bus.subscribe(ARM, guarded("arm truth", on_arm), latest=True)
+    bus.subscribe(STATE, guarded("world state", on_state), latest=True)
+
+    async def publish_calibration() -> None:
+        async for _ in clock.every(1.0 / config.calibration_hz):
+            cal = msgspec.structs.replace(rig.calibration, timestamp=Time.from_ns(clock.now_ns()))
+            bus.publish(CALIBRATION, cal, camera=name)
+
+    cal_task = asyncio.create_task(publish_calibration())
+    seq = 0
+    wall_period = 1.0 / config.max_wall_fps if config.max_wall_fps > 0 else 0.0
+    last_wall = 0.0
+    window: list[float] = []
+    try:
+        async for _ in clock.every(1.0 / config.fps):
+            now_wall = time.monotonic()
+            if wall_period and now_wall - last_wall < wall_period:
+                health.count("skipped")
+                continue
+            last_wall = now_wall
+            stamp = clock.now_ns()
+            pose, arm, state = scene.pose, scene.arm, scene.state
+            jpeg, render_ms, encode_ms = await loop.run_in_executor(
+                pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality)
+            bus.publish(FRAME, CompressedImage(timestamp=Time.from_ns(stamp), frame_id=f"camera_{name}",
+                                               data=jpeg, format="jpeg", sequence=seq), camera=name)
+            seq += 1
+            health.count("frames")
+            health.figures.update(render_ms=round(render_ms, 2), encode_ms=round(encode_ms, 2),
+                                  jpeg_kb=round(len(jpeg) / 1024, 1))
+            window = [t for t in window if now_wall - t < 2.0] + [now_wall]
+            if len(window) > 1:
+                health.figures["fps_wall"] = round((len(window) - 1) / max(window[-1] - window[0], 1e-6), 2)
+            _check_inputs(scene, clock, config, health)
+    finally:
+        cal_task.cancel()
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _render_frame(renderer: Renderer, pose, state, arm, seq: int, quality: int) -> tuple[bytes, float, float]:
+    t0 = time.perf_counter()
+    img = renderer.render(pose, state, arm, seq)
+    t1 = time.perf_counter()
+    jpeg = encode_jpeg(img, quality)
+    return jpeg, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
+
+
+def _check_inputs(scene: Scene, clock, config, health) -> None:
+    if not scene.pose_stamp_ns:
+        health.degraded("no sim/vehicle/truth yet: rendering the dive start")
+        return
+    age = (clock.now_ns() - scene.pose_stamp_ns) / 1e9
+    if age > config.pose_timeout_s:
+        health.degraded(f"no sim/vehicle/truth for {age:.1f} s: rendering the last pose")
+    else:
+        health.ok()

@@ -1,0 +1,132 @@
+"""sim.vehicle: the simulated ROV and its ArduSub autopilot, flown over MAVLink like SITL.
+
+Physics (sim/vehicle/physics.py), sensors, the ArduSub behaviour (autopilot.py, pilot.py,
+controllers.py) and its MAVLink side (gcs.py, telemetry.py, streams.py) are pure; runner.py
+wires them to a MAVLink endpoint and a clock; service.py is the component on the bus; cli.py
+runs it alone (``seapick sim vehicle``). See docs/sim-vehicle.md.
+
+The world keys (``depth_m``, ``current_mps``, ``world_seed``, ...) are sim/world's
+WORLD_PARAMS: give every sim component the same values and they share one seabed and current.
+"""
+
+from shared.config import Params, param
+from shared.runtime import Component
+from sim.world.params import WORLD_PARAMS
+
+OWN_PARAMS = (
+    param(
+        "mavlink",
+        str,
+        "udpout:127.0.0.1:14550",
+        help="MAVLink endpoint: tcpin:HOST:PORT (like SITL's tcp 5760), tcp:, udpin:, udpout:",
+    ),
+    param(
+        "physics_rate_hz",
+        float,
+        50.0,
+        unit="Hz",
+        min=20.0,
+        max=400.0,
+        help="fixed physics and autopilot step, in sim time",
+    ),
+    param(
+        "truth_rate_hz",
+        float,
+        20.0,
+        unit="Hz",
+        min=1.0,
+        max=200.0,
+        help="rate of sim/vehicle/truth, in sim time",
+    ),
+    param("seed", int, 0, min=0, max=2**31 - 1, help="seed of the sensor noise"),
+    param(
+        "sensor_noise", bool, True, help="add sensor noise (pressure, compass, DVL, echosounder)"
+    ),
+    param(
+        "start_north_m", float, 0.0, unit="m", min=-1000.0, max=1000.0, help="start position (ned)"
+    ),
+    param(
+        "start_east_m", float, 0.0, unit="m", min=-1000.0, max=1000.0, help="start position (ned)"
+    ),
+    param(
+        "start_depth_m",
+        float,
+        0.15,
+        unit="m",
+        min=0.0,
+        max=100.0,
+        help="start depth of the vehicle's centre (0.15: floating at the surface)",
+    ),
+    param("start_heading_deg", float, 0.0, unit="deg", min=0.0, max=360.0, help="start heading"),
+    param(
+        "buoyancy_n",
+        float,
+        1.0,
+        unit="N",
+        min=-20.0,
+        max=20.0,
+        help="net buoyancy when submerged (positive floats up)",
+    ),
+    param(
+        "water_density_kg_m3",
+        float,
+        1025.0,
+        unit="kg/m3",
+        min=990.0,
+        max=1050.0,
+        help="water density for pressure and buoyancy (1025: sea water)",
+    ),
+    param(
+        "origin_lat_deg", float, 38.87, unit="deg", min=-90.0, max=90.0, help="EKF origin latitude"
+    ),
+    param(
+        "origin_lon_deg",
+        float,
+        121.6,
+        unit="deg",
+        min=-180.0,
+        max=180.0,
+        help="EKF origin longitude",
+    ),
+    param(
+        "origin_delay_s",
+        float,
+        3.0,
+        unit="s",
+        min=-1.0,
+        max=3600.0,
+        help="the EKF origin is set this long after boot (negative: only by SET_GPS_GLOBAL_ORIGIN)",
+    ),
+    param(
+        "ahrs_init_s",
+        float,
+        1.0,
+        unit="s",
+        min=0.0,
+        max=60.0,
+        help="after boot, arming is refused this long (AHRS not healthy yet)",
+    ),
+    param(
+        "pilot_input_failsafe",
+        bool,
+        False,
+        help="run ArduSub's pilot-input failsafe (real hardware does; SITL never does)",
+    ),
+    param(
+        "drop_tcp_on_reboot",
+        bool,
+        True,
+        help="a reboot closes TCP clients and refuses new ones until it is back (as SITL restarting)",
+    ),
+    param(
+        "ardusub", dict, {}, help="ArduSub parameter overrides at boot, e.g. {FS_GCS_ENABLE = 3}"
+    ),
+)
+PARAMS = Params((*OWN_PARAMS, *WORLD_PARAMS.items))
+
+COMPONENT = Component(
+    "sim.vehicle",
+    PARAMS,
+    "sim.vehicle.service:run",
+    "the simulated ROV and its ArduSub autopilot (MAVLink like SITL)",
+)

@@ -1,0 +1,158 @@
+"""``seapick sim vehicle``: run the simulated ROV and its ArduSub alone, with its own clock.
+
+No Zenoh and no launch file: any MAVLink client (MAVProxy, QGroundControl, the vehicle
+service, pymavlink) can fly it, e.g.
+
+    seapick sim vehicle --mavlink tcpin:127.0.0.1:5760 --speed 5 --seabed 10 --current 0.3
+    mavproxy.py --master=tcp:127.0.0.1:5760
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import math
+import signal
+import sys
+import time
+import tomllib
+from typing import Any
+
+from shared.config import ConfigError
+
+STATUS_EVERY_S = 10.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--mavlink",
+        default="tcpin:127.0.0.1:5760",
+        help="MAVLink endpoint (default %(default)s, like ArduSub SITL): tcpin:, tcp:, udpin:, udpout:",
+    )
+    parser.add_argument(
+        "--speed", type=float, default=1.0, help="real-time factor (default %(default)s)"
+    )
+    parser.add_argument("--seabed", type=float, metavar="M", help="seabed depth in m (default 10)")
+    parser.add_argument(
+        "--current", type=float, metavar="M_PER_S", help="mean water current in m/s (default 0.3)"
+    )
+    parser.add_argument(
+        "--current-heading",
+        type=float,
+        metavar="DEG",
+        help="direction the current flows towards, degrees from north",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any sim.vehicle config key, VALUE in TOML (e.g. start_depth_m=2.0)",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an ArduSub parameter at boot (e.g. FS_GCS_ENABLE=3)",
+    )
+    parser.add_argument(
+        "--duration", type=float, metavar="S", help="stop after this many wall seconds"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no status line every 10 s")
+    parser.set_defaults(func=run)
+
+
+def _toml_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: a string
+
+
+def _pairs(items: list[str], what: str) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("seapick sim vehicle", item, f"expected {what}=VALUE")
+        out[key.strip()] = _toml_value(value.strip())
+    return out
+
+
+def config_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    from sim.vehicle import PARAMS
+
+    values: dict[str, Any] = {"mavlink": args.mavlink}
+    for key, value in (
+        ("depth_m", args.seabed),
+        ("current_mps", args.current),
+        ("current_heading_deg", args.current_heading),
+    ):
+        if value is not None:
+            values[key] = value
+    values.update(_pairs(args.set, "KEY"))
+    if args.param:
+        values["ardusub"] = {**values.get("ardusub", {}), **_pairs(args.param, "NAME")}
+    return PARAMS.load(values, "seapick sim vehicle")
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
+        print(
+            f"seapick sim vehicle: --speed must be in (0, 1000], got {args.speed}", file=sys.stderr
+        )
+        return 2
+    try:
+        config = config_from_args(args)
+    except ConfigError as exc:
+        print(f"seapick sim vehicle: {exc}", file=sys.stderr)
+        return 2
+    return asyncio.run(_main(config, args))
+
+
+async def _main(config: dict[str, Any], args: argparse.Namespace) -> int:
+    from sim.vehicle.runner import ScaledClock, SimVehicle
+    from sim.vehicle.transport import EndpointError
+
+    try:
+        vehicle = SimVehicle(config, ScaledClock(args.speed))
+        await vehicle.start()
+    except (EndpointError, ValueError) as exc:
+        print(f"seapick sim vehicle: {exc}", file=sys.stderr)
+        return 2
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    print(
+        f"simulated ArduSub on {vehicle.endpoint} at {args.speed:g}x; seabed {config['depth_m']:g} m, "
+        f"current {config['current_mps']:g} m/s. Ctrl-C stops.",
+        flush=True,
+    )
+    task = asyncio.create_task(vehicle.run())
+    end = time.monotonic() + args.duration if args.duration is not None else math.inf
+    try:
+        while not stop.is_set() and time.monotonic() < end:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), min(STATUS_EVERY_S, end - time.monotonic()))
+            if not args.quiet and not stop.is_set():
+                print(status_line(vehicle), flush=True)
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        await vehicle.close()
+    return 0
+
+
+def status_line(vehicle: Any) -> str:
+    sim = vehicle.sim
+    s, ap = sim.physics.state, sim.autopilot
+    mode = f"{ap.mode_name} {'armed' if ap.armed else 'disarmed'}" if ap else "rebooting"
+    return (
+        f"t={sim.elapsed_s:8.1f} s  {mode:20s} depth {s.down_m:6.2f} m  altitude {sim.altitude_m():6.2f} m  "
+        f"heading {math.degrees(s.yaw_rad) % 360:5.1f} deg  peers {vehicle.link.peer_count}  "
+        f"rtf {vehicle.real_time_factor():.1f}"
+    )

@@ -1,0 +1,169 @@
+"""Rigid-body physics of the paper's 4-DOF ROV (surge, sway, heave, yaw): pure, no I/O.
+
+The vehicle (10 kg, 600 x 500 x 300 mm) has added mass, linear + quadratic damping on its
+velocity through the water, slight positive buoyancy that fades as the hull breaks the
+surface, a yaw moment from the current (Munk moment plus an off-centre centre of pressure), and
+six thrusters in ArduSub's "vectored" frame: four horizontal ones at the corners at 45 degrees
+and two vertical ones. Roll and pitch are passively stable and not modelled.
+
+State is in ``ned`` (position, heading) and ``base_link`` (FRD body velocities). The step is
+semi-implicit Euler with the damping treated implicitly, so it stays stable at any rate the
+config allows.
+
+The step is scalar float arithmetic on purpose: the state has 8 numbers and numpy's per-call
+overhead (~1 us) exceeds the arithmetic, so numpy makes this step ~5x slower (13 us against
+2.5 us per step, measured on a 2-core machine). tests/bench/vehicle.py prints the figure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GRAVITY = 9.80665
+_HALF_SQRT2 = math.sqrt(0.5)
+
+
+@dataclass(frozen=True)
+class Hull:
+    """Physical constants of the vehicle (SI). Defaults: the paper's ROV with T100-class thrusters."""
+
+    mass_kg: float = 10.0
+    length_m: float = 0.6
+    width_m: float = 0.5
+    height_m: float = 0.3
+    added_mass_kg: tuple[float, float, float] = (3.0, 5.0, 8.0)  # surge, sway, heave
+    inertia_z_kg_m2: float = 0.51  # 10 kg box: m (l^2 + w^2) / 12
+    added_inertia_z_kg_m2: float = 0.2
+    # Damping on the velocity relative to the water: F = -(lin + quad |v|) v, per axis.
+    linear_damping: tuple[float, float, float, float] = (5.0, 6.0, 8.0, 1.5)
+    quadratic_damping: tuple[float, float, float, float] = (77.0, 92.0, 154.0, 3.0)
+    buoyancy_n: float = 1.0  # net upward force when fully submerged (slightly positive)
+    cop_offset_m: float = 0.05  # centre of pressure ahead of the centre: sway drag yaws it
+    thrust_forward_n: float = 23.0  # per thruster, full forward command
+    thrust_reverse_n: float = 18.0  # per thruster, full reverse command
+    thruster_time_constant_s: float = 0.05
+    thruster_x_m: float = 0.2  # horizontal thrusters at (+-x, +-y)
+    thruster_y_m: float = 0.15
+    water_density_kg_m3: float = 1025.0
+    friction: float = 0.5  # sliding friction coefficient on the seabed
+
+    @property
+    def max_surge_force_n(self) -> float:
+        return 4 * _HALF_SQRT2 * self.thrust_forward_n
+
+
+# Horizontal thruster i pushes along (c, s) at (x, y): motor order as ArduSub's vectored frame
+# (1 front-right, 2 front-left, 3 rear-right, 4 rear-left, 5-6 vertical).
+_SWAY_SIGN = (-1.0, 1.0, 1.0, -1.0)
+_YAW_SIGN = (-1.0, 1.0, -1.0, 1.0)
+
+
+@dataclass
+class BodyState:
+    """Position and heading in ``ned``, velocities in ``base_link`` (FRD)."""
+
+    north_m: float = 0.0
+    east_m: float = 0.0
+    down_m: float = 0.0
+    yaw_rad: float = 0.0
+    surge_m_s: float = 0.0
+    sway_m_s: float = 0.0
+    heave_m_s: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+
+    def velocity_ned(self) -> tuple[float, float, float]:
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        return (
+            c * self.surge_m_s - s * self.sway_m_s,
+            s * self.surge_m_s + c * self.sway_m_s,
+            self.heave_m_s,
+        )
+
+
+class RovPhysics:
+    """The vehicle in the water. ``step(dt, commands)`` advances it by one fixed step.
+
+    ``commands`` are the six thruster commands in -1..1 (ArduSub's motor outputs); the
+    environment (water current in NED, seabed depth under the vehicle) is set with
+    ``set_environment`` and held until changed.
+    """
+
+    def __init__(self, hull: Hull | None = None, state: BodyState | None = None) -> None:
+        self.hull = h = hull or Hull()
+        self.state = state or BodyState()
+        self.thrust_n = [0.0] * 6  # each thruster's present force (lagging its command)
+        self.current_ned = (0.0, 0.0, 0.0)
+        self.seabed_depth_m = math.inf
+        self.contact = False  # resting on the seabed
+        self._m = (
+            h.mass_kg + h.added_mass_kg[0],
+            h.mass_kg + h.added_mass_kg[1],
+            h.mass_kg + h.added_mass_kg[2],
+            h.inertia_z_kg_m2 + h.added_inertia_z_kg_m2,
+        )
+        self._weight = h.mass_kg * GRAVITY
+        self._arm = _HALF_SQRT2 * (h.thruster_x_m + h.thruster_y_m)
+        self._munk = h.added_mass_kg[1] - h.added_mass_kg[0]
+        self._lag_dt, self._lag = 0.0, 0.0  # thruster lag factor, cached for the step's dt
+
+    def set_environment(
+        self, current_ned: tuple[float, float, float], seabed_depth_m: float
+    ) -> None:
+        self.current_ned = current_ned
+        self.seabed_depth_m = seabed_depth_m
+
+    def submerged_fraction(self) -> float:
+        half = self.hull.height_m / 2
+        return min(max((self.state.down_m + half) / self.hull.height_m, 0.0), 1.0)
+
+    def step(self, dt: float, commands: list[float]) -> None:
+        h, s, f = self.hull, self.state, self.thrust_n
+        if dt != self._lag_dt:
+            self._lag_dt, self._lag = dt, 1.0 - math.exp(-dt / h.thruster_time_constant_s)
+        lag, fwd, rev = self._lag, h.thrust_forward_n, h.thrust_reverse_n
+        for i, u in enumerate(commands):
+            f[i] += (u * (fwd if u >= 0.0 else rev) - f[i]) * lag
+        fx = _HALF_SQRT2 * (f[0] + f[1] + f[2] + f[3])
+        fy = _HALF_SQRT2 * (-f[0] + f[1] + f[2] - f[3])
+        mz = self._arm * (-f[0] + f[1] - f[2] + f[3])
+        # Weight down, buoyancy up; buoyancy fades as the hull leaves the water.
+        submerged = min(max((s.down_m + h.height_m / 2) / h.height_m, 0.0), 1.0)
+        fz = -(f[4] + f[5]) + self._weight - (self._weight + h.buoyancy_n) * submerged
+
+        c, sn = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
+        cn, ce, cd = self.current_ned
+        cu, cv = c * cn + sn * ce, -sn * cn + c * ce  # current in base_link
+        ur, vr, wr = s.surge_m_s - cu, s.sway_m_s - cv, s.heave_m_s - cd
+        m_u, m_v, m_w, m_r = self._m
+        lin, quad = h.linear_damping, h.quadratic_damping
+        # Coriolis of the rigid body + added mass, and the current's yaw moments.
+        fx += m_v * s.sway_m_s * s.yaw_rate_rad_s
+        fy -= m_u * s.surge_m_s * s.yaw_rate_rad_s
+        sway_drag = -(lin[1] + quad[1] * abs(vr)) * vr
+        mz += self._munk * ur * vr + h.cop_offset_m * sway_drag
+
+        ur = (ur + dt * fx / m_u) / (1.0 + dt * (lin[0] + quad[0] * abs(ur)) / m_u)
+        vr = (vr + dt * fy / m_v) / (1.0 + dt * (lin[1] + quad[1] * abs(vr)) / m_v)
+        wr = (wr + dt * fz / m_w) / (1.0 + dt * (lin[2] + quad[2] * abs(wr)) / m_w)
+        r = s.yaw_rate_rad_s
+        r = (r + dt * mz / m_r) / (1.0 + dt * (lin[3] + quad[3] * abs(r)) / m_r)
+        u, v, w = ur + cu, vr + cv, wr + cd
+
+        if self.contact:  # sliding friction on the seabed, from the force pressing it down
+            press = max(fz, 0.0)
+            speed = math.hypot(u, v)
+            if speed > 0.0:
+                keep = max(speed - dt * h.friction * press / h.mass_kg, 0.0) / speed
+                u, v = u * keep, v * keep
+
+        s.surge_m_s, s.sway_m_s, s.heave_m_s, s.yaw_rate_rad_s = u, v, w, r
+        s.north_m += dt * (c * u - sn * v)
+        s.east_m += dt * (sn * u + c * v)
+        s.down_m += dt * w
+        s.yaw_rad = math.remainder(s.yaw_rad + dt * r, math.tau)
+        lowest = self.seabed_depth_m - h.height_m / 2
+        self.contact = s.down_m >= lowest
+        if self.contact:  # the hull rests on the seabed: it cannot go through
+            s.down_m = lowest
+            s.heave_m_s = min(s.heave_m_s, 0.0)

@@ -1,0 +1,155 @@
+"""The running simulated vehicle: a VehicleSim and its MAVLink endpoint on a clock.
+
+``SimVehicle.run()`` advances the simulation to the clock's time in fixed steps (about every
+2 ms of wall time), then sends the telemetry that is due; incoming MAVLink is handled as it
+arrives. The clock is the component's (sim time in a simulation launch) or, standalone, a
+``ScaledClock``. Used by the component (service.py) and by ``seapick sim vehicle`` (cli.py).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections.abc import Mapping
+from typing import Any, Protocol
+
+from sim.clock.publisher import SimTime
+from sim.vehicle.gcs import Channel, Gcs
+from sim.vehicle.params import ParamStore
+from sim.vehicle.physics import Hull
+from sim.vehicle.sensors import SensorSpec
+from sim.vehicle.simulator import SimSettings, VehicleSim, world_environment
+from sim.vehicle.telemetry import Origin
+from sim.vehicle.transport import Endpoint, Link
+from sim.world import generate, world_config
+
+log = logging.getLogger("seapick.sim.vehicle")
+TICK_WALL_S = 0.002
+MAX_CATCH_UP_S = 2.0  # behind by more than this (a stalled process): skip, do not simulate it
+
+
+class TimeSource(Protocol):
+    @property
+    def speed(self) -> float: ...
+
+    def now(self) -> float: ...
+
+    async def sleep(self, seconds: float) -> None: ...
+
+
+class ScaledClock:
+    """Standalone sim time: the wall clock run ``speed`` times faster, from now."""
+
+    def __init__(self, speed: float = 1.0) -> None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed must be a positive number, got {speed!r}")
+        self.speed = speed
+        now_ns = time.time_ns()
+        self._time = SimTime(now_ns, time.monotonic(), speed)
+
+    def now(self) -> float:
+        return self._time.at(time.monotonic()) / 1e9
+
+    def now_ns(self) -> int:
+        return self._time.at(time.monotonic())
+
+    async def sleep(self, seconds: float) -> None:
+        await asyncio.sleep(max(seconds, 0.0) / self.speed)
+
+
+def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:
+    """The simulator and its MAVLink side for a checked ``sim.vehicle`` config section."""
+    params = ParamStore()
+    for name, value in dict(config["ardusub"]).items():
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not params.set(name, float(value))
+        ):
+            raise ValueError(
+                f"ardusub: {name} = {value!r}: unknown ArduSub parameter or not a "
+                f"finite number (known: {', '.join(params.names())})"
+            )
+    world = generate(world_config(config))
+    settings = SimSettings(
+        physics_rate_hz=config["physics_rate_hz"],
+        seed=config["seed"],
+        sensor_noise=config["sensor_noise"],
+        start_ned_m=(config["start_north_m"], config["start_east_m"], config["start_depth_m"]),
+        start_yaw_rad=math.radians(config["start_heading_deg"]),
+        ahrs_init_s=config["ahrs_init_s"],
+        pilot_input_failsafe=config["pilot_input_failsafe"],
+        hull=Hull(
+            buoyancy_n=config["buoyancy_n"], water_density_kg_m3=config["water_density_kg_m3"]
+        ),
+        sensors=SensorSpec(water_density_kg_m3=config["water_density_kg_m3"]),
+    )
+    sim = VehicleSim(t0, settings, world_environment(world), params)
+    origin = Origin(config["origin_lat_deg"], config["origin_lon_deg"], 0.0)
+    return sim, Gcs(sim, origin, config["origin_delay_s"])
+
+
+class SimVehicle:
+    def __init__(self, config: Mapping[str, Any], clock: TimeSource) -> None:
+        self.clock = clock
+        self.endpoint = Endpoint.parse(config["mavlink"])
+        self.sim, self.gcs = build_sim(config, clock.now())
+        self.drop_tcp_on_reboot = bool(config["drop_tcp_on_reboot"])
+        self.link = Link(self.endpoint, self._open, self._data, self._close)
+        self.wall_start = time.monotonic()
+        self.skipped_s = 0.0
+
+    # -- the link's peers --------------------------------------------------------------------
+    def _open(self, name: str, send: Any) -> Channel:
+        log.info("MAVLink peer %s connected", name)
+        return self.gcs.add_channel(name, send)
+
+    def _data(self, ch: Channel, data: bytes) -> None:
+        self.gcs.receive(ch, data)
+
+    def _close(self, ch: Channel) -> None:
+        log.info("MAVLink peer %s gone", ch.name)
+        self.gcs.remove_channel(ch)
+
+    # -- life cycle --------------------------------------------------------------------------
+    async def start(self) -> None:
+        await self.link.start()
+        log.info("simulated ArduSub on %s", self.endpoint)
+
+    async def close(self) -> None:
+        await self.link.close()
+
+    def reboot(self, offline_s: float) -> None:
+        self.sim.reboot(offline_s)
+        self._follow_reboot()
+
+    def _follow_reboot(self) -> None:
+        rebooting = self.sim.autopilot is None
+        if rebooting and self.link.accepting and self.drop_tcp_on_reboot:
+            self.link.accepting = False
+            self.link.drop_clients()
+        elif not rebooting and not self.link.accepting:
+            self.link.accepting = True
+
+    def advance(self) -> None:
+        """Simulate up to the clock's time and send what is due."""
+        now = self.clock.now()
+        behind = now - self.sim.t
+        if behind > MAX_CATCH_UP_S:
+            skip = behind - self.sim.dt
+            self.sim.steps += int(skip / self.sim.dt)
+            self.skipped_s += skip
+        self.sim.step_to(now)
+        self._follow_reboot()
+        self.gcs.tick()
+
+    async def run(self) -> None:
+        while True:
+            await self.clock.sleep(max(self.sim.dt, TICK_WALL_S * self.clock.speed))
+            self.advance()
+
+    def real_time_factor(self) -> float:
+        wall = time.monotonic() - self.wall_start
+        return self.sim.elapsed_s / wall if wall > 0 else 0.0

@@ -1,0 +1,130 @@
+"""Fixtures of the teleop tests: real teleop processes with a simulated gamepad inside SDL, a
+recorder of what they publish, and Debian's Chromium driven by Playwright."""
+
+from __future__ import annotations
+
+import shutil
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from shared.messages.teleop import LeaseState, TeleopStatus
+from shared.messages.vehicle import ManualInput
+from shared.runtime.launchfile import free_port
+from shared.topics import topic
+from tests.foundation.stack import spawn_component, stop, wait_for
+from tests.teleop.vpad_teleop import VPAD, VPadCommand
+
+MANUAL = topic("vehicle/manual")
+LEASE = topic("teleop/lease")
+STATUS = topic("teleop/{station}/status")
+CHROMIUM = "/usr/bin/chromium"
+
+
+class Recorder:
+    """Everything teleop publishes, stamped with the monotonic time it arrived."""
+
+    def __init__(self, bus) -> None:
+        self.bus = bus
+        self.lock = threading.Lock()
+        self.manual: list[tuple[float, ManualInput]] = []
+        self.lease: list[tuple[float, LeaseState]] = []
+        self.status: dict[str, TeleopStatus] = {}
+        bus.subscribe(MANUAL, lambda m: self._add(self.manual, m))
+        bus.subscribe(LEASE, lambda m: self._add(self.lease, m))
+        bus.subscribe(STATUS, lambda m: self.status.__setitem__(m.station, m))
+
+    def _add(self, into: list, msg: Any) -> None:
+        with self.lock:
+            into.append((time.monotonic(), msg))
+
+    def manual_since(self, t: float, source: str | None = None) -> list[tuple[float, ManualInput]]:
+        with self.lock:
+            return [(ts, m) for ts, m in self.manual if ts >= t and (source is None or m.source == source)]
+
+    def wait_manual(self, pred, since: float, timeout: float = 5.0, source: str | None = None, what: str = "manual input"):
+        def check():
+            for ts, m in self.manual_since(since, source):
+                if pred(m):
+                    return ts, m
+            return None
+
+        return wait_for(check, timeout, what=what)
+
+    def holder(self) -> str | None:
+        with self.lock:
+            return self.lease[-1][1].holder if self.lease else None
+
+    def wait_status(self, station: str, pred, timeout: float = 5.0, what: str = "status"):
+        return wait_for(lambda: (s := self.status.get(station)) is not None and pred(s) and s, timeout, what=what)
+
+
+class Station:
+    """One teleop process with its virtual pad."""
+
+    def __init__(self, proc, bus, station: str, port: int) -> None:
+        self.proc, self.bus, self.station, self.port = proc, bus, station, port
+
+    def pad(self, action: str = "set", **kw: Any) -> float:
+        """Drive the virtual pad; returns the monotonic time the request was sent."""
+        t = time.monotonic()
+        self.bus.request(VPAD, VPadCommand(action=action, **kw), timeout=5.0, station=self.station)
+        return t
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/"
+
+
+@pytest.fixture
+def recorder(bus_factory) -> Recorder:
+    return Recorder(bus_factory("recorder"))
+
+
+@pytest.fixture
+def stations(router, child_env, bus_factory) -> Iterator[Any]:
+    """``start(station, **config)`` runs a teleop process with a virtual pad attached."""
+    bus = bus_factory("pad-driver")
+    started: list[Station] = []
+
+    def start(station: str, wait_ready: bool = True, **config: Any) -> Station:
+        port = config.pop("http_port", free_port())
+        cfg = {"station": station, "http_port": port, "lease_timeout_s": 1.0, **config}
+        proc = spawn_component("tests.teleop.vpad_teleop", f"teleop-{station}", router, child_env, cfg)
+        s = Station(proc, bus, station, port)
+        started.append(s)
+        if wait_ready:
+            wait_for(lambda: _answers(bus, station), 20.0, interval=0.1, what=f"teleop {station} up")
+        return s
+
+    yield start
+    for s in started:
+        out = stop(s.proc)
+        if s.proc.returncode not in (0, -9, -15):
+            print(f"--- teleop {s.station} (exit {s.proc.returncode}) ---\n{out}")
+
+
+def _answers(bus, station: str) -> bool:
+    try:
+        bus.request(VPAD, VPadCommand(action="set"), timeout=0.5, station=station)
+        return True
+    except Exception:
+        return False
+
+
+@pytest.fixture(scope="session")
+def chromium() -> Iterator[Any]:
+    """Headless Chromium (Debian's, as CI installs it: apt-get install chromium)."""
+    path = shutil.which("chromium") or CHROMIUM
+    assert shutil.which(path), f"the page test needs Chromium at {CHROMIUM} (apt-get install chromium)"
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=path, headless=True, args=["--no-sandbox"])
+        try:
+            yield browser
+        finally:
+            browser.close()
