@@ -24,6 +24,7 @@ from services.logger.logfile import ChannelInfo, DiveLog, LogMessage
 from services.logger.selection import select
 
 MAVLINK_SCHEMA = "seapick.MavlinkPacket"
+MAVLINK_MAGIC = (b"\xfd", b"\xfe")  # MAVLink 2 and 1 start bytes
 
 
 def _base64_fields(channel: ChannelInfo) -> set[str]:
@@ -120,6 +121,8 @@ def mavlink_frames(messages: Iterable[LogMessage], direction: str = "both",
         try:
             doc = m.json()
             frame = base64.b64decode(doc["data"], validate=True)
+            if "msgid" not in doc or frame[:1] not in MAVLINK_MAGIC:
+                raise ValueError("not a MAVLink frame")
             if direction != "both" and doc.get("direction") != direction:
                 continue
         except (ValueError, KeyError, TypeError, binascii.Error):

@@ -107,7 +107,7 @@ class Recorder:
         self._dropped_write = 0
         self._write_error = ""
         self._retry_at = 0.0
-        self._commands: deque[tuple[str, str, threading.Event, list[Any]]] = deque()
+        self._commands: deque[tuple[int, str, str, threading.Event, list[Any]]] = deque()
         self._stopping = threading.Event()
         self._end_dive = True
         self._thread: threading.Thread | None = None
@@ -132,7 +132,7 @@ class Recorder:
         if action not in ("start", "stop", "split"):
             raise ValueError(f"unknown dive action {action!r} (start, stop, split)")
         done, result = threading.Event(), []
-        self._commands.append((action, note, done, result))
+        self._commands.append((time.time_ns(), action, note, done, result))
         self.queue.wake()
         if not done.wait(timeout_s):
             raise TimeoutError(f"the writer did not handle {action!r} within {timeout_s:g} s")
@@ -235,7 +235,11 @@ class Recorder:
 
     def _run_commands(self) -> None:
         while self._commands:
-            action, note, done, result = self._commands.popleft()
+            asked_ns = self._commands[0][0]
+            oldest = self.queue.oldest_ns()
+            if oldest is not None and oldest <= asked_ns and not self._stopping.is_set():
+                return  # samples that arrived before the request go first (into the dive it stops)
+            _asked, action, note, done, result = self._commands.popleft()
             try:
                 if action == "split":
                     if self._dive is not None:

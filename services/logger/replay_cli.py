@@ -153,6 +153,8 @@ def run(args: argparse.Namespace) -> int:
     except zenoh.ZError as exc:
         return _fail(f"cannot join Zenoh: {exc}")
     publishers = Publishers(session, rules)
+    # A thread that wakes for a due message gets the GIL within 0.2 ms, not Python's default 5 ms.
+    sys.setswitchinterval(2e-4)
     try:
         time.sleep(args.delay)  # let subscribers' declarations reach us
         timeline = Timeline(start, args.rate, args.paused)
@@ -239,9 +241,11 @@ def _ui(args: argparse.Namespace, player: Player, start: int, end: int) -> None:
             return
         from rich.progress import BarColumn, Progress, TextColumn
 
+        from rich.console import Console
+
         with Progress(TextColumn("{task.description}"), BarColumn(),
                       TextColumn("{task.completed:.1f}/{task.total:.1f} s  {task.fields[msgs]} msgs"),
-                      transient=False) as bar:
+                      console=Console(stderr=True), transient=False) as bar:
             task = bar.add_task("replay", total=total, msgs=0)
             while not player.done.wait(0.1):
                 pos, rate, paused = player.state()

@@ -59,6 +59,11 @@ class SampleQueue:
             self._bytes = 0
         return items
 
+    def oldest_ns(self) -> int | None:
+        """The arrival time of the oldest queued sample (None when empty)."""
+        with self._cond:
+            return self._items[0].log_time_ns if self._items else None
+
     def wake(self) -> None:
         with self._cond:
             self._cond.notify()

@@ -17,7 +17,7 @@ PARAMS = Params((
           help="HELLO retry period while handshaking"),
     param("readback_timeout_s", float, 0.3, unit="s", min=0.05, max=5.0,
           help="no READBACK for this long: the link is lost (handshake again)"),
-    param("control_hz", float, 50.0, unit="Hz", min=50.0, max=200.0,
+    param("control_hz", float, 60.0, unit="Hz", min=50.0, max=200.0,
           help="setpoint stream to the driver and Eq. 15 re-compensation rate"),
     param("state_hz", float, 25.0, unit="Hz", min=20.0, max=100.0, help="manipulator/state rate"),
     param("viz_hz", float, 5.0, unit="Hz", min=0.5, max=20.0,
@@ -27,6 +27,9 @@ PARAMS = Params((
     param("depth_margin_m", float, 0.25, unit="m", min=0.0, max=5.0,
           help="water depth kept in reserve when checking commands against the pressure limits "
                "(a 1 m/s ascent or descent over 0.25 s of depth lag)"),
+    param("depth_lead_s", float, 0.08, unit="s", min=0.0, max=0.5,
+          help="predict the depth this far ahead with the vehicle's depth rate (the driver's "
+               "response time), so an ascent does not lag the compensation"),
     param("mount_x_m", float, _MOUNT[0], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
     param("mount_y_m", float, _MOUNT[1], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
     param("mount_z_m", float, _MOUNT[2], unit="m", min=-2.0, max=2.0,
@@ -51,5 +54,9 @@ PARAMS = Params((
     param("backbone_points", int, 8, min=2, max=64, help="backbone points per bending segment"),
 ))  # fmt: skip
 
-COMPONENT = Component("manipulator", PARAMS, "services.manipulator.service:run",
-                      "soft arm: commands -> Eq. 15 compensated pressures -> pneumatic driver")
+COMPONENT = Component(
+    "manipulator",
+    PARAMS,
+    "services.manipulator.service:run",
+    "soft arm: commands -> Eq. 15 compensated pressures -> pneumatic driver",
+)

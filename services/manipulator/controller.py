@@ -1,8 +1,9 @@
 """The manipulator's controller (pure): commands, depth and link in, 10 channel setpoints out.
 
 Every control tick (>= 50 Hz) it advances the motion and compensates every setpoint with the
-paper's Eq. 15 at the arm's own depth (vehicle depth + the mount's offset):
-``gauge = p0 + rho g h``. Safety rules, in order:
+paper's Eq. 15 at the arm's own depth (vehicle depth + the mount's offset, predicted
+``depth_lead_s`` ahead with the vehicle's depth rate): ``gauge = p0 + rho g h``. Safety rules,
+in order:
 
 - driver link not connected: abort, vent (every channel 0) and stay vented until a command;
 - depth older than ``depth_max_age_s`` (or none yet): abort the motion and hold the setpoints
@@ -44,13 +45,15 @@ class Refused(Exception):
 class ControllerConfig:
     arm_channels: tuple[int, int, int, int] = (0, 1, 2, 3)
     gripper_channel: int = 4
-    control_period_s: float = 0.02
+    control_period_s: float = 1.0 / 60.0
     depth_max_age_s: float = 1.0
     mount_depth_offset_m: float = 0.15
     water_density_kg_m3: float = 1025.0
     channel_max_pa: float = 500e3
     differential_max_pa: tuple[float, float, float, float] = (150e3, 150e3, 150e3, 150e3)
     depth_margin_m: float = 0.25
+    depth_lead_s: float = 0.08  # predict the depth this far ahead: the driver's response time
+    max_depth_rate_m_s: float = 3.0  # a reported vertical speed above this is not believed
     default_speed_m_s: float = 0.03
     max_speed_m_s: float = 0.1
     gripper_close_pa: float = 60e3
@@ -60,7 +63,11 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         used = [*self.arm_channels, self.gripper_channel]
-        if len(self.arm_channels) != 4 or len(set(used)) != 5 or not all(0 <= c < N_CHANNELS for c in used):
+        if (
+            len(self.arm_channels) != 4
+            or len(set(used)) != 5
+            or not all(0 <= c < N_CHANNELS for c in used)
+        ):
             raise ValueError(
                 "arm channels must be 4 distinct driver channels 0..9 and the gripper another "
                 f"one; got {list(self.arm_channels)} and {self.gripper_channel}"
@@ -103,12 +110,14 @@ class ArmController:
     gauge_pa: np.ndarray = field(default_factory=lambda: np.zeros(N_CHANNELS))
     vehicle_depth_m: float | None = None
     depth_stamp_s: float | None = None
+    depth_rate_m_s: float = 0.0
     link: str = "disconnected"
     measured_pa: np.ndarray | None = None
     measured_at_s: float = -1.0
     faults: dict[str, str] = field(default_factory=dict)
     events: list[Event] = field(default_factory=list)
     _ids: int = 0
+    _now_s: float = 0.0
     _settle_since_s: float = 0.0
     _gripper_settle_since_s: float | None = None
 
@@ -118,12 +127,22 @@ class ArmController:
         self._rho_g = self.cfg.water_density_kg_m3 * G0
 
     # -- inputs ------------------------------------------------------------------------------
-    def set_depth(self, vehicle_depth_m: float | None, stamp_s: float) -> None:
+    def set_depth(
+        self, vehicle_depth_m: float | None, stamp_s: float, rate_m_s: float | None = None
+    ) -> None:
+        """The vehicle's depth (m, positive down) at ``stamp_s`` and, if known, its rate (m/s,
+        positive descending), which predicts the depth between samples."""
         if vehicle_depth_m is None or not np.isfinite(vehicle_depth_m):
             return
         if self.depth_stamp_s is not None and stamp_s < self.depth_stamp_s:
             return  # older than what we have (out of order): ignore
         self.vehicle_depth_m, self.depth_stamp_s = float(vehicle_depth_m), stamp_s
+        ok = (
+            rate_m_s is not None
+            and np.isfinite(rate_m_s)
+            and abs(rate_m_s) <= self.cfg.max_depth_rate_m_s
+        )
+        self.depth_rate_m_s = float(rate_m_s) if ok else 0.0
 
     def set_link(self, state: str) -> None:
         self.link = state
@@ -135,10 +154,15 @@ class ArmController:
     # -- derived -----------------------------------------------------------------------------
     @property
     def arm_depth_m(self) -> float:
-        """The arm's depth (m, >= 0): the vehicle's plus the mount's offset below it."""
-        if self.vehicle_depth_m is None:
+        """The arm's depth (m, >= 0) now: the vehicle's plus the mount's offset below it,
+        predicted ``depth_lead_s`` ahead with the reported rate (so the valves' lag does not
+        turn a steady ascent into a differential error)."""
+        if self.vehicle_depth_m is None or self.depth_stamp_s is None:
             return 0.0
-        return max(self.vehicle_depth_m + self.cfg.mount_depth_offset_m, 0.0)
+        ahead = min(max(self._now_s - self.depth_stamp_s, 0.0), self.cfg.depth_max_age_s)
+        ahead += self.cfg.depth_lead_s
+        h = self.vehicle_depth_m + self.depth_rate_m_s * ahead + self.cfg.mount_depth_offset_m
+        return max(h, 0.0)
 
     @property
     def head_pa(self) -> float:
@@ -164,6 +188,7 @@ class ArmController:
 
     # -- commands ----------------------------------------------------------------------------
     def _check_allowed(self, now_s: float) -> None:
+        self._now_s = now_s
         reason = self.refusal(now_s)
         if reason:
             raise Refused(reason)
@@ -177,12 +202,23 @@ class ArmController:
     def goto(self, point_m, speed_m_s: float, now_s: float) -> tuple[int, Motion]:
         self._check_allowed(now_s)
         speed = self._speed(speed_m_s)
-        motion = self._plan(lambda: self.planner.line(self.point_m, point_m, speed, self.arm_depth_m))
+        motion = self._plan(
+            lambda: self.planner.line(self.point_m, point_m, speed, self.arm_depth_m)
+        )
         return self._start(motion, now_s), motion
 
-    def trajectory(self, kind: str, points_m, speed_m_s: float, now_s: float, *,
-                   spacing_m: float, center_xy_m=(0.0, 0.0), clockwise: bool = False,
-                   approach_speed_m_s: float = 0.0) -> tuple[int, Motion]:
+    def trajectory(
+        self,
+        kind: str,
+        points_m,
+        speed_m_s: float,
+        now_s: float,
+        *,
+        spacing_m: float,
+        center_xy_m=(0.0, 0.0),
+        clockwise: bool = False,
+        approach_speed_m_s: float = 0.0,
+    ) -> tuple[int, Motion]:
         self._check_allowed(now_s)
         speed = self._speed(speed_m_s)
         approach = self._speed(approach_speed_m_s or speed)
@@ -209,8 +245,10 @@ class ArmController:
         gauge = p0 + self.head_pa
         limit = self.cfg.channel_max_pa - self.cfg.margin_pa
         if gauge > limit:
-            raise Refused(f"gripper needs {gauge / 1e3:.1f} kPa at {self.arm_depth_m:.1f} m depth, "
-                          f"above the {limit / 1e3:.1f} kPa allowed (500 kPa less the depth margin)")
+            raise Refused(
+                f"gripper needs {gauge / 1e3:.1f} kPa at {self.arm_depth_m:.1f} m depth, "
+                f"above the {limit / 1e3:.1f} kPa allowed (500 kPa less the depth margin)"
+            )
         self._ids += 1
         if self.gripper_command_id and self._gripper_settle_since_s is not None:
             self._emit(self.gripper_command_id, False, f"superseded by command {self._ids}")
@@ -281,6 +319,7 @@ class ArmController:
     # -- time --------------------------------------------------------------------------------
     def tick(self, now_s: float) -> np.ndarray:
         """The 10 channel setpoints (gauge, Pa) to send now."""
+        self._now_s = now_s
         if self.link != "connected":
             if self.mode != "vented" or self.gripper_p0 is not None:
                 self.vent(f"driver link {self.link}")
@@ -326,8 +365,12 @@ class ArmController:
     def guard(self, gauge: np.ndarray, head_pa: float) -> np.ndarray:
         """Clip to 0..500 kPa and to the head plus each chamber's differential limit."""
         top = np.full(N_CHANNELS, self.cfg.channel_max_pa)
-        top[self._arm] = np.minimum(top[self._arm], head_pa + np.asarray(self.cfg.differential_max_pa))
-        top[self.cfg.gripper_channel] = min(self.cfg.channel_max_pa, head_pa + self.cfg.gripper_max_pa)
+        top[self._arm] = np.minimum(
+            top[self._arm], head_pa + np.asarray(self.cfg.differential_max_pa)
+        )
+        top[self.cfg.gripper_channel] = min(
+            self.cfg.channel_max_pa, head_pa + self.cfg.gripper_max_pa
+        )
         return np.clip(gauge, 0.0, top)
 
     def _check_settled(self, now_s: float) -> None:
@@ -340,7 +383,9 @@ class ArmController:
                 self._emit(self.command_id, True, "arrived")
             elif now_s - self._settle_since_s > self.cfg.settle_timeout_s:
                 self.mode = "at_target"
-                self.faults["settle"] = f"pressures {err / 1e3:.1f} kPa off their setpoints after {self.cfg.settle_timeout_s:g} s"
+                self.faults["settle"] = (
+                    f"pressures {err / 1e3:.1f} kPa off their setpoints after {self.cfg.settle_timeout_s:g} s"
+                )
                 self._emit(self.command_id, True, f"arrived, not settled: {self.faults['settle']}")
         since = self._gripper_settle_since_s
         if since is not None and m is not None and fresh > since:

@@ -31,14 +31,22 @@ EXPERIMENTS = ("fig8-line", "fig8-arc", "fig6")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", choices=EXPERIMENTS, help="which of the paper's experiments")
-    parser.add_argument("--depth", type=float, default=0.0, metavar="M",
-                        help="vehicle depth in m (the manipulator compensates with Eq. 15)")
+    parser.add_argument(
+        "--depth",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="vehicle depth in m (the manipulator compensates with Eq. 15)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write the figure to this PNG file")
-    parser.add_argument("--speed", type=float, default=3.0,
-                        help="sim clock speed (x real time; default 3)")
+    parser.add_argument(
+        "--speed", type=float, default=3.0, help="sim clock speed (x real time; default 3)"
+    )
     parser.add_argument("--directions", type=int, default=6, help="fig6: number of directions")
-    parser.add_argument("--z", type=float, default=-0.28, metavar="M", help="fig6: target height in m")
+    parser.add_argument(
+        "--z", type=float, default=-0.28, metavar="M", help="fig6: target height in m"
+    )
     parser.add_argument("--port", help="a real driver's serial port (no simulation)")
     parser.add_argument("--baud", type=int, default=115200, help="baud rate with --port")
     parser.add_argument("--log-dir", help="keep the components' logs here")
@@ -93,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from services.manipulator.demo_plot import plot_fig6, plot_fig8
 
-        out["plot"] = str((plot_fig6 if result.experiment == "fig6" else plot_fig8)(result, args.plot))
+        out["plot"] = str(
+            (plot_fig6 if result.experiment == "fig6" else plot_fig8)(result, args.plot)
+        )
     print(json.dumps(out, indent=2) if args.json else _text(out))
     return 0
 
@@ -114,11 +124,15 @@ def _text(out: dict) -> str:
                   for b in out["by_distance"]]  # fmt: skip
         lines.append("  paper: 2.7 .. 13.4 mm over 0 .. 100 mm")
     else:
-        lines.append(f"  {out['path_length_mm']:.0f} mm at {out['speed_mm_s']:.0f} mm/s in "
-                     f"{out['duration_s']:.2f} s (planned {out['planned_duration_s']:.2f} s)")
-    lines.append(f"  points {out['points']}, max error {out['max_error_mm']:.2f} mm, "
-                 f"mean {out['mean_error_mm']:.2f} mm"
-                 + (f" (paper: < {paper} mm)" if paper and out["experiment"] != "fig6" else ""))
+        lines.append(
+            f"  {out['path_length_mm']:.0f} mm at {out['speed_mm_s']:.0f} mm/s in "
+            f"{out['duration_s']:.2f} s (planned {out['planned_duration_s']:.2f} s)"
+        )
+    lines.append(
+        f"  points {out['points']}, max error {out['max_error_mm']:.2f} mm, "
+        f"mean {out['mean_error_mm']:.2f} mm"
+        + (f" (paper: < {paper} mm)" if paper and out["experiment"] != "fig6" else "")
+    )
     if out["plot"]:
         lines.append(f"  plot: {out['plot']}")
     return "\n".join(lines)
@@ -128,8 +142,10 @@ def _fail(args: argparse.Namespace, message: str, logs: str | None = None) -> in
     if getattr(args, "json", False):
         print(json.dumps({"error": message, "logs": logs}))
     else:
-        print(f"seapick arm demo: {message}" + (f" (component logs: {logs})" if logs else ""),
-              file=sys.stderr)
+        print(
+            f"seapick arm demo: {message}" + (f" (component logs: {logs})" if logs else ""),
+            file=sys.stderr,
+        )
     return 1
 
 

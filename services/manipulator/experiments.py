@@ -108,10 +108,15 @@ class Rig:
         return sim_s / self.clock_speed * 1.5 + 10.0
 
     def goto(self, point_m, speed_m_s: float) -> None:
-        here = np.array(self.state.setpoint_m) if self.state and self.state.setpoint_m else np.zeros(3)
+        here = (
+            np.array(self.state.setpoint_m) if self.state and self.state.setpoint_m else np.zeros(3)
+        )
         dist = float(np.linalg.norm(np.asarray(point_m) - here)) + 0.3
-        self.bus.request(GOTO, ArmGoto(point_m=list(map(float, point_m)), speed_m_s=speed_m_s,
-                                       wait=True), timeout=self._timeout(dist / speed_m_s + 3))
+        self.bus.request(
+            GOTO,
+            ArmGoto(point_m=list(map(float, point_m)), speed_m_s=speed_m_s, wait=True),
+            timeout=self._timeout(dist / speed_m_s + 3),
+        )
 
     def trajectory(self, req: ArmTrajectory, duration_s: float) -> None:
         self.bus.request(TRAJECTORY, req, timeout=self._timeout(duration_s + 3))
@@ -196,8 +201,14 @@ def fig8(rig: Rig, kind: str) -> Result:
         "wall_s": round(wall, 2)})  # fmt: skip
 
 
-def fig6(rig: Rig, directions: int = 6, z_m: float = -0.28, step_m: float = 0.01,
-         max_m: float = 0.1, speed_m_s: float = 0.05) -> Result:
+def fig6(
+    rig: Rig,
+    directions: int = 6,
+    z_m: float = -0.28,
+    step_m: float = 0.01,
+    max_m: float = 0.1,
+    speed_m_s: float = 0.05,
+) -> Result:
     """Location error at 0..100 mm from the axis in ``directions`` directions (like Fig. 6)."""
     centre = np.array([0.0, 0.0, z_m])
     dists = np.arange(0.0, max_m + 1e-9, step_m)

@@ -79,8 +79,13 @@ class Motion:
 class Planner:
     """Plans motions for one arm (geometry, calibration) against one set of pressure limits."""
 
-    def __init__(self, geometry: ArmGeometry, calibration: Calibration,
-                 compensation: DepthCompensation, max_points: int = 100_000) -> None:
+    def __init__(
+        self,
+        geometry: ArmGeometry,
+        calibration: Calibration,
+        compensation: DepthCompensation,
+        max_points: int = 100_000,
+    ) -> None:
         self.geometry, self.calibration = geometry, calibration
         self.compensation, self.max_points = compensation, max_points
         g = geometry
@@ -95,8 +100,9 @@ class Planner:
         p0 = self.calibration.lengths_to_pressures(traj.lengths_m)
         return Motion(traj.t_s, traj.points_m, p0)
 
-    def line(self, start_m, end_m, speed_m_s: float, depth_m: float,
-             spacing_m: float = SPACING_M) -> Motion:
+    def line(
+        self, start_m, end_m, speed_m_s: float, depth_m: float, spacing_m: float = SPACING_M
+    ) -> Motion:
         """A straight line start -> end, or the chamber-length path when the line leaves the
         workspace (the end must be reachable)."""
         start, end = _point(start_m, "start"), _point(end_m, "target")
@@ -121,10 +127,19 @@ class Planner:
         self.compensation.compensate(p0, depth_m)  # raises PressureLimitError
         return Motion(t, points, p0)
 
-    def path(self, kind: Literal["line", "arc", "polyline"], waypoints_m, speed_m_s: float,
-             depth_m: float, *, start_m, spacing_m: float = SPACING_M,
-             approach_speed_m_s: float | None = None, center_xy_m=(0.0, 0.0),
-             clockwise: bool = False) -> Motion:
+    def path(
+        self,
+        kind: Literal["line", "arc", "polyline"],
+        waypoints_m,
+        speed_m_s: float,
+        depth_m: float,
+        *,
+        start_m,
+        spacing_m: float = SPACING_M,
+        approach_speed_m_s: float | None = None,
+        center_xy_m=(0.0, 0.0),
+        clockwise: bool = False,
+    ) -> Motion:
         """A line, arc or polyline, preceded by an approach move from ``start_m`` if needed."""
         pts = np.asarray(waypoints_m, float)
         if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):

@@ -28,20 +28,29 @@ from shared.messages.foxglove import (
 )
 
 
-def estimate(ctrl: ArmController, calibration: Calibration, points_per_segment: int = 8
-             ) -> tuple[np.ndarray, np.ndarray] | None:
+def estimate(
+    ctrl: ArmController, calibration: Calibration, points_per_segment: int = 8
+) -> tuple[np.ndarray, np.ndarray] | None:
     """(tip (3,), backbone (M, 3)) of the model from the measured pressures, or None."""
     if ctrl.measured_pa is None:
         return None
     diff = ctrl.measured_pa[np.array(ctrl.cfg.arm_channels)] - ctrl.head_pa
-    top = np.array([calibration.bending.pressure_pa[-1]] * 3 + [calibration.elongation.pressure_pa[-1]])
+    top = np.array(
+        [calibration.bending.pressure_pa[-1]] * 3 + [calibration.elongation.pressure_pa[-1]]
+    )
     lengths = calibration.pressures_to_lengths(np.clip(diff, 0.0, top))
     g = ctrl.planner.geometry
     return forward(lengths, g), backbone(lengths, g, points_per_segment)
 
 
-def arm_state(ctrl: ArmController, session: DriverSession, port: str, now_s: float,
-              stamp_ns: int, est: tuple[np.ndarray, np.ndarray] | None) -> ArmState:
+def arm_state(
+    ctrl: ArmController,
+    session: DriverSession,
+    port: str,
+    now_s: float,
+    stamp_ns: int,
+    est: tuple[np.ndarray, np.ndarray] | None,
+) -> ArmState:
     phase, progress = ctrl.progress_at(now_s)
     age = ctrl.depth_age_s(now_s)
     faults = list(ctrl.faults.values())
@@ -69,8 +78,12 @@ def _sphere(p: np.ndarray, size: float, color: Color) -> SpherePrimitive:
     return SpherePrimitive(pose=pose, size=Vector3(size, size, size), color=color)
 
 
-def scene(ctrl: ArmController, est: tuple[np.ndarray, np.ndarray] | None, stamp_ns: int,
-          lifetime_s: float = 1.0) -> SceneUpdate:
+def scene(
+    ctrl: ArmController,
+    est: tuple[np.ndarray, np.ndarray] | None,
+    stamp_ns: int,
+    lifetime_s: float = 1.0,
+) -> SceneUpdate:
     """The model backbone (black), tip estimate (red) and target (blue) in arm_mount."""
     t = Time.from_ns(stamp_ns)
     lines, spheres = [], []
@@ -88,13 +101,21 @@ def scene(ctrl: ArmController, est: tuple[np.ndarray, np.ndarray] | None, stamp_
     return SceneUpdate(entities=[entity])
 
 
-def transforms(mount_m: tuple[float, float, float], tip_m: np.ndarray | None,
-               stamp_ns: int) -> FrameTransforms:
+def transforms(
+    mount_m: tuple[float, float, float], tip_m: np.ndarray | None, stamp_ns: int
+) -> FrameTransforms:
     """base_link -> arm_mount (the mount; arm = R_x(pi) body) and arm_mount -> gripper."""
     t = Time.from_ns(stamp_ns)
     q = quaternion_from_matrix(R_ARM_FROM_BODY.T)
-    out = [FrameTransform(timestamp=t, parent_frame_id="base_link", child_frame_id="arm_mount",
-                          translation=Vector3(*map(float, mount_m)), rotation=Quaternion(*q))]
+    out = [
+        FrameTransform(
+            timestamp=t,
+            parent_frame_id="base_link",
+            child_frame_id="arm_mount",
+            translation=Vector3(*map(float, mount_m)),
+            rotation=Quaternion(*q),
+        )
+    ]
     if tip_m is not None:
         out.append(FrameTransform(timestamp=t, parent_frame_id="arm_mount", child_frame_id="gripper",
                                   translation=Vector3(*map(float, tip_m)),

@@ -18,8 +18,14 @@ import serial
 
 
 class SerialPort:
-    def __init__(self, path: str, baud: int, loop: asyncio.AbstractEventLoop,
-                 on_data: Callable[[bytes], None], on_lost: Callable[[str], None]) -> None:
+    def __init__(
+        self,
+        path: str,
+        baud: int,
+        loop: asyncio.AbstractEventLoop,
+        on_data: Callable[[bytes], None],
+        on_lost: Callable[[str], None],
+    ) -> None:
         self.path, self.baud, self.loop = path, baud, loop
         self.on_data, self.on_lost = on_data, on_lost
         self._serial: serial.Serial | None = None

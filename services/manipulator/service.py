@@ -58,7 +58,8 @@ def build_controller(config: Config) -> ArmController:
         control_period_s=1.0 / config.control_hz, depth_max_age_s=config.depth_max_age_s,
         mount_depth_offset_m=config.mount_z_m, water_density_kg_m3=config.water_density_kg_m3,
         differential_max_pa=tuple(calibration.differential_limits_pa),
-        depth_margin_m=config.depth_margin_m, default_speed_m_s=config.default_speed_m_s,
+        depth_margin_m=config.depth_margin_m, depth_lead_s=config.depth_lead_s,
+        default_speed_m_s=config.default_speed_m_s,
         max_speed_m_s=config.max_speed_m_s, gripper_close_pa=config.gripper_close_pa,
         gripper_max_pa=config.gripper_max_pa, settle_tolerance_pa=config.settle_tolerance_pa,
         settle_timeout_s=config.settle_timeout_s,
@@ -201,8 +202,12 @@ class Manipulator:
     def on_stop(self, req: ArmStop) -> ArmCommandReply:
         cid = self.ctrl.stop(req.reason)
         self._resolve()
-        return ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion=self.ctrl.mode,
-                               detail="holding" if self.ctrl.mode != "vented" else "vented")
+        return ArmCommandReply(
+            stamp_ns=self.clock.now_ns(),
+            command_id=cid,
+            motion=self.ctrl.mode,
+            detail="holding" if self.ctrl.mode != "vented" else "vented",
+        )
 
     def on_vent(self, req: ArmVent) -> ArmCommandReply:
         cid = self.ctrl.vent(req.reason or "vent command")
@@ -213,12 +218,13 @@ class Manipulator:
         else:
             detail = f"driver link {self.session.state}: its watchdog vents within 500 ms"
         self._resolve()
-        return ArmCommandReply(stamp_ns=self.clock.now_ns(), command_id=cid, motion="vented",
-                               detail=detail)
+        return ArmCommandReply(
+            stamp_ns=self.clock.now_ns(), command_id=cid, motion="vented", detail=detail
+        )
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
         stamp_s = msg.stamp_ns / 1e9 if msg.stamp_ns else self.clock.now()
-        self.ctrl.set_depth(msg.depth_m, stamp_s)
+        self.ctrl.set_depth(msg.depth_m, stamp_s, msg.depth_rate_m_s)
 
     def vent_on_exit(self) -> None:
         with contextlib.suppress(Exception):

@@ -128,7 +128,8 @@ async def _run(args: argparse.Namespace, mission) -> int:
         if not args.json:
             bus.subscribe(EVENT, lambda e: print(f"[{e.state}] {e.kind}: {e.detail}", flush=True))
         try:
-            await host.rov.wait_ready(args.ready_timeout, settings.require_manipulator)
+            await host.rov.wait_ready(args.ready_timeout, settings.require_manipulator,
+                                      settings.require_perception)
         except MissionError as exc:
             print(f"seapick mission run: {exc}", file=sys.stderr)
             return 2

@@ -1,7 +1,13 @@
 """``seapick dive --sim``: the project's main job — a whole simulated dive.
 
-It launches the stack of ``deploy/sim.toml`` (each component its own process, the same launcher
-as ``seapick launch``), runs it, stops it and prints a summary (``--json``: one JSON object).
+Launches the stack of ``deploy/sim.toml`` (every component its own process, the same launcher as
+``seapick launch``) on a private network (free Zenoh and MAVLink ports, its own pty), waits for
+the sequencer's summary, stops the stack and prints the summary (``--json``: one object).
+
+``speed_factor`` is what was achieved: sim time elapsed over wall time elapsed during the
+mission, both read from the ``sim/clock`` messages; ``keeping_up`` says whether the parts kept
+pace (the simulated vehicle's real-time factor and skipped time, the cameras' frame rates in sim
+time, perception's frames).
 """
 
 from __future__ import annotations
@@ -11,55 +17,144 @@ import json
 import sys
 import tempfile
 import time
+import tomllib
+from pathlib import Path
+from typing import Any
 
 from shared.config import ConfigError
 from shared.runtime import launchfile
 from shared.runtime.launcher import Launcher
 
+WORLD_KEYS = {"seed": "world_seed", "current": "current_mps", "depth": "depth_m"}
+MAX_RESTARTS = 3
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sim", action="store_true", help="dive in the simulator (the only kind here yet)")
+    parser.add_argument("--sim", action="store_true", help="dive in the simulator (the only kind here)")
     parser.add_argument("--launch", default="deploy/sim.toml", help="launch file of the stack")
-    parser.add_argument("--speed", type=float, default=10.0, help="sim clock speed (x real time)")
-    parser.add_argument("--duration", type=float, default=20.0, help="wall seconds to run")
+    parser.add_argument("--mission", help="mission file (default: the launch file's, missions/collect.py)")
+    parser.add_argument("--seed", type=int, help="seed of the simulated world")
+    parser.add_argument("--speed", type=float, default=10.0, help="sim clock speed asked (x real time)")
+    parser.add_argument("--current", type=float, help="current 1 m above the seabed (m/s)")
+    parser.add_argument("--depth", type=float, help="seabed depth (m)")
+    parser.add_argument("--timeout", type=float, default=900.0, help="give up after this many wall seconds")
+    parser.add_argument("--log-dir", help="write each component's output to DIR/<name>.log (default: a temp dir)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run)
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"seapick dive: {message}", file=sys.stderr)
+    return code
+
+
+def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
+    """The launch spec with the CLI's overrides and a private network (raises ConfigError)."""
+    path = Path(args.launch)
+    if not path.exists() and (launchfile_repo := Path(__file__).resolve().parents[2] / args.launch).exists():
+        path = launchfile_repo
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(str(path), "-", "no such launch file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(path), "-", f"not valid TOML: {exc}") from None
+    unique = f"{int(time.time() * 1000) % 10**9}-{id(args) % 10**4}"
+    data.setdefault("zenoh", {})["listen"] = ["tcp/127.0.0.1:0"]
+    world = {WORLD_KEYS[k]: getattr(args, k) for k in WORLD_KEYS if getattr(args, k) is not None}
+    mav_port = launchfile.free_port()
+    pty = f"/tmp/seapick-dive-{unique}-pneumatic"
+    for kind in ("sim", "services"):
+        for name, section in data.get(kind, {}).items():
+            if not isinstance(section, dict):
+                continue
+            module = section.get("module", f"{kind}.{section.get('component', name)}")
+            comp = launchfile.find_component(module, str(path), f"{kind}.{name}")
+            keys = comp.params.by_name
+            section.update({k: v for k, v in world.items() if k in keys})
+            if "mavlink" in keys:  # one private UDP port between the autopilot twin and the service
+                section["mavlink"] = (f"udpout:127.0.0.1:{mav_port}" if kind == "sim"
+                                      else f"udpin:127.0.0.1:{mav_port}")
+            if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
+                section["port"] = pty
+            if comp.name == "sequencer":
+                if args.mission:
+                    section["mission"] = args.mission
+                if args.depth is not None and "max_depth_m" in keys:
+                    section["max_depth_m"] = max(section.get("max_depth_m", 40.0), min(args.depth + 2.0, 50.0))
+    return launchfile.parse(data, str(path), {"speed": args.speed, "duration_s": 0.0})
 
 
 def run(args: argparse.Namespace) -> int:
     if not args.sim:
-        print("seapick dive: only --sim is available (a real dive: seapick launch deploy/vehicle.toml)", file=sys.stderr)
-        return 2
+        return _fail("only --sim is available here (a real dive: seapick launch deploy/vehicle.toml "
+                     "and seapick mission run FILE)")
     try:
-        spec = launchfile.load(args.launch, {"speed": args.speed})
+        spec = prepare(args)
     except ConfigError as exc:
-        print(f"seapick dive: {exc}", file=sys.stderr)
-        return 2
-    launcher = Launcher(spec, log_dir=tempfile.mkdtemp(prefix="seapick-dive-"))
+        return _fail(str(exc))
+    mission = next((e.config.mission for e in spec.entries if e.component.name == "sequencer"), None)
+    if mission is None:
+        return _fail(f"{spec.source} has no [services.sequencer] to run a mission")
+    from services.sequencer.loader import check_mission
+
+    issues = check_mission(mission)
+    if issues:
+        for issue in issues:
+            print(issue, file=sys.stderr)
+        return _fail(f"the mission {mission} does not check: {len(issues)} problem(s)")
+    from services.sequencer.watch import DiveWatch
+
+    log_dir = args.log_dir or tempfile.mkdtemp(prefix="seapick-dive-")
+    launcher = Launcher(spec, log_dir=log_dir)
     launcher.open_network()
+    watch = DiveWatch(launcher.session, spec.launch.vehicle, progress=not (args.json or args.quiet))
     started = time.monotonic()
     launcher.start()
+    reason = ""
     try:
-        while time.monotonic() - started < args.duration:
+        while True:
             launcher.poll()
+            if watch.summary is not None:
+                break
+            crashed = [c.entry.instance for c in launcher.children if c.restarts > MAX_RESTARTS]
+            if crashed:
+                reason = f"{', '.join(crashed)} kept failing (see {log_dir})"
+                break
+            if time.monotonic() - started > args.timeout:
+                reason = f"no end of mission after {args.timeout:g} s of wall time"
+                break
             time.sleep(0.1)
     except KeyboardInterrupt:
-        pass
+        reason = "interrupted"
     finally:
+        wall = time.monotonic() - started
+        watch.freeze()
         launcher.stop()
-    elapsed = time.monotonic() - started
-    summary = {
-        "launch": args.launch,
-        "wall_time_s": round(elapsed, 2),
-        "speed_factor": spec.launch.speed,
-        "components": {c.entry.instance: {"restarts": c.restarts, "exit": c.last_exit} for c in launcher.children},
-        "logs": launcher.log_dir,
-    }
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(f"seapick dive: ran {args.launch} for {elapsed:.1f} s at {spec.launch.speed:g}x")
-        for name, c in summary["components"].items():
-            print(f"  {name:20s} restarts {c['restarts']}  exit {c['exit']}")
-        print(f"  component logs: {launcher.log_dir}")
+        watch.close()
+    summary = watch.result(wall, spec.launch.speed, log_dir,
+                           {c.entry.instance: c.restarts for c in launcher.children}, reason)
+    _print(summary, args.json)
+    if summary["outcome"] != "completed":
+        return _fail(f"the mission did not complete: {summary['outcome']}"
+                     f"{': ' + summary['reason'] if summary['reason'] else ''}", 1)
     return 0
+
+
+def _print(summary: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary))
+        return
+    s = summary
+    print(f"seapick dive: {s['outcome']} — {s['mission']}")
+    print(f"  animals      seen {s['seen']}, picked {s['picked']}, placed {s['placed']} "
+          f"({s['attempts']} tried, {s['grasps']} grasps)")
+    print(f"  success      {100 * s['success_rate']:.0f} % placed/tried, "
+          f"{100 * s['grasp_rate']:.0f} % per grasp")
+    print(f"  dive         {s['dive_time_s']:.0f} s, max depth {s['max_depth_m']:.2f} m, "
+          f"distance {s['distance_m']:.1f} m ({s['navigation']})")
+    print(f"  speed        {s['speed_factor']:.1f}x real time achieved ({s['requested_speed']:g}x asked), "
+          f"{s['wall_time_s']:.0f} s wall")
+    print(f"  log          {s['log'] or '(no logger)'}")
+    print(f"  components   {s['component_logs']}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 from typing import Any
 
 from services.sequencer.checks import MissionError
@@ -33,7 +34,8 @@ PAUSE = topic("sequencer/cmd/pause")
 RESUME = topic("sequencer/cmd/resume")
 ABORT = topic("sequencer/cmd/abort")
 LINK_GRACE_S = 5.0  # the autopilot link may drop this long before it is a failsafe
-ARM_GRACE_S = 3.0
+ARM_GRACE_S = 3.0  # a manipulator fault may last this long (the driver re-handshakes)
+WALL_GRACE_S = 2.0  # and at least this long in wall time (process hiccups at high sim speed)
 
 
 class MissionHost:
@@ -193,8 +195,8 @@ class MissionHost:
 
     async def _watch(self) -> None:
         """Failsafes of the vehicle and the manipulator, checked at 5 Hz of service time."""
-        lost_since: float | None = None
-        arm_bad_since: float | None = None
+        link = _Persistent(LINK_GRACE_S)
+        arm = _Persistent(ARM_GRACE_S)
         while True:
             await self.clock.sleep(0.2)
             now = self.clock.now()
@@ -203,19 +205,29 @@ class MissionHost:
                 names = list(t.failsafe) or ["leak"]
                 self.request_stop("failsafe", f"vehicle failsafe: {', '.join(names)}", True)
                 return
-            if t is not None and t.link != "connected":
-                lost_since = lost_since if lost_since is not None else now
-                if now - lost_since > LINK_GRACE_S:
-                    self.request_stop("failsafe", f"autopilot link {t.link}", True)
-                    return
-            else:
-                lost_since = None
+            if link.lasting(t is not None and t.link != "connected", now):
+                self.request_stop("failsafe", f"autopilot link {t.link if t else 'never up'}", True)
+                return
             fault = self.rov.arm.fault
-            if fault and self.settings.require_manipulator:
-                arm_bad_since = arm_bad_since if arm_bad_since is not None else now
-                if now - arm_bad_since > ARM_GRACE_S:
-                    self.request_stop("failsafe", f"manipulator: {fault}",
-                                      self.settings.abort_vehicle == "surface")
-                    return
-            else:
-                arm_bad_since = None
+            if arm.lasting(bool(fault) and self.settings.require_manipulator, now):
+                self.request_stop("failsafe", f"manipulator: {fault}",
+                                  self.settings.abort_vehicle == "surface")
+                return
+
+
+class _Persistent:
+    """A condition that counts once it has lasted ``grace_s`` of service time and
+    WALL_GRACE_S of wall time."""
+
+    def __init__(self, grace_s: float) -> None:
+        self.grace_s = grace_s
+        self.since: tuple[float, float] | None = None
+
+    def lasting(self, bad: bool, now: float) -> bool:
+        if not bad:
+            self.since = None
+            return False
+        wall = time.monotonic()
+        if self.since is None:
+            self.since = (now, wall)
+        return now - self.since[0] > self.grace_s and wall - self.since[1] > WALL_GRACE_S

@@ -257,22 +257,29 @@ class Rov:
         except (TypeError, ValueError) as exc:
             raise MissionError(f"patch: {exc}") from None
 
-    async def wait_ready(self, timeout_s: float, require_manipulator: bool = True) -> None:
-        """Wait for vehicle telemetry with a live autopilot link (and manipulator state)."""
+    def missing(self, manipulator: bool = True, perception: bool = True) -> str:
+        """What the mission still waits for ("" when the stack is ready)."""
+        t = self.telemetry
+        if t is None or t.link != "connected":
+            return "vehicle telemetry with a connected autopilot"
+        if manipulator and (self.arm.state is None or self.arm.state.link != "connected"):
+            return "a manipulator connected to its driver"
+        if perception and not self.frames:
+            return "perception targets"
+        return ""
+
+    async def wait_ready(self, timeout_s: float, require_manipulator: bool = True,
+                         require_perception: bool = False) -> None:
+        """Wait for vehicle telemetry with a live autopilot link (and the manipulator's state,
+        and perception's first frame). ``timeout_s`` is wall time: processes start in it."""
         async def ready() -> None:
-            while True:
-                t = self.telemetry
-                if t is not None and t.link == "connected" and (
-                    not require_manipulator or self.arm.state is not None
-                ):
-                    return
-                await self.clock.sleep(0.2)
+            while self.missing(require_manipulator, require_perception):
+                await asyncio.sleep(0.1)
 
         try:
-            await self.runtime.with_timeout(ready(), timeout_s, "waiting for the stack")
-        except MissionError:
-            missing = "vehicle telemetry with a connected autopilot" if (
-                self.telemetry is None or self.telemetry.link != "connected") else "manipulator state"
+            await asyncio.wait_for(ready(), timeout_s)
+        except TimeoutError:
+            missing = self.missing(require_manipulator, require_perception)
             raise MissionError(f"the stack is not ready after {timeout_s:g} s: no {missing}") from None
 
     async def dive(self, to_altitude: float | None = None, to_depth: float | None = None,

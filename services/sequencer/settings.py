@@ -14,8 +14,9 @@ PARAMS = Params(
               help="the mission file: a Python script (async def mission(rov)) or a TOML plan"),
         param("autostart", bool, True, help="start the mission as soon as the stack is ready"),
         param("ready_timeout_s", float, 60.0, unit="s", min=1.0, max=3600.0,
-              help="wait this long for vehicle telemetry and manipulator state before starting"),
+              help="wall time to wait for the vehicle, manipulator and perception before starting"),
         param("require_manipulator", bool, True, help="do not start without manipulator state"),
+        param("require_perception", bool, True, help="do not start before perception reports"),
         param("max_depth_m", float, 40.0, unit="m", min=0.5, max=50.0,
               help="deepest depth a mission may ask for (checked before and during the dive)"),
         param("search_altitude_m", float, 0.6, unit="m", min=0.2, max=5.0,
@@ -68,6 +69,7 @@ class Settings:
 
     max_depth_m: float = 40.0
     require_manipulator: bool = True
+    require_perception: bool = True
     search_altitude_m: float = 0.6
     pick_altitude_m: float = 0.33
     retries: int = 3

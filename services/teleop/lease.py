@@ -121,6 +121,8 @@ class Lease:
         if epoch < self.state.epoch or (epoch == self.state.epoch and self.state.holder != holder):
             return None
         self.heard_at = now
+        if epoch == self.state.epoch:
+            return None  # the holder's published state got here first: already adopted
         return self._set(
             LeaseState(
                 stamp_ns=stamp_ns,

@@ -363,7 +363,7 @@ class Teleop:
                         reply.holder,
                         reply.epoch,
                         self.clock.now_ns(),
-                        f"handed over by {holder}",
+                        reply.detail or f"handed over by {holder}",
                         time.monotonic(),
                     )
                 )

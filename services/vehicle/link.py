@@ -14,7 +14,6 @@ raised.
 
 from __future__ import annotations
 
-import errno
 import socket
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +22,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 KINDS = ("udpin", "udpout", "tcp", "tcpin", "serial")
 READ_SIZE = 65536
+MAX_PENDING = 65536  # TCP bytes queued for a slow autopilot before frames are dropped
 
 
 class TransportClosed(ConnectionError):
@@ -100,6 +100,10 @@ class Transport:
             finally:
                 self.sock = None
 
+    def shutdown(self) -> None:
+        """Close for good (a tcpin server socket too)."""
+        self.close()
+
     @property
     def is_open(self) -> bool:
         return self.sock is not None
@@ -149,6 +153,7 @@ class TcpTransport(Transport):
         super().__init__(endpoint)
         self.connect_timeout_s = connect_timeout_s
         self._server: socket.socket | None = None
+        self._pending = bytearray()  # bytes the kernel did not take yet (frames stay whole)
 
     def open(self) -> None:
         if self.endpoint.kind == "tcp":
@@ -183,19 +188,29 @@ class TcpTransport(Transport):
         return b"".join(chunks)
 
     def write(self, data: bytes) -> bool:
+        """Queue a whole frame (dropped if the queue is full) and send what the kernel takes."""
         if self.sock is None:
             return False
-        try:
-            self.sock.sendall(data)
-            return True
-        except BlockingIOError:
-            return False  # the kernel buffer is full: drop this frame, the stream goes on
-        except OSError as exc:
-            if exc.errno in (errno.EPIPE, errno.ECONNRESET, errno.ENOTCONN):
-                return False
-            raise
+        self._flush()
+        if len(self._pending) + len(data) > MAX_PENDING:
+            return False  # the autopilot is not reading: drop this frame, the stream goes on
+        self._pending += data
+        self._flush()
+        return True
+
+    def _flush(self) -> None:
+        while self._pending:
+            try:
+                sent = self.sock.send(self._pending)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # reset / broken pipe: the reader will see the close
+                self._pending.clear()
+                return
+            del self._pending[:sent]
 
     def close(self) -> None:
+        self._pending.clear()
         super().close()
 
     def shutdown(self) -> None:

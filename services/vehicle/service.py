@@ -130,10 +130,7 @@ class VehicleService:
                 self._send(mapping.manual_control(self.config.target_system, *NEUTRAL.as_tuple()))
         self._stop_reading()
         with contextlib.suppress(Exception):
-            if hasattr(self.transport, "shutdown"):
-                self.transport.shutdown()  # type: ignore[attr-defined]
-            else:
-                self.transport.close()
+            self.transport.shutdown()
 
     async def _every(self, rate_hz: float, work: Any) -> None:
         async for _ in self.clock.every(1.0 / rate_hz):

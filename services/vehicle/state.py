@@ -14,7 +14,7 @@ FAST_STALE_S = 1.0  # ATTITUDE, GLOBAL_POSITION_INT, DISTANCE_SENSOR: streamed a
 SLOW_STALE_S = 5.0  # SYS_STATUS, SCALED_PRESSURE2
 FAILSAFE_GRACE_S = 2.0  # a failsafe text counts before the next HEARTBEAT says CRITICAL
 LEAK_HOLD_S = 2 * ardusub.LEAK_REPEAT_S + 5.0
-REBOOT_BACKSTEP_MS = 2000  # time_boot_ms going back this much: the autopilot restarted
+REBOOT_BACKSTEP_MS = 500  # time_boot_ms going back more than this: the autopilot restarted
 CRITICAL_STATES = frozenset({5, 6})  # MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY
 
 

@@ -36,7 +36,9 @@ Point3 = Annotated[
 Speed = Annotated[
     float, msgspec.Meta(ge=0.0, le=1.0, description="tip speed in m/s; 0: the service default")
 ]
-Motion = Literal["idle", "moving", "settling", "at_target", "holding", "vented"]
+# vented: every channel 0 kPa; moving: following a motion; settling: the motion's end commanded,
+# pressures not yet there; at_target: arrived and holding; holding: stopped (stop, stale depth)
+Motion = Literal["moving", "settling", "at_target", "holding", "vented"]
 GripperState = Literal["open", "opening", "closing", "closed"]
 LinkState = Literal["disconnected", "handshaking", "connected"]
 
@@ -103,7 +105,7 @@ class ArmCommandReply(Message):
 
     command_id: int = 0
     detail: str = ""
-    motion: Motion = "idle"
+    motion: Motion = "vented"
     points: int = 0  # planned points of a goto/trajectory
     duration_s: float = 0.0  # planned duration of the motion (s, service clock)
 
@@ -353,9 +355,7 @@ class Readback:
 
     def encode(self) -> bytes:
         counts = [min(max(c, 0), 0xFFFF) for c in _counts(self.pressures_pa)]
-        return struct.pack(
-            f"<HHB{len(counts)}H", self.status, self.faults, self.ack_seq, *counts
-        )
+        return struct.pack(f"<HHB{len(counts)}H", self.status, self.faults, self.ack_seq, *counts)
 
     @classmethod
     def decode(cls, payload: bytes) -> Readback:

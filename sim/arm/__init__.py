@@ -8,6 +8,8 @@ from shared.config import Params, param
 from shared.frames import DEFAULT_MOUNTS
 from shared.runtime import Component
 
+_MOUNT = DEFAULT_MOUNTS.arm_mount_m
+
 PARAMS = Params((
     param("rate_hz", float, 50.0, unit="Hz", min=5.0, max=200.0, help="rate of sim/arm/truth"),
     param("channels", list, [0, 1, 2, 3], item_type=int,
@@ -21,12 +23,21 @@ PARAMS = Params((
           help="part of the hysteresis half-width proportional to the pressure"),
     param("gripper_close_pa", float, 50000.0, unit="Pa", min=1000.0, max=300000.0,
           help="differential pressure at which the gripper is fully closed"),
-    param("mount_depth_offset_m", float, DEFAULT_MOUNTS.arm_mount_m[2], unit="m", min=-2.0, max=2.0,
-          help="arm mount below the vehicle's depth reference (base_link z)"),
+    param("depth_source", str, "auto", choices=("auto", "sim", "telemetry"),
+          help="the arm's true depth from sim/vehicle/truth (sim), vehicle/telemetry, or auto: "
+               "the simulated vehicle's truth while it is published, else the telemetry"),
+    param("mount_x_m", float, _MOUNT[0], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
+    param("mount_y_m", float, _MOUNT[1], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
+    param("mount_z_m", float, _MOUNT[2], unit="m", min=-2.0, max=2.0,
+          help="arm mount in base_link (z down, below the vehicle's depth reference)"),
     param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=990.0, max=1050.0,
           help="density of the water around the arm"),
     param("backbone_points", int, 8, min=2, max=64, help="backbone points per bending segment"),
 ))  # fmt: skip
 
-COMPONENT = Component("sim.arm", PARAMS, "sim.arm.service:run",
-                      "the soft arm's true pose from the simulated driver's true pressures")
+COMPONENT = Component(
+    "sim.arm",
+    PARAMS,
+    "sim.arm.service:run",
+    "the soft arm's true pose from the simulated driver's true pressures",
+)

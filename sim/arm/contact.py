@@ -37,8 +37,13 @@ class GraspOutcome:
     reason: str  # why it failed (the weakest factor), "" on success
 
 
-def grasp_factors(position_error_m: float, animal_size_m: float, stiffness: float,
-                  current_m_s: float = 0.0, closure: float = 1.0) -> dict[str, float]:
+def grasp_factors(
+    position_error_m: float,
+    animal_size_m: float,
+    stiffness: float,
+    current_m_s: float = 0.0,
+    closure: float = 1.0,
+) -> dict[str, float]:
     """Each factor of the success probability, 0..1 (see the module docstring)."""
     values = (position_error_m, animal_size_m, stiffness, current_m_s, closure)
     if not all(math.isfinite(v) for v in values):
@@ -64,16 +69,26 @@ def grasp_factors(position_error_m: float, animal_size_m: float, stiffness: floa
     }
 
 
-def grasp_probability(position_error_m: float, animal_size_m: float, stiffness: float,
-                      current_m_s: float = 0.0, closure: float = 1.0) -> float:
+def grasp_probability(
+    position_error_m: float,
+    animal_size_m: float,
+    stiffness: float,
+    current_m_s: float = 0.0,
+    closure: float = 1.0,
+) -> float:
     """Probability that a grasp made this way holds."""
     f = grasp_factors(position_error_m, animal_size_m, stiffness, current_m_s, closure)
     return BASE_SUCCESS * math.prod(f.values())
 
 
-def grasp(position_error_m: float, animal_size_m: float, stiffness: float,
-          current_m_s: float = 0.0, closure: float = 1.0,
-          rng: np.random.Generator | None = None) -> GraspOutcome:
+def grasp(
+    position_error_m: float,
+    animal_size_m: float,
+    stiffness: float,
+    current_m_s: float = 0.0,
+    closure: float = 1.0,
+    rng: np.random.Generator | None = None,
+) -> GraspOutcome:
     """Draw one grasp outcome (``rng`` seeds it; default: a fresh generator)."""
     f = grasp_factors(position_error_m, animal_size_m, stiffness, current_m_s, closure)
     p = BASE_SUCCESS * math.prod(f.values())

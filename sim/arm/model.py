@@ -43,7 +43,9 @@ class TrueArm:
 
     def __post_init__(self) -> None:
         if len(self.gain_error) != 4:
-            raise ValueError(f"gain_error needs 4 values (bending 1-3, elongation), got {len(self.gain_error)}")
+            raise ValueError(
+                f"gain_error needs 4 values (bending 1-3, elongation), got {len(self.gain_error)}"
+            )
         if self.hysteresis_pa < 0 or not 0 <= self.hysteresis_fraction < 1:
             raise ValueError("hysteresis_pa must be >= 0 and hysteresis_fraction in [0, 1)")
         self._gain = 1.0 + np.asarray(self.gain_error, float)

@@ -1,8 +1,10 @@
 """sim.arm's adapter: true channel pressures (sim/pneumatic/truth) and the vehicle's depth in,
 the arm's true pose (sim/arm/truth) out.
 
-The arm's depth is the vehicle's reported depth plus the mount's offset below it; until a
-depth arrives the arm is taken to be at the surface.
+The arm's true depth is the simulated vehicle's (sim/vehicle/truth, with its attitude turning
+the mount's offset) while that is published; without a simulated vehicle (a lab bench, the
+demo, tests) it is the reported depth (vehicle/telemetry) plus the mount's z. Until a depth
+arrives the arm is taken to be at the surface.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from shared.bus import Bus
 from shared.clock import Clock
 from shared.config import Config
 from shared.kinematics import default_calibration
-from shared.messages import ArmTruth, PneumaticTruth, VehicleTelemetry
+from shared.frames import rot_zyx
+from shared.messages import ArmTruth, PneumaticTruth, SimVehicleTruth, VehicleTelemetry
 from shared.runtime import Health
 from shared.topics import topic
 from sim.arm.model import TrueArm, gripper_closure
@@ -21,6 +24,33 @@ from sim.arm.model import TrueArm, gripper_closure
 PNEUMATIC = topic("sim/pneumatic/truth")
 TRUTH = topic("sim/arm/truth")
 TELEMETRY = topic("vehicle/telemetry")
+VEHICLE_TRUTH = topic("sim/vehicle/truth")
+TRUTH_FRESH_S = 1.0  # sim/vehicle/truth older than this: fall back to the telemetry (auto)
+
+
+class ArmDepth:
+    """The arm mount's true depth (m, >= 0) from whichever source is configured and alive."""
+
+    def __init__(self, source: str, mount_m: tuple[float, float, float]) -> None:
+        self.source, self.mount = source, np.asarray(mount_m, float)
+        self.truth: tuple[float, float] | None = None  # (depth, time received)
+        self.telemetry: float | None = None
+
+    def on_truth(self, msg: SimVehicleTruth, now_s: float) -> None:
+        drop = (rot_zyx(msg.roll_rad, msg.pitch_rad, msg.yaw_rad) @ self.mount)[2]
+        self.truth = (msg.depth_m + float(drop), now_s)
+
+    def on_telemetry(self, msg: VehicleTelemetry) -> None:
+        if msg.depth_m is not None:
+            self.telemetry = msg.depth_m + float(self.mount[2])
+
+    def depth_m(self, now_s: float) -> float:
+        fresh = self.truth is not None and now_s - self.truth[1] <= TRUTH_FRESH_S
+        if self.source == "sim" or (self.source == "auto" and fresh):
+            value = self.truth[0] if self.truth is not None else 0.0
+        else:
+            value = self.telemetry if self.telemetry is not None else 0.0
+        return max(value, 0.0)
 
 
 def check_channels(channels: list[int], gripper: int) -> None:
@@ -39,21 +69,19 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
                   hysteresis_fraction=config.hysteresis_fraction,
                   water_density_kg_m3=config.water_density_kg_m3)  # fmt: skip
     index = np.array([*config.channels, config.gripper_channel])
-    latest: dict[str, object] = {"pressures": np.zeros(10), "depth": 0.0}
+    latest = {"pressures": np.zeros(10)}
+    depths = ArmDepth(config.depth_source, (config.mount_x_m, config.mount_y_m, config.mount_z_m))
 
     def on_pressures(msg: PneumaticTruth) -> None:
         if len(msg.pressures_pa) == 10:
             latest["pressures"] = np.asarray(msg.pressures_pa, float)
 
-    def on_telemetry(msg: VehicleTelemetry) -> None:
-        if msg.depth_m is not None:
-            latest["depth"] = max(msg.depth_m + config.mount_depth_offset_m, 0.0)
-
     bus.subscribe(PNEUMATIC, on_pressures, latest=True)
-    bus.subscribe(TELEMETRY, on_telemetry, latest=True)
+    bus.subscribe(TELEMETRY, depths.on_telemetry, latest=True)
+    bus.subscribe(VEHICLE_TRUTH, lambda m: depths.on_truth(m, clock.now()), latest=True)
     health.ok()
     async for _ in clock.every(1.0 / config.rate_hz):
-        depth = float(latest["depth"])
+        depth = depths.depth_m(clock.now())
         diff = arm.differential_pa(latest["pressures"][index], depth)
         lengths = arm.lengths(diff[:4])
         closure = gripper_closure(float(diff[4]), config.gripper_close_pa)

@@ -190,5 +190,5 @@ def pose_framing(rig: CameraRig, north_m: float, east_m: float, seabed_depth_m: 
     ahead = mount[:2] + axis[:2] * height / axis[2]  # where the axis meets the seabed, body x/y
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     dn, de = c * ahead[0] - s * ahead[1], s * ahead[0] + c * ahead[1]
-    return VehiclePose(north_m=north_m - dn, east_m=east_m - de, depth_m=depth, yaw_rad=yaw_rad,
-                       seabed_depth_m=seabed_depth_m)
+    return VehiclePose(north_m=float(north_m - dn), east_m=float(east_m - de), depth_m=float(depth),
+                       yaw_rad=float(yaw_rad), seabed_depth_m=float(seabed_depth_m))

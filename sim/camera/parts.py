@@ -175,6 +175,13 @@ class BasketLayer:
             self.colour = on_black[y0:y1, x0:x1].copy()
             inv = np.clip(255 - cover[y0:y1, x0:x1], 0, 255).astype(np.uint8)
             self.inverse_alpha = cv2.cvtColor(inv, cv2.COLOR_GRAY2BGR)
+            # what it holds shows only within its outline
+            front = corners[corners[:, 2] > NEAR_M]
+            hull = cv2.convexHull(_px(rig, front).astype(np.int32) >> SHIFT) if len(front) >= 3 else None
+            inside = np.zeros((rig.height, rig.width), np.uint8)
+            if hull is not None:
+                cv2.fillConvexPoly(inside, hull, 1)
+            self.inside = inside[y0:y1, x0:x1].astype(bool)
 
     def draw(self, img: np.ndarray, contents: list[Sprite], lighting: Lighting | None = None) -> None:
         """What the basket holds (on its floor), then the basket over it; ``lighting`` is
@@ -182,13 +189,16 @@ class BasketLayer:
         if self.roi is None:
             return
         lighting = lighting or self.lighting
-        floor = self.floor
-        for i, sprite in enumerate(contents):
-            f = (i + 0.5) / len(contents)
-            centre = floor[0] + (floor[1] - floor[0]) * f + (floor[3] - floor[0]) * 0.5
-            billboard(img, self.rig, lighting, sprite, centre - np.array([0.0, 0.0, 0.01]))
         x0, y0, x1, y1 = self.roi
         roi = img[y0:y1, x0:x1]
+        if contents:
+            drawn = img.copy()
+            floor = self.floor
+            for i, sprite in enumerate(contents):
+                f = (i + 0.5) / len(contents)
+                centre = floor[0] + (floor[1] - floor[0]) * f + (floor[3] - floor[0]) * 0.5
+                billboard(drawn, self.rig, lighting, sprite, centre - np.array([0.0, 0.0, 0.01]))
+            np.copyto(roi, drawn[y0:y1, x0:x1], where=self.inside[..., None])
         colour = self.colour
         ratio = lighting.exposure / self.lighting.exposure
         if abs(ratio - 1.0) > 0.02:

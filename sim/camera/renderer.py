@@ -17,7 +17,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from sim.camera.geometry import NEAR_M, CameraRig, VehiclePose, View, object_plane_depth, sprite_to_plane
+from sim.camera.geometry import (
+    NEAR_M,
+    CameraRig,
+    VehiclePose,
+    View,
+    object_plane_depth,
+    sprite_to_plane,
+)
 from sim.camera.light import GRID_PX, Lighting, LightMaps
 from sim.camera.parts import ArmView, BasketLayer, draw_arm
 from sim.camera.species import DOT_RGB, animal_sprite, stone_rgb, stone_sprite
@@ -68,9 +75,6 @@ class Renderer:
                                 float).reshape(-1, 5)
         self._grid_size = (self.rays.shape[1], self.rays.shape[0])
         self.basket = BasketLayer(rig, self.lighting, world.basket)
-        edge = np.zeros(self.rays.shape[:2], bool)
-        edge[[0, -1], :] = edge[:, [0, -1]] = True
-        self._edge_rays = self.rays[edge]  # the footprint of the seabed is bounded by these
 
     # -- the frame ------------------------------------------------------------------------
     def render(self, pose: VehiclePose, state: DynamicState | None = None,
@@ -104,25 +108,28 @@ class Renderer:
         return img
 
     def _seabed(self, view: View, seabed: float, ranges: np.ndarray, down: np.ndarray) -> np.ndarray:
-        """The sand, warped from canvases anchored at a tile corner under the visible seabed;
-        bands of rows that see the seabed from farther sample coarser pyramid levels."""
+        """The sand, warped from canvases anchored at a tile corner under each band of rows;
+        bands that see the seabed from farther sample coarser pyramid levels."""
         w, h = self.rig.width, self.rig.height
         img = np.zeros((h, w, 3), np.uint8)
         rows_seen = (ranges < self.max_range_m).any(axis=1)
         if not rows_seen.any():
             return img
-        # footprint: where the image border's rays meet the seabed, no farther than max range
-        edge_ned = self._edge_rays @ view.R_ned_cam.T
-        edge_rng, _ = view.plane_ranges(self._edge_rays, seabed)
-        hits = view.position_ned[:2] + edge_ned[:, :2] * np.minimum(edge_rng, self.max_range_m)[:, None]
-        lo, hi = hits.min(axis=0), hits.max(axis=0)
+        # where each grid ray meets the seabed, no farther than max range (rays that miss it
+        # count at max range: they bound the far side of the footprint)
+        rays_ned = self.rays @ view.R_ned_cam.T
+        reach = np.where(np.isfinite(ranges), np.minimum(ranges, self.max_range_m), self.max_range_m)
+        hits = view.position_ned[:2] + rays_ned[..., :2] * reach[..., None]
         period = TILE_PX * TILE_M_PER_PX
-        n0, e0 = (math.floor(v / period) * period for v in lo)
-        span_m = float(max(hi[0] - n0, hi[1] - e0))
         plane = view.plane_homography(seabed)
         for level, r0, r1 in self._bands(ranges, down, rows_seen):
+            # the band's footprint spans its grid rows and the next (the grid brackets pixels)
+            band = hits[r0:min(r1 + 1, hits.shape[0])].reshape(-1, 2)
+            lo, hi = band.min(axis=0), band.max(axis=0)
+            n0, e0 = (math.floor(v / period) * period for v in lo)
             m_per_px = TILE_M_PER_PX * 2**level
-            canvas = self.sand.canvas(level, min(int(math.ceil(span_m / m_per_px)) + 2, MAX_CANVAS_PX))
+            span_px = int(math.ceil(float(max(hi[0] - n0, hi[1] - e0)) / m_per_px)) + 2
+            canvas = self.sand.canvas(level, min(span_px, MAX_CANVAS_PX))
             # canvas x = east, canvas y = north; the band starts at image row y0
             y0, y1 = r0 * GRID_PX, min(r1 * GRID_PX, h)
             tile_to_plane = np.array([[0.0, m_per_px, n0], [m_per_px, 0.0, e0], [0.0, 0.0, 1.0]])

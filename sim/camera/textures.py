@@ -67,7 +67,7 @@ class SandTexture:
         ripple = _wave(size, sand.ripple_wavelength_m / TILE_M_PER_PX, sand.ripple_heading_rad, warp)
         # ripples: sharp crests, wide troughs; shaded as if lit from the lamp's side
         ripple = np.sign(ripple) * np.abs(ripple) ** 0.7
-        shade = (1.0 + 0.06 * coarse + 0.05 * mid + 0.07 * grain
+        shade = (1.0 + 0.04 * coarse + 0.05 * mid + 0.08 * grain
                  + 0.22 * sand.ripple_strength * ripple)
         # a sprinkle of darker and lighter grains (shell grit, dark minerals)
         speck = rng.uniform(size=(size, size)).astype(np.float32)
@@ -79,7 +79,7 @@ class SandTexture:
         while levels[-1].shape[0] > 64:
             levels.append(cv2.pyrDown(levels[-1]))
         patch = periodic_noise(rng, PATCH_TILE_PX, 6, 60)
-        patches = np.clip(128 * (1.0 + 0.12 * patch), 0, 255).astype(np.uint8)
+        patches = np.clip(128 * (1.0 + 0.08 * patch), 0, 255).astype(np.uint8)
         return cls(levels, patches)
 
     def level_for(self, gsd_m: float) -> tuple[int, float]:

@@ -27,5 +27,9 @@ PARAMS = Params((
     param("seed", int, 1, help="random seed (valve gains, sensor noise)"),
 ))  # fmt: skip
 
-COMPONENT = Component("sim.pneumatic", PARAMS, "sim.pneumatic.service:run",
-                      "the 10-channel pneumatic driver (PID, valves, watchdog) on a pty")
+COMPONENT = Component(
+    "sim.pneumatic",
+    PARAMS,
+    "sim.pneumatic.service:run",
+    "the 10-channel pneumatic driver (PID, valves, watchdog) on a pty",
+)

@@ -196,7 +196,9 @@ class DriverFirmware:
             flags |= Status.VENTED
         if self.watchdog_latched:
             flags |= Status.WATCHDOG
-        if np.any((self.command_pa >= MAX_PRESSURE_PA) & (self.setpoint_pa - self.pressure_pa > 5e3)):
+        if np.any(
+            (self.command_pa >= MAX_PRESSURE_PA) & (self.setpoint_pa - self.pressure_pa > 5e3)
+        ):
             flags |= Status.SATURATED
         return int(flags)
 

@@ -164,7 +164,7 @@ class Link:
                 self._task = asyncio.create_task(self._connect_forever())
             else:
                 remote = (e.host, e.port) if e.kind == "udpout" else None
-                local = (e.host, e.port) if remote is None else None
+                local = (e.host, e.port) if remote is None else ("0.0.0.0", 0)
                 _, proto = await loop.create_datagram_endpoint(
                     lambda: _Udp(self, remote), local_addr=local, remote_addr=None
                 )

@@ -30,7 +30,7 @@ _ANIMALS, _STONES, _LOOKS, _ENVIRONMENT = 1, 2, 3, 4
 _PLACE_TRIES = 400
 STONE_RADIUS_M = (0.02, 0.20)
 PURE_WATER_PER_M = (0.35, 0.06, 0.03)  # absorption of clear sea water (RGB)
-TURBID_PER_M = (0.50, 0.40, 0.45)  # added per unit of turbidity (coastal particles)
+TURBID_PER_M = (0.35, 0.30, 0.50)  # added per unit of turbidity (coastal particles)
 
 
 def _rng(seed: int, stream: int) -> np.random.Generator:
@@ -123,7 +123,7 @@ def _environment(cfg: Any, rng: np.random.Generator) -> tuple[Sand, Water, Curre
     turb = cfg.turbidity
     att = tuple(p + turb * t for p, t in zip(PURE_WATER_PER_M, TURBID_PER_M, strict=True))
     ambient = 0.9 * math.exp(-0.08 * cfg.depth_m)  # daylight fades with depth
-    veil = (0.10 + 0.02 * turb, 0.33, 0.35 - 0.03 * min(turb, 3.0))
+    veil = (0.10 + 0.02 * turb, 0.31, 0.27 - 0.02 * min(turb, 3.0))
     water = Water(attenuation_rgb_per_m=att, veil_rgb=tuple(v * (0.4 + ambient) for v in veil),
                   ambient=ambient, lamp=1.0, snow_per_frame=int(round(10 * turb)))
     current = CurrentField(mean_mps=cfg.current_mps, heading_rad=cfg.current_heading_deg * math.pi / 180.0,

@@ -57,17 +57,40 @@ class Procs:
         self.router, self.log_dir = router, log_dir
         self.procs: dict[str, subprocess.Popen] = {}
 
-    def start(self, module: str, instance: str, config: dict | None = None,
-              sim_time: bool = False, speed: float = 1.0) -> subprocess.Popen:
-        common = Common(vehicle="rov1", zenoh=ZenohSettings(connect=(self.router,)),
-                        sim_time=sim_time, speed=speed)
-        spec = {"module": module, "instance": instance, "config": config or {},
-                "common": common.to_json()}
-        env = dict(os.environ, SEAPICK_ZENOH_CONNECT=self.router, SEAPICK_SIM_SPEED=repr(speed),
-                   PYTHONPATH=str(REPO))
+    def start(
+        self,
+        module: str,
+        instance: str,
+        config: dict | None = None,
+        sim_time: bool = False,
+        speed: float = 1.0,
+    ) -> subprocess.Popen:
+        common = Common(
+            vehicle="rov1",
+            zenoh=ZenohSettings(connect=(self.router,)),
+            sim_time=sim_time,
+            speed=speed,
+        )
+        spec = {
+            "module": module,
+            "instance": instance,
+            "config": config or {},
+            "common": common.to_json(),
+        }
+        env = dict(
+            os.environ,
+            SEAPICK_ZENOH_CONNECT=self.router,
+            SEAPICK_SIM_SPEED=repr(speed),
+            PYTHONPATH=str(REPO),
+        )
         log = open(self.log_dir / f"{instance}.log", "ab")  # noqa: SIM115 - closed with the process
-        proc = subprocess.Popen([sys.executable, "-m", "shared.runtime.child", json.dumps(spec)],
-                                env=env, cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "shared.runtime.child", json.dumps(spec)],
+            env=env,
+            cwd=REPO,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
         proc.log = log  # type: ignore[attr-defined]
         self.procs[instance] = proc
         return proc
@@ -105,6 +128,7 @@ class Stack:
         self.pneumatic: deque = deque(maxlen=5000)
         self.sim_ns = 0
         self.depth = 0.0
+        self.depth_rate = 0.0  # m/s of sim time, positive descending (as the vehicle reports)
         self.publishing = threading.Event()
         self.publishing.set()
         self._stop = threading.Event()
@@ -118,9 +142,14 @@ class Stack:
         self.sim_ns = msg.stamp_ns
 
     def _publish_depth(self) -> None:
-        while not self._stop.wait(0.03):
+        while not self._stop.wait(0.01):
             if self.publishing.is_set():
-                self.bus.publish(TELEMETRY, VehicleTelemetry(depth_m=self.depth, link="connected"))
+                self.bus.publish(
+                    TELEMETRY,
+                    VehicleTelemetry(
+                        depth_m=self.depth, link="connected", depth_rate_m_s=self.depth_rate
+                    ),
+                )
 
     @property
     def sim_s(self) -> float:
@@ -134,15 +163,22 @@ class Stack:
 
     def start_manipulator(self) -> None:
         self.procs.start("services.manipulator", "manipulator", {"port": self.port}, True, SPEED)
-        self.wait_state(lambda s: s.link == "connected" and s.motion_allowed, 30,
-                        "the manipulator connected to the simulated driver")
+        self.wait_state(
+            lambda s: s.link == "connected" and s.motion_allowed,
+            30,
+            "the manipulator connected to the simulated driver",
+        )
 
     def wait_state(self, pred, timeout: float, what: str):
         try:
-            return wait_for(lambda: self.states and pred(self.states[-1]) and self.states[-1], timeout, what)
+            return wait_for(
+                lambda: self.states and pred(self.states[-1]) and self.states[-1], timeout, what
+            )
         except AssertionError:
-            raise AssertionError(f"{what}: last state {self.states[-1] if self.states else None}\n"
-                                 f"{self.procs.log('manipulator')}") from None
+            raise AssertionError(
+                f"{what}: last state {self.states[-1] if self.states else None}\n"
+                f"{self.procs.log('manipulator')}"
+            ) from None
 
     def request(self, t, msg, timeout: float = 10.0):
         return self.bus.request(t, msg, timeout=timeout)
@@ -158,13 +194,14 @@ class Stack:
         """Change the published depth at ``rate_m_s`` of sim time."""
         start, t0 = self.depth, self.sim_s
         sign = 1.0 if to > start else -1.0
+        self.depth_rate = sign * rate_m_s
         while True:
             d = start + sign * rate_m_s * (self.sim_s - t0)
             if (d - to) * sign >= 0:
                 break
             self.depth = d
-            time.sleep(0.01)
-        self.depth = to
+            time.sleep(0.005)
+        self.depth, self.depth_rate = to, 0.0
 
     def next_truths(self, n: int, timeout: float = 10.0) -> list:
         mark = self.truths[-1].stamp_ns if self.truths else 0

@@ -135,8 +135,9 @@ def test_goto_falls_back_to_chamber_space_when_the_line_leaves_the_workspace():
 
 def test_trajectory_approaches_its_start_then_follows_the_path():
     ctrl = make()
-    _, motion = ctrl.trajectory("line", [[-0.05, 0, -0.28], [0.05, 0, -0.28]], 0.04, 0.0,
-                                spacing_m=5e-4)
+    _, motion = ctrl.trajectory(
+        "line", [[-0.05, 0, -0.28], [0.05, 0, -0.28]], 0.04, 0.0, spacing_m=5e-4
+    )
     assert motion.path_start_s > 0 and ctrl.progress_at(0.01)[0] == "approach"
     assert ctrl.progress_at(motion.path_start_s + 0.1)[0] == "path"
     path = motion.points_m[motion.t_s >= motion.path_start_s]
@@ -206,7 +207,7 @@ def scenario(commands, rng: np.random.Generator, start_depth: float) -> int:
         depth = min(max(depth + rate * DT, 0.0), 45.0)
         t += DT
         if round(t / DT) % 2 == 0:  # telemetry at 25 Hz, one tick old
-            ctrl.set_depth(depth - rate * DT, t - DT)
+            ctrl.set_depth(depth - rate * DT, t - DT, rate + rng.normal(0.0, 0.1))
         gauge = ctrl.tick(t)
         ctrl.set_measured(gauge, t)
         check_limits(ctrl, gauge, depth)
@@ -221,12 +222,17 @@ def test_random_commands_and_depth_changes_never_exceed_the_limits(commands, see
 
 def test_a_thousand_random_commands_never_exceed_the_limits():
     rng = np.random.default_rng(2019)
-    kinds = rng.choice(["goto", "line", "gripper", "stop", "vent"], size=1000,
-                       p=[0.5, 0.2, 0.15, 0.1, 0.05])
+    kinds = rng.choice(
+        ["goto", "line", "gripper", "stop", "vent"], size=1000, p=[0.5, 0.2, 0.15, 0.1, 0.05]
+    )
     point = lambda: (rng.uniform(-0.22, 0.22), rng.uniform(-0.22, 0.22), rng.uniform(-0.36, -0.18))  # noqa: E731
     commands = []
     for k in kinds:
-        arg = {"goto": point, "line": lambda: (point(), point()), "gripper": lambda: bool(rng.random() < 0.5)}
+        arg = {
+            "goto": point,
+            "line": lambda: (point(), point()),
+            "gripper": lambda: bool(rng.random() < 0.5),
+        }
         commands.append((str(k), arg[k]() if k in arg else None, float(rng.uniform(0.02, 0.1))))
     accepted = scenario(commands, rng, 20.0)
     assert 300 < accepted < 1000  # many accepted, some refused (unreachable, too deep)

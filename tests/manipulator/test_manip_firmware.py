@@ -142,7 +142,9 @@ def test_vent_command_and_the_frames_back(host):
     assert host.fw.vented and host.fw.vent_reason == "command" and host.fw.armed
     rb = Readback.decode(host.parser.feed(host.fw.readback_frame())[0].payload)
     assert rb.status & Status.VENTED and rb.status & Status.ARMED and rb.ack_seq == host.seq
-    assert len(rb.pressures_pa) == CHANNELS and abs(rb.pressures_pa[0] - host.fw.pressure_pa[0]) < 2e3
+    assert (
+        len(rb.pressures_pa) == CHANNELS and abs(rb.pressures_pa[0] - host.fw.pressure_pa[0]) < 2e3
+    )
     host.send(None, raw=b"\x00\x01garbage")
     stats = DriverStats.decode(host.parser.feed(host.fw.stats_frame())[0].payload)
     assert stats.rx_ok == host.fw.frames_ok and stats.uptime_ms == pytest.approx(200, abs=25)

@@ -47,13 +47,17 @@ def test_frame_layout_matches_the_document():
 @settings(max_examples=60, deadline=None)
 @given(st.lists(pressures, min_size=1, max_size=8), st.binary(max_size=40), st.data())
 def test_frames_survive_garbage_and_arbitrary_splits(batches, garbage, data):
-    frames = [encode_frame(MsgType.SETPOINTS, i, encode_setpoints(p)) for i, p in enumerate(batches)]
+    frames = [
+        encode_frame(MsgType.SETPOINTS, i, encode_setpoints(p)) for i, p in enumerate(batches)
+    ]
     stream = garbage.replace(bytes([START]), b"") + b"".join(frames)
     cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=6)))
     parser, got = FrameParser(), []
     for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True):
         got += parser.feed(stream[a:b])
-    assert [decode_setpoints(f.payload)[: len(p)] for f, p in zip(got, batches, strict=True)] == batches
+    assert [
+        decode_setpoints(f.payload)[: len(p)] for f, p in zip(got, batches, strict=True)
+    ] == batches
     assert parser.frames_ok == len(batches) and parser.rejected == 0
 
 
@@ -101,8 +105,12 @@ def test_setpoint_payload_checks():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(0, 0xFFFF), st.integers(0, 0xFFFF), st.integers(0, 255),
-       st.lists(st.integers(0, 0xFFFF).map(lambda c: c * 10.0), min_size=CHANNELS, max_size=CHANNELS))
+@given(
+    st.integers(0, 0xFFFF),
+    st.integers(0, 0xFFFF),
+    st.integers(0, 255),
+    st.lists(st.integers(0, 0xFFFF).map(lambda c: c * 10.0), min_size=CHANNELS, max_size=CHANNELS),
+)
 def test_readback_round_trip(status, faults, ack, values):
     rb = Readback(status, faults, ack, tuple(values))
     assert Readback.decode(rb.encode()) == rb
@@ -115,12 +123,20 @@ def test_other_payloads_round_trip_and_refuse_bad_sizes():
     assert DriverStats.decode(stats.encode()) == stats
     assert Nak.decode(Nak(5, 2, 3).encode()) == Nak(5, 2, 3)
     assert decode_hello(encode_hello()) == (1, 0)
-    for decode, size in ((HelloAck.decode, 3), (DriverStats.decode, 4), (Nak.decode, 2),
-                         (decode_hello, 1), (Readback.decode, 6)):
+    for decode, size in (
+        (HelloAck.decode, 3),
+        (DriverStats.decode, 4),
+        (Nak.decode, 2),
+        (decode_hello, 1),
+        (Readback.decode, 6),
+    ):
         with pytest.raises(ProtocolError):
             decode(bytes(size))
 
 
 def test_flag_names():
     assert flag_names(int(Status.ARMED | Status.WATCHDOG), int(Fault.SENSOR)) == [
-        "ARMED", "WATCHDOG", "fault:SENSOR"]
+        "ARMED",
+        "WATCHDOG",
+        "fault:SENSOR",
+    ]

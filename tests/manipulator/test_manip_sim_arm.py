@@ -37,7 +37,10 @@ def test_hysteresis_depends_on_the_way_there():
     p = np.array([40e3, 0.0, 0.0, 40e3])
     up = settle(arm, p)
     down = settle(arm, p, start=np.array([80e3, 0.0, 0.0, 80e3]))
-    lo, hi = CAL.pressures_to_lengths(p - [1e3, 0, 0, 1e3]), CAL.pressures_to_lengths(p + [1e3, 0, 0, 1e3])
+    lo, hi = (
+        CAL.pressures_to_lengths(p - [1e3, 0, 0, 1e3]),
+        CAL.pressures_to_lengths(p + [1e3, 0, 0, 1e3]),
+    )
     assert np.allclose(up[[0, 3]], lo[[0, 3]]) and np.allclose(down[[0, 3]], hi[[0, 3]])
 
 
@@ -85,8 +88,29 @@ def test_grasp_draws_are_seeded_and_explain_failures():
     assert not shut.success and "not closed" in shut.reason
 
 
-@pytest.mark.parametrize("args", [(-0.01, 0.08, 0.5), (0.01, 0.0, 0.5), (0.01, 0.08, 1.5),
-                                  (float("nan"), 0.08, 0.5)])
+@pytest.mark.parametrize(
+    "args", [(-0.01, 0.08, 0.5), (0.01, 0.0, 0.5), (0.01, 0.08, 1.5), (float("nan"), 0.08, 0.5)]
+)
 def test_grasp_refuses_bad_inputs(args):
     with pytest.raises(ValueError):
         grasp_factors(*args)
+
+
+def test_arm_depth_prefers_the_simulated_vehicle_and_falls_back_to_telemetry():
+    from shared.messages import SimVehicleTruth, VehicleTelemetry
+    from sim.arm.service import ArmDepth
+
+    depth = ArmDepth("auto", (0.2, 0.0, 0.15))
+    assert depth.depth_m(0.0) == 0.0
+    depth.on_telemetry(VehicleTelemetry(depth_m=10.0))
+    assert depth.depth_m(0.0) == pytest.approx(10.15)
+    pitch_up = SimVehicleTruth(position_ned_m=(0.0, 0.0, 12.0), velocity_ned_m_s=(0.0, 0.0, 0.0),
+                               depth_m=12.0, pitch_rad=np.radians(10.0))
+    depth.on_truth(pitch_up, 5.0)
+    # nose up: the mount, 0.2 m forward, rises by 0.2 sin(10 deg)
+    expected = 12.0 - 0.2 * np.sin(np.radians(10)) + 0.15 * np.cos(np.radians(10))
+    assert depth.depth_m(5.5) == pytest.approx(expected)
+    assert depth.depth_m(7.0) == pytest.approx(10.15)  # truth gone quiet: the telemetry again
+    only_sim = ArmDepth("sim", (0.2, 0.0, 0.15))
+    only_sim.on_telemetry(VehicleTelemetry(depth_m=10.0))
+    assert only_sim.depth_m(0.0) == 0.0

@@ -111,6 +111,7 @@ def test_arm_mode_jogs_the_gripper_target_inside_the_workspace(stations, recorde
     a = stations("a", arm_speed_m_s=0.2, gain=1.0)
     wait_for(lambda: recorder.holder() == "a", 5.0, what="lease")
     a.pad(buttons={"y": True})
+    time.sleep(0.1)  # a human press; SDL's virtual pad only reports what lasts past a poll
     a.pad(buttons={"y": False})
     recorder.wait_status("a", lambda s: s.mode == "arm", what="arm mode")
     t0 = a.pad(axes={"lefty": -1.0})  # forward, at 0.2 m/s: out to the workspace edge in ~1 s

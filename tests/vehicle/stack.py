@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -15,13 +16,15 @@ from shared.bus import Bus, ZenohSettings
 from shared.messages import Health
 from shared.messages.vehicle import StatusText, VehicleTelemetry
 from shared.runtime.launchfile import free_port
-from shared.topics import HEALTH, topic
+from shared.topics import HEALTH, LOG, topic
 from tests.foundation.stack import wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 TELEMETRY = topic("vehicle/telemetry")
 TRUTH = topic("sim/vehicle/truth")
 STATUSTEXT = topic("vehicle/statustext")
+TF = topic("vehicle/tf")
+MAVLINK = topic("vehicle/mavlink")
 
 
 def _toml(value: Any) -> str:
@@ -38,8 +41,9 @@ class SimStack:
     def __init__(self, tmp: Path, speed: float = 6.0, sim: dict | None = None, service: dict | None = None):
         self.zenoh = f"tcp/127.0.0.1:{free_port()}"
         port = free_port()
-        sim = {"mavlink": f"udpin:127.0.0.1:{port}", **(sim or {})}
-        service = {"mavlink": f"udpout:127.0.0.1:{port}", **(service or {})}
+        # as deploy/sim.toml and ArduSub SITL: the autopilot sends to the port the service listens on
+        sim = {"mavlink": f"udpout:127.0.0.1:{port}", **(sim or {})}
+        service = {"mavlink": f"udpin:127.0.0.1:{port}", **(service or {})}
         lines = ["[launch]", 'vehicle = "rov1"', "simulation = true", f"speed = {speed}", "",
                  "[zenoh]", f'listen = ["{self.zenoh}"]', "", "[sim.clock]", "", "[sim.vehicle]"]
         lines += [f"{k} = {_toml(v)}" for k, v in sim.items()]
@@ -57,6 +61,12 @@ class SimStack:
         self.truth: list[Any] = []
         self.texts: list[StatusText] = []
         self.health: dict[str, Health] = {}
+        self.tf: list[Any] = []
+        self.logs: list[Any] = []
+        self.packets: Counter[tuple[str, str]] = Counter()  # (direction, name)
+        self.bus.subscribe(TF, self.tf.append)
+        self.bus.subscribe(LOG, self.logs.append, service="vehicle")
+        self.bus.subscribe(MAVLINK, lambda p: self.packets.update([(p.direction, p.name)]))
         self.bus.subscribe(TELEMETRY, self.tm.append)
         self.bus.subscribe(TRUTH, self.truth.append)
         self.bus.subscribe(STATUSTEXT, self.texts.append)

@@ -1,0 +1,146 @@
+"""Detectors: an image in, animals with species, confidence and pixel box out (pure).
+
+``Detector`` is the interface (a learned detector replaces ``ColourDetector`` by implementing
+``detect``). ``ColourDetector`` is classical OpenCV: it divides out the lamp's uneven light
+(the image over its heavy blur), finds regions much darker or brighter than the sand around
+them, and classifies each by colour and shape against the three species:
+
+- sea cucumber: very dark, elongated (length / width >= 1.6);
+- sea urchin: dark with a purple cast, round, a ragged outline (its spines);
+- scallop: brighter than the sand, cream, round or fan-shaped;
+
+with each species' size range on the seabed (the pixel scale from the camera height). Dark but
+grey-blue roundish blobs are stones and are dropped; so is anything in the ``mask`` (the
+vehicle's own arm and basket).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+SIZE_M = {"sea_cucumber": (0.06, 0.32), "urchin": (0.045, 0.17), "scallop": (0.045, 0.18)}
+
+
+@dataclass(frozen=True)
+class PixelDetection:
+    species: str
+    confidence: float
+    box_px: tuple[int, int, int, int]  # x, y, width, height
+    center_px: tuple[float, float]
+    length_px: float  # longest side of the rotated box
+    width_px: float
+
+
+class Detector(Protocol):
+    """What perception runs on each frame."""
+
+    name: str
+
+    def detect(self, image_bgr: np.ndarray, m_per_px: float | None = None,
+               mask: np.ndarray | None = None) -> list[PixelDetection]:
+        """Animals in a BGR image; ``m_per_px`` the seabed scale at the image centre (None:
+        unknown, sizes unchecked); ``mask`` (uint8, nonzero = ignore) the vehicle's parts."""
+        ...
+
+
+@dataclass
+class ColourDetector:
+    name: str = "colour"
+    dark_ratio: float = 0.5  # darker than this times the local sand: a dark body
+    warm_br: float = -7.0  # a shell: (blue - red) this far below the sand's (cream, not blue-grey)
+    warm_gr: float = -5.0  # ... and (green - red) below the sand's (not the green sand's glare)
+    warm_ratio: float = 0.7  # ... and not dark
+    shell_br: float = -11.0  # the whole region: warmer still on average
+    shell_gr: float = -8.0
+    round_aspect: float = 1.6  # dark and rounder than this: an urchin, else a sea cucumber
+    min_area_px: int = 25
+    background_px: int = 11  # median window on the 1/8 image: the sand's level around objects
+
+    def features(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Brightness over the sand's, and (green - red), (blue - red) minus the sand's."""
+        f = img.astype(np.int16)
+        b, g, r = f[..., 0], f[..., 1], f[..., 2]
+        grey = (b + 2 * g + r) // 4
+        packed = np.dstack([grey, np.clip(g - r + 128, 0, 255), np.clip(b - r + 128, 0, 255)]).astype(np.uint8)
+        h, w = img.shape[:2]
+        small = cv2.resize(packed, (max(w // 8, 8), max(h // 8, 8)), interpolation=cv2.INTER_AREA)
+        med = cv2.medianBlur(small, max(self.background_px | 1, 3))
+        bg = cv2.resize(med, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
+        p = packed.astype(np.float32)
+        return (p[..., 0] + 8.0) / (bg[..., 0] + 8.0), p[..., 1] - bg[..., 1], p[..., 2] - bg[..., 2]
+
+    def detect(self, image_bgr: np.ndarray, m_per_px: float | None = None,
+               mask: np.ndarray | None = None) -> list[PixelDetection]:
+        img = np.asarray(image_bgr)
+        if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+            raise ValueError(f"expected a BGR uint8 image, got shape {img.shape} {img.dtype}")
+        ratio, gr, br = self.features(img)
+        keep = np.ones(img.shape[:2], bool) if mask is None else np.asarray(mask) == 0
+        dark = (ratio < self.dark_ratio) & keep
+        warm = (ratio > self.warm_ratio) & (br < self.warm_br) & (gr < self.warm_gr) & keep
+        out: list[PixelDetection] = []
+        for kind, binary in (("dark", dark), ("warm", warm)):
+            binary = cv2.morphologyEx(binary.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+            binary = cv2.morphologyEx(binary, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+            count, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+            for i in range(1, count):
+                if stats[i, cv2.CC_STAT_AREA] < self.min_area_px:
+                    continue
+                det = self._classify(kind, labels, i, stats[i], gr, br, m_per_px)
+                if det is not None:
+                    out.append(det)
+        return out
+
+    def _classify(self, kind: str, labels: np.ndarray, index: int, stat: np.ndarray,
+                  gr: np.ndarray, br: np.ndarray, m_per_px: float | None) -> PixelDetection | None:
+        x, y, w, h = (int(v) for v in stat[:4])
+        region = labels[y:y + h, x:x + w] == index
+        area = float(stat[cv2.CC_STAT_AREA])
+        contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_NONE)
+        contour = max(contours, key=cv2.contourArea)
+        (cx, cy), (rw, rh), _ = cv2.minAreaRect(contour)
+        length, width = max(rw, rh), max(min(rw, rh), 1.0)
+        aspect = length / width
+        solidity = area / max(cv2.contourArea(cv2.convexHull(contour)), 1.0)
+        blue = float(br[y:y + h, x:x + w][region].mean())
+        green = float(gr[y:y + h, x:x + w][region].mean())
+        cut = x <= 0 or y <= 0 or x + w >= labels.shape[1] or y + h >= labels.shape[0]
+        if kind == "dark":
+            if aspect < self.round_aspect:
+                species = "urchin"  # purple: bluer than red, like the sand around it is not
+                conf = 0.5 + 0.25 * (blue > 4.0) + 0.25 * (aspect < 1.3)
+            else:
+                species = "sea_cucumber"
+                conf = 0.5 + 0.25 * min((aspect - self.round_aspect) / 1.5, 1.0) + 0.25 * (solidity > 0.8)
+        else:
+            if aspect > 1.8 or solidity < 0.75 or blue > self.shell_br or green > self.shell_gr:
+                return None
+            species = "scallop"
+            conf = 0.5 + 0.25 * (aspect < 1.3) + 0.25 * min((self.warm_br - blue) / 10.0, 1.0)
+        if m_per_px is not None and math.isfinite(m_per_px) and not cut:
+            lo, hi = SIZE_M[species]
+            if not lo <= length * m_per_px <= hi:
+                return None
+        conf = max(min(conf, 1.0), 0.0) * (0.7 if cut else 1.0)
+        return PixelDetection(species, round(conf, 3), (x, y, w, h), (x + cx, y + cy), length, width)
+
+
+DETECTORS = {"colour": ColourDetector}
+
+
+def make_detector(name: str) -> Detector:
+    try:
+        return DETECTORS[name]()
+    except KeyError:
+        raise ValueError(f"unknown detector {name!r} (known: {', '.join(DETECTORS)})") from None
+
+
+def seabed_m_per_px(k: np.ndarray, camera_height_m: float) -> float:
+    """Seabed metres per pixel at the centre of a straight-down camera this high."""
+    return camera_height_m / float(k[0, 0]) if math.isfinite(camera_height_m) else math.nan

@@ -1,0 +1,73 @@
+"""The vehicle's own parts in the top camera (pure): the basket and the arm, as an image mask.
+
+Both are body-fixed (the arm's shape comes from the manipulator's model backbone), so they are
+projected with the camera's calibration and mount and painted a little wider than they are;
+perception ignores what lies under the mask (the arm is white like a shell, the basket's net
+and its contents look like animals).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from shared.frames import DEFAULT_MOUNTS, arm_to_body
+from shared.messages.camera import optical_to_body
+
+BASKET_MOUTH_M = (0.20, 0.17, 0.34)  # base_link: centre of the open top (the sim's Basket)
+BASKET_SIZE_M = (0.16, 0.10, 0.10)  # length (x), width (y), depth (z)
+ARM_RADIUS_M = 0.03  # the 34 mm arm plus margin
+GRIPPER_M = 0.06  # the fingers below the tip
+GRIPPER_RADIUS_M = 0.05
+
+
+class SelfMask:
+    def __init__(self, k: np.ndarray, width: int, height: int,
+                 camera_m: tuple[float, float, float] = DEFAULT_MOUNTS.camera_top_m,
+                 pitch_rad: float = DEFAULT_MOUNTS.camera_top_pitch_rad,
+                 basket_mouth_m: tuple[float, float, float] = BASKET_MOUTH_M,
+                 basket_size_m: tuple[float, float, float] = BASKET_SIZE_M,
+                 mount_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m) -> None:
+        self.k = np.asarray(k, float).reshape(3, 3)
+        self.width, self.height = int(width), int(height)
+        self.camera_m = np.asarray(camera_m, float)
+        self.r_body_cam = optical_to_body(pitch_rad)
+        self.mount_m = mount_m
+        cx, cy, cz = basket_mouth_m
+        lx, ly, dz = basket_size_m
+        xs, ys, zs = (cx - lx / 2, cx + lx / 2), (cy - ly / 2, cy + ly / 2), (cz - 0.02, cz + dz)
+        self.basket_corners_m = np.array([(x, y, z) for x in xs for y in ys for z in zs])
+        self._basket = self._paint_basket()
+
+    def _project(self, body_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cam = (np.atleast_2d(body_m) - self.camera_m) @ self.r_body_cam
+        z = np.maximum(cam[:, 2], 1e-3)
+        uv = cam[:, :2] / z[:, None] * np.array([self.k[0, 0], self.k[1, 1]]) + self.k[:2, 2]
+        return uv, z
+
+    def _paint_basket(self) -> np.ndarray:
+        mask = np.zeros((self.height, self.width), np.uint8)
+        uv, _ = self._project(self.basket_corners_m)
+        hull = cv2.convexHull(np.round(uv).astype(np.int32))
+        cv2.fillConvexPoly(mask, hull, 255)
+        return cv2.dilate(mask, np.ones((9, 9), np.uint8))
+
+    def mask(self, backbone_arm_m: np.ndarray | None = None) -> np.ndarray:
+        """uint8 (h, w), 255 where the basket or the arm (backbone in arm_mount) is."""
+        mask = self._basket.copy()
+        if backbone_arm_m is None or len(backbone_arm_m) < 2:
+            return mask
+        pts = arm_to_body(np.asarray(backbone_arm_m, float).reshape(-1, 3), self.mount_m)
+        tip = pts[-1]
+        pts = np.vstack([pts, tip + np.array([0.0, 0.0, GRIPPER_M])])
+        uv, z = self._project(pts)
+        f = self.k[0, 0]
+        for i in range(len(pts) - 1):
+            if z[i] < 0.02 and z[i + 1] < 0.02:
+                continue
+            radius = GRIPPER_RADIUS_M if i == len(pts) - 2 else ARM_RADIUS_M
+            thick = int(np.clip(2 * radius * f / max(min(z[i], z[i + 1]), 0.02), 2, 4 * self.width))
+            a, b = np.round(uv[i]).astype(int), np.round(uv[i + 1]).astype(int)
+            cv2.line(mask, tuple(np.clip(a, -10 * self.width, 10 * self.width)),
+                     tuple(np.clip(b, -10 * self.width, 10 * self.width)), 255, thick)
+        return mask

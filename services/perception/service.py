@@ -1,0 +1,146 @@
+"""The perception service: top-camera frames -> ``perception/targets`` (see __init__)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import cv2
+import numpy as np
+
+from services.perception.detector import make_detector, seabed_m_per_px
+from services.perception.localise import CameraModel, Pose, place_pixels
+from services.perception.selfmask import SelfMask
+from shared.config import Config
+from shared.frames import DEFAULT_MOUNTS
+from shared.messages import (
+    ArmState,
+    CameraCalibration,
+    CompressedImage,
+    Detection,
+    Targets,
+    VehicleTelemetry,
+)
+from shared.topics import topic
+
+TARGETS = topic("perception/targets")
+
+
+def _vec(values: list[float], name: str) -> tuple[float, float, float]:
+    if len(values) != 3:
+        raise ValueError(f"{name} needs 3 values (m), got {values!r}")
+    return (float(values[0]), float(values[1]), float(values[2]))
+
+
+class Perception:
+    """The service's state: the camera model and mask for the current calibration."""
+
+    def __init__(self, config: Config, clock) -> None:
+        self.config, self.clock = config, clock
+        self.detector = make_detector(config.detector)
+        self.basket_mouth = _vec(config.basket_mouth_m, "basket_mouth_m")
+        self.basket_size = _vec(config.basket_size_m, "basket_size_m")
+        self.camera: CameraModel | None = None
+        self.selfmask: SelfMask | None = None
+        self.telemetry: VehicleTelemetry | None = None
+        self.telemetry_at = 0.0
+        self.backbone: np.ndarray | None = None
+        self._mask_key: tuple | None = None
+        self._mask: np.ndarray | None = None
+
+    def on_calibration(self, cal: CameraCalibration) -> None:
+        if self.camera is not None and self.camera.width == cal.width and self.camera.height == cal.height \
+                and np.allclose(self.camera.k.ravel(), cal.K):
+            return
+        self.camera = CameraModel.top(np.asarray(cal.K, float).reshape(3, 3), cal.width, cal.height)
+        self.selfmask = SelfMask(self.camera.k, cal.width, cal.height,
+                                 basket_mouth_m=self.basket_mouth, basket_size_m=self.basket_size)
+        self._mask_key = None
+
+    def on_arm(self, state: ArmState) -> None:
+        if len(state.backbone_m) >= 2:
+            self.backbone = np.asarray(state.backbone_m, float)
+
+    def mask(self) -> np.ndarray | None:
+        if self.selfmask is None:
+            return None
+        key = None if self.backbone is None else tuple(np.round(self.backbone, 3).ravel())
+        if key != self._mask_key or self._mask is None:
+            self._mask, self._mask_key = self.selfmask.mask(self.backbone), key
+        return self._mask
+
+    def process(self, frame: CompressedImage) -> Targets | None:
+        """Detect and place; None when the frame cannot be used (no calibration, bad JPEG)."""
+        started = time.perf_counter()
+        if self.camera is None:
+            return None
+        img = cv2.imdecode(np.frombuffer(frame.data, np.uint8), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ValueError(f"frame {frame.sequence}: not a decodable {frame.format} image")
+        if img.shape[1] != self.camera.width or img.shape[0] != self.camera.height:
+            raise ValueError(f"frame {frame.sequence} is {img.shape[1]}x{img.shape[0]} px, the "
+                             f"calibration {self.camera.width}x{self.camera.height}")
+        t = self.telemetry
+        fresh = t is not None and time.monotonic() - self.telemetry_at <= self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3)
+        altitude = t.altitude_m if fresh and t.altitude_valid and t.altitude_m else None
+        m_per_px = None
+        if altitude is not None:
+            height = altitude + DEFAULT_MOUNTS.rangefinder_m[2] - self.camera.position_body_m[2]
+            m_per_px = seabed_m_per_px(self.camera.k, height)
+        found = [d for d in self.detector.detect(img, m_per_px, self.mask())
+                 if d.confidence >= self.config.min_confidence]
+        detections = [self._place(d, t, altitude, m_per_px) for d in found]
+        return Targets(stamp_ns=frame.stamp_ns, camera=self.config.camera, sequence=frame.sequence,
+                       detector=self.detector.name, altitude_m=altitude, detections=detections,
+                       latency_ms=round((time.perf_counter() - started) * 1e3, 2))
+
+    def _place(self, d, t: VehicleTelemetry | None, altitude: float | None,
+               m_per_px: float | None) -> Detection:
+        base = dict(species=d.species, confidence=d.confidence, box_px=d.box_px,
+                    center_px=(round(d.center_px[0], 2), round(d.center_px[1], 2)))
+        if altitude is None or t is None:
+            return Detection(**base)
+        position = t.position_ned_m if t.local_position_valid else None
+        placed = place_pixels(self.camera, np.array([d.center_px]),
+                              Pose(altitude, t.roll_rad, t.pitch_rad, t.yaw_rad, position))
+        body = placed.base_link_m[0]
+        if not np.isfinite(body).all():
+            return Detection(**base)
+        arm = placed.arm_m[0]
+        ned = None if placed.ned_m is None else placed.ned_m[0]
+        size = None if m_per_px is None or not math.isfinite(m_per_px) else round(d.length_px * m_per_px, 4)
+        return Detection(**base, size_m=size,
+                         position_base_link_m=tuple(round(float(v), 4) for v in body),
+                         position_arm_m=tuple(round(float(v), 4) for v in arm),
+                         position_ned_m=None if ned is None else tuple(round(float(v), 4) for v in ned))
+
+
+async def run(config: Config, bus, clock, health) -> None:
+    p = Perception(config, clock)
+
+    def on_telemetry(msg: VehicleTelemetry) -> None:
+        p.telemetry, p.telemetry_at = msg, time.monotonic()
+
+    def on_frame(frame: CompressedImage) -> None:
+        try:
+            out = p.process(frame)
+        except ValueError as exc:
+            health.count("bad_frames")
+            health.degraded(str(exc))
+            return
+        if out is None:
+            health.degraded(f"no calibration on camera/{config.camera}/calibration yet")
+            return
+        bus.publish(TARGETS, out)
+        health.ok()
+        health.count("frames")
+        health.figures["latency_ms"] = out.latency_ms
+        health.figures["detections"] = float(len(out.detections))
+
+    bus.subscribe(topic("vehicle/telemetry"), on_telemetry)
+    bus.subscribe(topic("manipulator/state"), p.on_arm, latest=True)
+    bus.subscribe(topic("camera/{camera}/calibration"), p.on_calibration, camera=config.camera)
+    bus.subscribe(topic("camera/{camera}/image"), on_frame, latest=True, camera=config.camera)
+    health.degraded("waiting for frames")
+    while True:
+        await clock.sleep(3600.0)
