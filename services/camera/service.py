@@ -45,7 +45,7 @@ class CameraState:
         self.last: CompressedImage | None = None
         self.size = (0, 0)
         self.connected = spec.kind == "sim"
-        self.reason = ""
+        self.reason = "" if self.connected else "opening it"
         self.reconnects = 0
         self.base_calibration: CameraCalibration | None = None
         self.sim_seq: int | None = None

@@ -108,6 +108,8 @@ def print_info(info) -> None:
     from rich.table import Table
 
     con = Console()
+    if not con.is_terminal:  # a pipe or a file: do not squeeze the tables into 80 columns
+        con = Console(width=140)
     con.print(f"[bold]{info.messages} messages[/] over {info.duration_s:.1f} s "
               f"({_utc(info.start_ns)} .. {_utc(info.end_ns)})")
     files = Table(title="files")

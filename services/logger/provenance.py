@@ -106,21 +106,56 @@ def attachment(path: str, name: str | None = None) -> Attachment:
                       data, int(p.stat().st_mtime * 1e9))
 
 
+CONFIG_SUFFIXES = {".toml", ".json", ".json5", ".yaml", ".yml", ".py", ".csv"}
+MAX_CONFIG_BYTES = 8 << 20
+
+
+def launch_references(launch: str) -> list[tuple[str, str]]:
+    """(``section.key``, path) of every config file a launch file names (a mission script, a
+    calibration, ...): string values that are existing files with a config suffix."""
+    if not launch:
+        return []
+    base = Path(launch).resolve().parent
+    try:
+        doc = tomllib.loads(Path(launch).read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return []
+    out: list[tuple[str, str]] = []
+
+    def walk(prefix: str, node: object) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                walk(f"{prefix}.{key}" if prefix else str(key), value)
+        elif isinstance(node, str) and Path(node).suffix.lower() in CONFIG_SUFFIXES:
+            for candidate in (Path(node), base / node, base.parent / node):
+                if candidate.is_file() and candidate.stat().st_size <= MAX_CONFIG_BYTES:
+                    out.append((prefix, str(candidate)))
+                    break
+
+    walk("", doc)
+    return out
+
+
 def collect(launch: str, calibration: str, extra: list[str]) -> tuple[
         tuple[Attachment, ...], dict[str, dict[str, str]], list[str]]:
     """Attachments, extra metadata records and the problems met (each naming its file)."""
     attachments: list[Attachment] = []
     records: dict[str, dict[str, str]] = {}
     problems: list[str] = []
-    for role, path in [("launch file", launch), ("calibration", calibration)] + [("attach", p) for p in extra]:
-        if not path:
+    wanted = [("launch file", f"launch/{Path(launch).name}", launch),
+              ("calibration", f"calibration/{Path(calibration).name}", calibration)]
+    wanted += [(where, f"config/{where}/{Path(p).name}", p) for where, p in launch_references(launch)]
+    wanted += [("attach", Path(p).name, p) for p in extra]
+    seen: set[str] = set()
+    for role, name, path in wanted:
+        if not path or name in seen:
             continue
         try:
-            a = attachment(path, f"calibration/{Path(path).name}" if role == "calibration"
-                           else f"launch/{Path(path).name}" if role == "launch file" else None)
+            a = attachment(path, name)
         except OSError as exc:
             problems.append(f"{role} {path}: {exc.strerror or exc}")
             continue
+        seen.add(name)
         attachments.append(a)
         if role == "calibration":
             records["seapick.calibration"] = calibration_metadata(path, a.data)

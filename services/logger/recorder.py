@@ -127,7 +127,7 @@ class Recorder:
     def alive(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
-    def request(self, action: str, note: str = "", timeout_s: float = 3.0) -> RecorderStatus:
+    def request(self, action: str, note: str = "", timeout_s: float = 10.0) -> RecorderStatus:
         """start / stop / split, done on the writer thread; returns the status after it."""
         if action not in ("start", "stop", "split"):
             raise ValueError(f"unknown dive action {action!r} (start, stop, split)")

@@ -236,6 +236,11 @@ def _ui(args: argparse.Namespace, player: Player, start: int, end: int) -> None:
     try:
         if keys is not None:
             keys.__enter__()
+        _, rate, paused = player.state()
+        print(f"seapick replay: {total:.1f} s of log at x{rate:g}"
+              + (" (paused: space plays)" if paused else "")
+              + ("; keys: space pause/resume, → step, ↑/↓ rate, q quit" if keys is not None and keys.active else ""),
+              file=sys.stderr, flush=True)
         if not show:
             player.done.wait()
             return

@@ -145,7 +145,11 @@ class ArmController:
         self.depth_rate_m_s = float(rate_m_s) if ok else 0.0
 
     def set_link(self, state: str) -> None:
+        """The driver link's state; anything but ``connected`` vents at once."""
         self.link = state
+        if state != "connected" and (self.mode != "vented" or self.gripper_p0 is not None):
+            self.vent(f"driver link {state}")
+            self.gauge_pa = np.zeros(N_CHANNELS)
 
     def set_measured(self, pressures_pa, now_s: float) -> None:
         self.measured_pa = np.asarray(pressures_pa, float)

@@ -5,6 +5,11 @@ Link states: ``disconnected`` (the port is not open), ``handshaking`` (open; HEL
 and sends READBACKs). A connected link drops back to handshaking when the driver goes silent
 for ``readback_timeout_s`` or reports itself disarmed (its watchdog tripped, or it rebooted):
 frames are read in stream order, so any READBACK after the HELLO_ACK reflects the armed driver.
+
+Times are the service clock's (``now_s``, sim time in a simulation). Silence is also measured
+on the wall clock when given (``wall_s``) and the link is lost only when the driver was silent
+on both: a serial line is a real-time thing, and a sped-up simulation must not turn a 100 ms
+scheduling hiccup into a lost driver.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ class DriverSession:
     hello: HelloAck | None = None
     readback: Readback | None = None
     readback_at_s: float = 0.0
+    readback_wall_s: float | None = None
     stats: DriverStats | None = None
     fault: str = ""  # the last link problem, for the arm state
     parser: FrameParser = field(default_factory=FrameParser)
@@ -50,11 +56,11 @@ class DriverSession:
     def connected(self) -> bool:
         return self.state == "connected"
 
-    def opened(self, now_s: float) -> None:
+    def opened(self, now_s: float, wall_s: float | None = None) -> None:
         self.state = "handshaking"
         self.parser = FrameParser()
         self.readback = None
-        self.readback_at_s = now_s
+        self.readback_at_s, self.readback_wall_s = now_s, wall_s
         self._next_hello_s = now_s
 
     def closed(self, reason: str) -> None:
@@ -72,12 +78,20 @@ class DriverSession:
     def vent(self) -> bytes:
         return self._frame(MsgType.VENT)
 
-    def poll(self, now_s: float) -> list[bytes]:
+    def silent_s(self, now_s: float, wall_s: float | None = None) -> float:
+        """How long the driver has been silent (the shorter of service and wall time)."""
+        quiet = now_s - self.readback_at_s
+        if wall_s is not None and self.readback_wall_s is not None:
+            quiet = min(quiet, wall_s - self.readback_wall_s)
+        return quiet
+
+    def poll(self, now_s: float, wall_s: float | None = None) -> list[bytes]:
         """Frames the link needs now (HELLOs) and the readback timeout."""
         if self.state == "disconnected":
             return []
-        if self.state == "connected" and now_s - self.readback_at_s > self.readback_timeout_s:
-            self._rehandshake(now_s, f"driver silent for {now_s - self.readback_at_s:.2f} s")
+        quiet = self.silent_s(now_s, wall_s)
+        if self.state == "connected" and quiet > self.readback_timeout_s:
+            self._rehandshake(now_s, f"driver silent for {quiet:.2f} s")
         if self.state == "handshaking" and now_s >= self._next_hello_s:
             self._next_hello_s = now_s + self.hello_period_s
             return [self._frame(MsgType.HELLO, encode_hello())]
@@ -88,18 +102,18 @@ class DriverSession:
         self.fault = reason
         self._next_hello_s = now_s
 
-    def receive(self, data: bytes, now_s: float) -> None:
+    def receive(self, data: bytes, now_s: float, wall_s: float | None = None) -> None:
         for frame in self.parser.feed(data):
             try:
-                self._handle(frame.type, frame.payload, now_s)
+                self._handle(frame.type, frame.payload, now_s, wall_s)
             except ProtocolError as exc:
                 self.decode_errors += 1
                 self.fault = f"bad frame from the driver: {exc}"
 
-    def _handle(self, kind: int, payload: bytes, now_s: float) -> None:
+    def _handle(self, kind: int, payload: bytes, now_s: float, wall_s: float | None) -> None:
         if kind == MsgType.READBACK:
             rb = Readback.decode(payload)
-            self.readback, self.readback_at_s = rb, now_s
+            self.readback, self.readback_at_s, self.readback_wall_s = rb, now_s, wall_s
             self.readbacks += 1
             if self.state == "connected" and not rb.status & Status.ARMED:
                 why = "watchdog tripped" if rb.status & Status.WATCHDOG else "driver disarmed"
@@ -111,7 +125,7 @@ class DriverSession:
                 return
             if self.state == "handshaking":
                 self.hello, self.state, self.fault = ack, "connected", ""
-                self.readback_at_s = now_s
+                self.readback_at_s, self.readback_wall_s = now_s, wall_s
         elif kind == MsgType.NAK:
             nak = Nak.decode(payload)
             self.naks += 1

@@ -16,8 +16,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,7 +74,7 @@ class Rig:
         self._stop.set()
 
     def _publish_depth(self) -> None:
-        period = min(0.1, 0.25 / self.clock_speed)  # keep the depth well under 1 s old
+        period = min(0.05, 0.1 / self.clock_speed)  # the depth well under 1 s (sim) old
         while not self._stop.wait(period):
             self.bus.publish(TELEMETRY, VehicleTelemetry(depth_m=self.depth_m, link="connected"))
 
@@ -118,21 +116,25 @@ class Rig:
             timeout=self._timeout(dist / speed_m_s + 3),
         )
 
-    def trajectory(self, req: ArmTrajectory, duration_s: float) -> None:
-        self.bus.request(TRAJECTORY, req, timeout=self._timeout(duration_s + 3))
-
-    @contextmanager
-    def recording(self) -> Iterator[list[Sample]]:
-        out: list[Sample] = []
+    def track(self, req: ArmTrajectory, duration_s: float) -> list[Sample]:
+        """Follow a trajectory (``wait=True``); the tip samples stamped from the request to the
+        arrival reply (waiting for samples still on their way)."""
         with self._lock:
-            start = len(self.samples)
+            start_ns = self.samples[-1].stamp_ns if self.samples else 0
             self._recording = True
         try:
-            yield out
-        finally:
+            reply = self.bus.request(TRAJECTORY, req, timeout=self._timeout(duration_s + 3))
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline:
+                with self._lock:
+                    if self.samples and self.samples[-1].stamp_ns >= reply.stamp_ns:
+                        break
+                time.sleep(0.01)
             with self._lock:
-                out.extend(self.samples[start:])
-                self._recording = False
+                got = [x for x in self.samples if start_ns < x.stamp_ns <= reply.stamp_ns]
+        finally:
+            self._recording = False
+        return sorted(got, key=lambda x: x.stamp_ns)
 
     def settled_tip(self, n: int = 10, timeout_s: float = 10.0) -> np.ndarray:
         """Mean tip over the next ``n`` samples."""
@@ -188,8 +190,7 @@ def fig8(rig: Rig, kind: str) -> Result:
     length = float(np.sum(np.linalg.norm(np.diff(planned, axis=0), axis=1)))
     req = ArmTrajectory(kind=kind, points_m=[list(start), list(end)], speed_m_s=speed, wait=True)
     t0 = time.monotonic()
-    with rig.recording() as tracked:
-        rig.trajectory(req, length / speed)
+    tracked = rig.track(req, length / speed)
     wall = time.monotonic() - t0
     if len(tracked) < 10:
         raise RuntimeError(f"only {len(tracked)} tip samples recorded along the {kind}")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
+import time
 
 from services.manipulator.controller import ArmController, ControllerConfig, Event, Refused
 from services.manipulator.driver import DriverSession
@@ -43,6 +45,7 @@ GRIPPER = topic("manipulator/cmd/gripper")
 STOP = topic("manipulator/cmd/stop")
 VENT = topic("manipulator/cmd/vent")
 TELEMETRY = topic("vehicle/telemetry")
+log = logging.getLogger("seapick.manipulator")
 
 
 def build_controller(config: Config) -> ArmController:
@@ -79,21 +82,32 @@ class Manipulator:
         self.waiters: dict[int, asyncio.Future[Event]] = {}
         self._readbacks = 0
         self._next_open_s = 0.0
+        self._link = "disconnected"
 
     # -- serial ------------------------------------------------------------------------------
     def _on_data(self, data: bytes) -> None:
         now = self.clock.now()
-        self.session.receive(data, now)
+        self.session.receive(data, now, time.monotonic())
         if self.session.readbacks != self._readbacks and self.session.readback is not None:
             self._readbacks = self.session.readbacks
             self.ctrl.set_measured(self.session.readback.pressures_pa, now)
-        self.ctrl.set_link(self.session.state)
+        self._sync_link()
 
     def _on_lost(self, reason: str) -> None:
         self.session.closed(reason)
-        self.ctrl.set_link("disconnected")
         self.health.count("link_lost")
         self._next_open_s = self.clock.now() + self.config.reconnect_s
+        self._sync_link()
+
+    def _sync_link(self) -> None:
+        state = self.session.state
+        if state != self._link:
+            why = f" ({self.session.fault})" if self.session.fault else ""
+            level = logging.INFO if state == "connected" else logging.WARNING
+            log.log(level, "driver link %s -> %s%s", self._link, state, why)
+            self._link = state
+        self.ctrl.set_link(state)
+        self._resolve()
 
     def _send(self, frame: bytes) -> None:
         if self.port.write(frame):
@@ -120,10 +134,10 @@ class Manipulator:
                     self.session.fault = problem
                     self._next_open_s = now + self.config.reconnect_s
                 else:
-                    self.session.opened(now)
-            for frame in self.session.poll(now):
+                    self.session.opened(now, time.monotonic())
+            for frame in self.session.poll(now, time.monotonic()):
                 self._send(frame)
-            self.ctrl.set_link(self.session.state)
+            self._sync_link()
             self.ctrl.tick(now)
             self._send_setpoints()
 
@@ -162,7 +176,7 @@ class Manipulator:
         ev = await fut
         if not ev.ok:
             raise Reject(f"command {cid} aborted: {ev.detail}")
-        reply.detail, reply.motion = ev.detail, self.ctrl.mode
+        reply.detail, reply.motion, reply.stamp_ns = ev.detail, self.ctrl.mode, self.clock.now_ns()
         return reply
 
     async def on_goto(self, req: ArmGoto) -> ArmCommandReply:

@@ -66,9 +66,15 @@ def seabed_points_body(
     pixels: np.ndarray,
     pose: Pose,
     rangefinder_body_m: tuple[float, float, float] = DEFAULT_MOUNTS.rangefinder_m,
+    plane_height_m: float | np.ndarray = 0.0,
 ) -> np.ndarray:
     """Seabed points (N, 3) in base_link seen at ``pixels`` (N, 2); NaN rows for rays that
-    do not reach the seabed (pointing at or above the horizon)."""
+    do not reach the seabed (pointing at or above the horizon).
+
+    ``plane_height_m`` (scalar or per pixel): cut the rays with the plane this high above the
+    seabed (an object's mid-height, where its outline is) and return the seabed points
+    vertically below those cuts.
+    """
     if not (np.isfinite(pose.altitude_m) and pose.altitude_m > 0.0):
         raise ValueError(f"altitude must be > 0 m, got {pose.altitude_m!r}")
     level = rot_zyx(pose.roll_rad, pose.pitch_rad, 0.0)  # body -> level (z down)
@@ -77,10 +83,12 @@ def seabed_points_body(
     origin = level @ np.asarray(camera.position_body_m)
     rays = camera.rays_body(pixels) @ level.T
     down = rays[:, 2]
+    lift = np.broadcast_to(np.asarray(plane_height_m, float), down.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (seabed_z - origin[2]) / down
+        t = (seabed_z - lift - origin[2]) / down
     t[(down <= 1e-6) | (t <= 0)] = np.nan
     points_level = origin + rays * t[:, None]
+    points_level[:, 2] = seabed_z
     return points_level @ level  # level -> body (level is orthonormal)
 
 
@@ -98,8 +106,10 @@ def place_pixels(
     pixels: np.ndarray,
     pose: Pose,
     arm_mount_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m,
+    plane_height_m: float | np.ndarray = 0.0,
 ) -> Placed:
-    body = seabed_points_body(camera, pixels, pose)
+    """Seabed points under ``pixels`` (see ``seabed_points_body``) in every frame."""
+    body = seabed_points_body(camera, pixels, pose, plane_height_m=plane_height_m)
     arm = body_to_arm(body, arm_mount_m)
     ned = None
     if pose.position_ned_m is not None:

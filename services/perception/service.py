@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 
 import cv2
 import numpy as np
@@ -13,6 +14,7 @@ from services.perception.localise import CameraModel, Pose, place_pixels
 from services.perception.selfmask import SelfMask
 from shared.config import Config
 from shared.frames import DEFAULT_MOUNTS
+from shared.messages.mission import visible_height_m
 from shared.messages import (
     ArmState,
     CameraCalibration,
@@ -44,6 +46,7 @@ class Perception:
         self.selfmask: SelfMask | None = None
         self.telemetry: VehicleTelemetry | None = None
         self.telemetry_at = 0.0
+        self.history: deque[VehicleTelemetry] = deque(maxlen=64)
         self.backbone: np.ndarray | None = None
         self._mask_key: tuple | None = None
         self._mask: np.ndarray | None = None
@@ -56,6 +59,16 @@ class Perception:
         self.selfmask = SelfMask(self.camera.k, cal.width, cal.height,
                                  basket_mouth_m=self.basket_mouth, basket_size_m=self.basket_size)
         self._mask_key = None
+
+    def on_telemetry(self, msg: VehicleTelemetry) -> None:
+        self.telemetry, self.telemetry_at = msg, time.monotonic()
+        self.history.append(msg)
+
+    def pose_at(self, stamp_ns: int) -> VehicleTelemetry | None:
+        """The telemetry nearest a frame's stamp (the vehicle moves while frames travel)."""
+        if not self.history:
+            return None
+        return min(self.history, key=lambda t: abs(t.stamp_ns - stamp_ns))
 
     def on_arm(self, state: ArmState) -> None:
         if len(state.backbone_m) >= 2:
@@ -80,8 +93,10 @@ class Perception:
         if img.shape[1] != self.camera.width or img.shape[0] != self.camera.height:
             raise ValueError(f"frame {frame.sequence} is {img.shape[1]}x{img.shape[0]} px, the "
                              f"calibration {self.camera.width}x{self.camera.height}")
-        t = self.telemetry
-        fresh = t is not None and time.monotonic() - self.telemetry_at <= self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3)
+        t = self.pose_at(frame.stamp_ns)
+        age_s = abs(t.stamp_ns - frame.stamp_ns) / 1e9 if t is not None else math.inf
+        fresh = age_s <= self.config.telemetry_max_age_s and time.monotonic() - self.telemetry_at <= (
+            self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3) + 1.0)
         altitude = t.altitude_m if fresh and t.altitude_valid and t.altitude_m else None
         m_per_px = None
         if altitude is not None:
@@ -101,14 +116,15 @@ class Perception:
         if altitude is None or t is None:
             return Detection(**base)
         position = t.position_ned_m if t.local_position_valid else None
+        size = None if m_per_px is None or not math.isfinite(m_per_px) else round(d.length_px * m_per_px, 4)
         placed = place_pixels(self.camera, np.array([d.center_px]),
-                              Pose(altitude, t.roll_rad, t.pitch_rad, t.yaw_rad, position))
+                              Pose(altitude, t.roll_rad, t.pitch_rad, t.yaw_rad, position),
+                              plane_height_m=visible_height_m(d.species, size) / 2)
         body = placed.base_link_m[0]
         if not np.isfinite(body).all():
             return Detection(**base)
         arm = placed.arm_m[0]
         ned = None if placed.ned_m is None else placed.ned_m[0]
-        size = None if m_per_px is None or not math.isfinite(m_per_px) else round(d.length_px * m_per_px, 4)
         return Detection(**base, size_m=size,
                          position_base_link_m=tuple(round(float(v), 4) for v in body),
                          position_arm_m=tuple(round(float(v), 4) for v in arm),
@@ -117,9 +133,6 @@ class Perception:
 
 async def run(config: Config, bus, clock, health) -> None:
     p = Perception(config, clock)
-
-    def on_telemetry(msg: VehicleTelemetry) -> None:
-        p.telemetry, p.telemetry_at = msg, time.monotonic()
 
     def on_frame(frame: CompressedImage) -> None:
         try:
@@ -137,7 +150,7 @@ async def run(config: Config, bus, clock, health) -> None:
         health.figures["latency_ms"] = out.latency_ms
         health.figures["detections"] = float(len(out.detections))
 
-    bus.subscribe(topic("vehicle/telemetry"), on_telemetry)
+    bus.subscribe(topic("vehicle/telemetry"), p.on_telemetry)
     bus.subscribe(topic("manipulator/state"), p.on_arm, latest=True)
     bus.subscribe(topic("camera/{camera}/calibration"), p.on_calibration, camera=config.camera)
     bus.subscribe(topic("camera/{camera}/image"), on_frame, latest=True, camera=config.camera)

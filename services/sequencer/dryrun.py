@@ -162,6 +162,14 @@ class CheckRov:
         self._t += checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
         self._r("wait")
 
+    async def until(self, condition, timeout_s: float, poll_s: float = 0.1) -> bool:
+        checks.timeout(timeout_s)
+        self._r("until")
+        return bool(condition())
+
+    async def park_arm(self) -> None:
+        self._r("park_arm")
+
     def timeout(self, seconds: float):
         checks.timeout(seconds)
         return contextlib.AsyncExitStack()

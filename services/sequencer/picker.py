@@ -13,20 +13,35 @@ from __future__ import annotations
 
 import math
 import statistics
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from services.sequencer.checks import MissionError
+from services.sequencer.runtime import Aborted
 from services.sequencer.picking import GraspPlan, horizontal_offset_m, plan_grasp, vehicle_goal_ned
 from services.sequencer.tracker import DONE, Target
-from shared.frames import DEFAULT_MOUNTS, body_to_arm, body_to_ned
+from shared.frames import DEFAULT_MOUNTS, body_to_arm, body_to_ned, ned_to_body
 from shared.messages import Detection
 
 if TYPE_CHECKING:
     from services.sequencer.rov import Rov
 
 MAX_REPOSITIONS = 2
+TRAVEL_SPEED_M_S = 0.08  # the arm's moves between park, hover and lift
+REACH_SPEED_M_S = 0.04  # the last few centimetres down onto the animal
+CORRECT_M = 0.004  # re-aim before closing if the target moved this much under the gripper
+
+
+@dataclass(frozen=True)
+class Seen:
+    """A target found again: its seabed point in arm_mount (then) and ned, size, spot."""
+
+    arm_m: np.ndarray
+    ned_m: np.ndarray | None
+    size_m: float | None
+    spot_ne: tuple[float, float]
 MAX_LOST = 2  # a target lost this many times is given up
 BASKET_IGNORE_M = 0.14  # detections this close to the basket's image on the seabed are its contents
 
@@ -62,15 +77,33 @@ class Picker:
             return False
         return math.hypot(point_body_m[0] - spot[0], point_body_m[1] - spot[1]) < BASKET_IGNORE_M
 
-    def detection_ne(self, det: Detection) -> tuple[float, float] | None:
+    def detection_ned(self, det: Detection) -> np.ndarray | None:
+        """The seabed point under a detection in ned: perception's (placed with the vehicle's
+        pose when the frame was taken) with a DVL, else from base_link and dead reckoning."""
         rov = self.rov
+        if det.position_ned_m is not None and rov.vehicle.has_dvl:
+            return np.asarray(det.position_ned_m, float)
         t = rov.telemetry
         if t is None or det.position_base_link_m is None:
             return None
         n, e = rov.position_ne()
-        ned = body_to_ned(np.asarray(det.position_base_link_m), (n, e, t.depth_m or 0.0),
-                          t.roll_rad, t.pitch_rad, t.yaw_rad)
-        return float(ned[0]), float(ned[1])
+        return body_to_ned(np.asarray(det.position_base_link_m), (n, e, t.depth_m or 0.0),
+                           t.roll_rad, t.pitch_rad, t.yaw_rad)
+
+    def detection_ne(self, det: Detection) -> tuple[float, float] | None:
+        ned = self.detection_ned(det)
+        return None if ned is None else (float(ned[0]), float(ned[1]))
+
+    def arm_point_now(self, seen: Seen) -> np.ndarray:
+        """Where the target is in arm_mount now: with a DVL, its ned point seen from the
+        vehicle's present pose (the vehicle drifts a few cm while the arm moves); without
+        one, where it was seen."""
+        rov = self.rov
+        t = rov.telemetry
+        if seen.ned_m is None or t is None or not rov.vehicle.has_dvl or t.position_ned_m is None:
+            return seen.arm_m
+        body = ned_to_body(seen.ned_m, t.position_ned_m, t.roll_rad, t.pitch_rad, t.yaw_rad)
+        return body_to_arm(body)
 
     # -- pick ------------------------------------------------------------------------------
     async def pick(self, target: Target, tries: int) -> bool:
@@ -85,6 +118,17 @@ class Picker:
         target.status = "active"
         try:
             return await self._pick(target, tries)
+        except Aborted:
+            raise
+        except MissionError as exc:  # one target's trouble (a refused move, a timeout)
+            target.status = "failed"
+            rov.runtime.event("error", detail=f"pick #{target.id} failed: {exc}", target_id=target.id)
+            try:
+                await rov.arm.grip("open")
+                await self.park()
+            except MissionError:
+                pass
+            return False
         finally:
             self.current, self.reachable = None, False
 
@@ -97,12 +141,12 @@ class Picker:
             seen = await self._reacquire(target, s.reacquire_radius_m)
             if seen is None:
                 return self._lost(target)
-            arm_point, size, spot = seen
-            target.position_ned_m = spot
+            target.position_ned_m = seen.spot_ne
+            arm_point = self.arm_point_now(seen)
             plan: GraspPlan | None = None
             if horizontal_offset_m(arm_point) <= s.reach_radius_m or moves >= MAX_REPOSITIONS:
                 try:
-                    plan = plan_grasp(arm_point, target.species, size)
+                    plan = plan_grasp(arm_point, target.species, seen.size_m)
                 except MissionError as exc:
                     if moves >= MAX_REPOSITIONS:
                         rt.event("error", detail=f"#{target.id}: {exc}", target_id=target.id)
@@ -114,12 +158,12 @@ class Picker:
                 await self._settle(target)
                 continue
             self.reachable = True
-            if await self._grasp(target, plan, spot, tries):
+            if await self._grasp(target, seen, tries):
                 return True
         target.status = "failed"
         rt.event("pick_result", ok=False, species=target.species, target_id=target.id,
                  attempt=target.attempts, detail=f"gave up #{target.id} after {target.attempts} tries")
-        await self._park()
+        await self.park()
         return False
 
     def _lost(self, target: Target) -> bool:
@@ -134,7 +178,7 @@ class Picker:
     async def _approach(self, target: Target, arm_point: np.ndarray | None = None) -> None:
         rov, s = self.rov, self.rov.settings
         rov.runtime.enter("approach", f"to {target.species} #{target.id}", target.id)
-        await self._park()
+        await self.park()
         mount = DEFAULT_MOUNTS.arm_mount_m
         if rov.vehicle.has_dvl:
             goal = vehicle_goal_ned(target.position_ned_m, rov.heading_rad, (mount[0], mount[1]))
@@ -153,19 +197,20 @@ class Picker:
 
     async def _settle(self, target: Target) -> None:
         rov, s = self.rov, self.rov.settings
+        await rov.until(lambda: rov.altitude_m is not None, 5.0)  # a rangefinder dropout passes
         rov.runtime.enter("settle", f"{s.pick_altitude_m:.2f} m over #{target.id}", target.id)
         await rov.vehicle.hold_altitude(s.pick_altitude_m, wait=True, tolerance_m=0.04,
                                         timeout_s=60.0)
 
-    async def _park(self) -> None:
+    async def park(self) -> None:
         """The arm over the basket: out of the top camera's view of the target."""
-        await self.rov.arm.goto(self.basket_arm_m)
+        await self.rov.arm.goto(self.basket_arm_m, TRAVEL_SPEED_M_S)
 
-    async def _reacquire(self, target: Target, radius_m: float):
-        """(arm point, size, spot ne) of the target in fresh frames, or None."""
+    async def _reacquire(self, target: Target, radius_m: float) -> Seen | None:
+        """The target in fresh frames (medians over ``frames_to_confirm``), or None."""
         rov, s = self.rov, self.rov.settings
         after = rov.clock.now_ns()
-        arm_pts, sizes, spots = [], [], []
+        arm_pts, neds, sizes = [], [], []
         looked = 0
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
             msg = await rov.next_frame(after, timeout_s=3.0)
@@ -174,33 +219,42 @@ class Picker:
             after, looked = msg.stamp_ns, looked + 1
             best, best_d = None, radius_m
             for det in msg.detections:
-                ne = self.detection_ne(det)
-                if det.species != target.species or ne is None or det.position_arm_m is None:
+                ned = self.detection_ned(det)
+                if det.species != target.species or ned is None or det.position_arm_m is None:
                     continue
-                d = target.distance_to(*ne)
+                d = target.distance_to(float(ned[0]), float(ned[1]))
                 if d <= best_d:
-                    best, best_d = (det, ne), d
+                    best, best_d = (det, ned), d
             if best is not None:
                 arm_pts.append(best[0].position_arm_m)
+                neds.append(best[1])
                 sizes.append(best[0].size_m)
-                spots.append(best[1])
         if not arm_pts or len(arm_pts) * 2 < looked:
             return None
-        arm = np.median(np.asarray(arm_pts, float), axis=0)
         known = [v for v in sizes if v is not None]
-        size = statistics.median(known) if known else None
-        spot = (statistics.median(p[0] for p in spots), statistics.median(p[1] for p in spots))
-        return arm, size, spot
+        ned = np.median(np.asarray(neds, float), axis=0)
+        return Seen(np.median(np.asarray(arm_pts, float), axis=0),
+                    ned if rov.vehicle.has_dvl else None,
+                    statistics.median(known) if known else None,
+                    (float(ned[0]), float(ned[1])))
 
-    async def _grasp(self, target: Target, plan: GraspPlan, spot: tuple[float, float],
-                     tries: int) -> bool:
+    def _plan(self, target: Target, seen: Seen) -> GraspPlan:
+        return plan_grasp(self.arm_point_now(seen), target.species, seen.size_m)
+
+    async def _grasp(self, target: Target, seen: Seen, tries: int) -> bool:
         rov, rt = self.rov, self.rov.runtime
         counts = rt.record.counts
+        spot = seen.spot_ne
         k = target.attempts + 1
         rt.enter("pick", f"{target.species} #{target.id}: try {k} of {tries}", target.id)
         await rov.arm.grip("open")
-        await rov.arm.goto(plan.hover_m)
-        await rov.arm.goto(plan.grasp_m)
+        await rov.arm.goto(self._plan(target, seen).hover_m, TRAVEL_SPEED_M_S)
+        plan = self._plan(target, seen)  # the vehicle drifted while the arm travelled
+        await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
+        again = self._plan(target, seen)
+        if math.dist(again.grasp_m[:2], plan.grasp_m[:2]) > CORRECT_M:
+            plan = again
+            await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
         target.attempts += 1
         counts.grasps += 1
         if target.attempts == 1:
@@ -208,8 +262,8 @@ class Picker:
         rt.event("pick_attempt", species=target.species, target_id=target.id, attempt=k,
                  detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount")
         await rov.arm.grip("close")
-        await rov.arm.goto(plan.lift_m)
-        await self._park()
+        await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
+        await self.park()
         taken = await self._verify(target, spot)
         rt.event("pick_result", ok=taken, species=target.species, target_id=target.id, attempt=k,
                  detail=f"#{target.id} {'in the gripper' if taken else 'still on the seabed'}")

@@ -16,10 +16,7 @@ import numpy as np
 
 from services.sequencer.checks import MissionError
 from shared.kinematics import reachable
-
-# visible height / longest side, by species (a mean over sizes, half the usual burial)
-HEIGHT_OVER_SIZE = {"sea_cucumber": 0.155, "urchin": 0.40, "scallop": 0.18}
-DEFAULT_SIZE_M = {"sea_cucumber": 0.17, "urchin": 0.10, "scallop": 0.10}
+from shared.messages.mission import visible_height_m
 
 
 @dataclass(frozen=True)
@@ -29,11 +26,6 @@ class GraspPlan:
     hover_m: tuple[float, float, float]
     grasp_m: tuple[float, float, float]
     lift_m: tuple[float, float, float]
-
-
-def grasp_height_m(species: str, size_m: float | None) -> float:
-    size = size_m if size_m and size_m > 0 else DEFAULT_SIZE_M.get(species, 0.1)
-    return HEIGHT_OVER_SIZE.get(species, 0.2) * min(size, 0.3)
 
 
 def plan_grasp(
@@ -53,7 +45,7 @@ def plan_grasp(
     x, y, z_seabed = (float(v) for v in seabed_point_arm_m)
     if not all(math.isfinite(v) for v in (x, y, z_seabed)):
         raise MissionError("target position is not finite")
-    grasp = (x, y, z_seabed + grasp_height_m(species, size_m) + clearance_m)
+    grasp = (x, y, z_seabed + visible_height_m(species, size_m) + clearance_m)
     if not reachable(np.array(grasp), geometry):
         raise MissionError(
             f"grasp point ({x:.3f}, {y:.3f}, {grasp[2]:.3f}) m in arm_mount is out of reach"

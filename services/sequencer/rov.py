@@ -239,6 +239,15 @@ class Rov:
         s = checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
         await self.runtime.step("wait", lambda: self.clock.sleep(s))
 
+    async def until(self, condition, timeout_s: float, poll_s: float = 0.1) -> bool:
+        """Wait (service time) until ``condition()`` is true; False if it was not in time."""
+        deadline = self.clock.now() + timeout_s
+        while not condition():
+            if self.clock.now() >= deadline:
+                return False
+            await self.clock.sleep(poll_s)
+        return True
+
     def timeout(self, seconds: float):
         """``async with rov.timeout(30):`` — TimeoutError after 30 s of service time."""
         return self.runtime.timeout(checks.timeout(seconds))
@@ -300,6 +309,8 @@ class Rov:
             t = self.vehicle.require()
             if not t.armed:
                 await self.vehicle.arm()
+                if not await self.until(lambda: bool(self.telemetry and self.telemetry.armed), 10.0):
+                    raise MissionError("the autopilot accepted arming but does not report armed")
             await self.vehicle.hold_heading(self.heading_rad, wait=False)
             if to_depth is not None:
                 self._depth_target = target
@@ -357,6 +368,10 @@ class Rov:
             if self.basket.full or placed >= max_animals:
                 break
         return placed
+
+    async def park_arm(self) -> None:
+        """Move the arm over the basket, out of the top camera's view of the seabed."""
+        await self._picker.park()
 
     async def surface(self) -> None:
         """Stow the arm and go up (ArduSub's SURFACE mode); disarm at the surface."""

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from services.sequencer.checks import MissionError
 from services.sequencer.search import Area, lawnmower, path_length_m, swath_m, timed_legs
 from services.sequencer.tracker import Target
 
@@ -22,6 +23,7 @@ if TYPE_CHECKING:
     from services.sequencer.rov import Rov
 
 AREA_MARGIN_M = 0.5  # targets this far outside the area still count (the swath's edge)
+GOTO_TRIES = 3
 
 
 class Searcher:
@@ -53,6 +55,8 @@ class Searcher:
         else:
             rt.event("navigation", detail=f"{pattern}: no DVL local position: timed legs at "
                      f"{rov.settings.search_speed_m_s:.2f} m/s, position dead-reckoned")
+        if rov.arm.fault == "":  # the arm waits over the basket, out of the camera's view
+            await rt.step("park the arm", rov.park_arm, rov.settings.step_timeout_s)
         leg, rejoin = 0, None
         while True:
             target = self._next_ready(area, species)
@@ -110,11 +114,27 @@ class Searcher:
         goal = (float(waypoints[leg][0]), float(waypoints[leg][1]))
         points = [rejoin, goal] if rejoin is not None else [goal]
         for point in points:
-            if rov.vehicle.has_dvl:
+            await self._go(point)
+
+    async def _go(self, point: tuple[float, float]) -> None:
+        """One waypoint: a goto with the DVL (retried when its fix drops out for a moment),
+        else a timed leg."""
+        rov = self.rov
+        for attempt in range(GOTO_TRIES):
+            if not rov.vehicle.has_dvl and not await rov.until(lambda: rov.vehicle.has_dvl, 5.0):
+                rov.navigation = "timed"
+                rov.runtime.event("navigation", detail="no DVL local position: timed leg, position dead-reckoned")
+                await self._timed(point)
+                return
+            try:
                 await rov.vehicle.goto(point[0], point[1], tolerance_m=0.3, hold=True,
                                        timeout_s=rov.settings.step_timeout_s)
-            else:
-                await self._timed(point)
+                return
+            except MissionError as exc:
+                if attempt == GOTO_TRIES - 1:
+                    raise
+                rov.runtime.event("navigation", detail=f"goto interrupted ({exc}); trying again")
+                await rov.clock.sleep(1.0)
 
     async def _timed(self, point: tuple[float, float]) -> None:
         rov = self.rov

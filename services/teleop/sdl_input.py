@@ -46,7 +46,7 @@ def load_sdl() -> Any:
     return sdl2
 
 
-def _guid(sdl2: Any, index: int) -> str:
+def device_guid(sdl2: Any, index: int) -> str:
     buf = ctypes.create_string_buffer(33)
     sdl2.SDL_JoystickGetGUIDString(sdl2.SDL_JoystickGetDeviceGUID(index), buf, 33)
     return buf.value.decode()
@@ -64,7 +64,7 @@ def list_pads() -> list[dict[str, Any]]:
             {
                 "index": i,
                 "name": name.decode(errors="replace"),
-                "guid": _guid(sdl2, i),
+                "guid": device_guid(sdl2, i),
                 "game_controller": bool(sdl2.SDL_IsGameController(i)),
                 "mapping": (mapping or b"").decode(errors="replace"),
             }
@@ -111,7 +111,7 @@ class SdlInput:
         if not self.select:
             return True
         name = (self.sdl.SDL_JoystickNameForIndex(index) or b"").decode(errors="replace")
-        return self.select in name.lower() or self.select == _guid(self.sdl, index)
+        return self.select in name.lower() or self.select == device_guid(self.sdl, index)
 
     def _scan(self) -> None:
         for i in range(self.sdl.SDL_NumJoysticks()):
@@ -141,7 +141,7 @@ class SdlInput:
             return
         self._instance = sdl2.SDL_JoystickInstanceID(self._js)
         self.name = name.decode(errors="replace")
-        self.guid = _guid(sdl2, index)
+        self.guid = device_guid(sdl2, index)
         self.serial += 1
         log.warning(
             "pad connected: %s (%s, %s)",

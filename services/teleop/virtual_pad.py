@@ -9,8 +9,8 @@ from __future__ import annotations
 import ctypes
 from typing import Any
 
-from services.teleop.pad import AXES, BUTTONS
-from services.teleop.sdl_input import load_sdl
+from services.teleop.pad import AXES, BUTTONS, TRIGGER_AXES
+from services.teleop.sdl_input import device_guid, load_sdl
 
 _STICK_MAX = 32767
 
@@ -62,6 +62,9 @@ class VirtualPad:
             raise RuntimeError(f"SDL_JoystickAttachVirtualEx: {sdl2.SDL_GetError().decode()}")
         self.index = index
         self._js = sdl2.SDL_JoystickOpen(index)  # our handle to set its values
+        if self.game_controller:
+            for name in TRIGGER_AXES:
+                self._set_axis(name, self.axes.get(name, 0.0))
         for name, value in self.axes.items():  # a replug keeps the last (maybe stale) state
             self._set_axis(name, value)
         for name, down in self.buttons.items():
@@ -72,18 +75,32 @@ class VirtualPad:
     def attached(self) -> bool:
         return self._js is not None
 
+    def _device_index(self) -> int | None:
+        if self._js is None:
+            return None
+        sdl2 = self.sdl
+        instance = sdl2.SDL_JoystickInstanceID(self._js)
+        for i in range(sdl2.SDL_NumJoysticks()):
+            if sdl2.SDL_JoystickGetDeviceInstanceID(i) == instance:
+                return i
+        return None
+
+    @property
+    def guid(self) -> str:
+        """SDL's GUID of this device (what a gamecontrollerdb.txt line starts with)."""
+        index = self._device_index()
+        if index is None:
+            raise RuntimeError("the virtual pad is not attached")
+        return device_guid(self.sdl, index)
+
     def detach(self) -> None:
         if self._js is None:
             return
-        sdl2 = self.sdl
-        index = sdl2.SDL_JoystickInstanceID(self._js)
-        sdl2.SDL_JoystickClose(self._js)
+        index = self._device_index()
+        self.sdl.SDL_JoystickClose(self._js)
         self._js = None
-        # the device index of our instance now
-        for i in range(sdl2.SDL_NumJoysticks()):
-            if sdl2.SDL_JoystickGetDeviceInstanceID(i) == index:
-                sdl2.SDL_JoystickDetachVirtual(i)
-                break
+        if index is not None:
+            self.sdl.SDL_JoystickDetachVirtual(index)
 
     def _axis_code(self, name: str) -> int:
         if self.game_controller:
@@ -104,9 +121,14 @@ class VirtualPad:
         return int(name[6:])
 
     def _set_axis(self, name: str, value: float) -> None:
-        if self._js is not None:
+        if self._js is None:
+            return
+        if self.game_controller and name in TRIGGER_AXES:
+            # SDL maps a virtual trigger's whole axis range onto 0..1: rest is -32768
+            raw = int(round(-32768 + max(0.0, min(1.0, value)) * 65535))
+        else:
             raw = int(round(max(-1.0, min(1.0, value)) * _STICK_MAX))
-            self.sdl.SDL_JoystickSetVirtualAxis(self._js, self._axis_code(name), raw)
+        self.sdl.SDL_JoystickSetVirtualAxis(self._js, self._axis_code(name), raw)
 
     def _set_button(self, name: str, down: bool) -> None:
         if self._js is not None:

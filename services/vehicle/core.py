@@ -148,10 +148,18 @@ class VehicleCore:
         self.motion.notes.clear()
 
     def on_pilot(self, axes: Axes, now: float, source: str = "") -> None:
+        """Pilot input; yawing or climbing past the deadband takes that axis from its hold (ArduSub
+        would ignore the yaw under an attitude target, and the streamed depth would fight the climb)."""
         self.motion.pilot.update(axes, now, source)
-        if self.holds.heading is not None and abs(axes.r) > self.settings.manual_deadband:
-            self.holds.release(False, True, "heading hold released: the pilot is yawing")
-            self.notes.append("heading hold released: the pilot is yawing")
+        band = self.settings.manual_deadband
+        for kind, moving in (("heading", abs(axes.r) > band), ("depth", abs(axes.z - 500) > band)):
+            if (
+                moving
+                and (self.holds.heading if kind == "heading" else self.holds.depth) is not None
+            ):
+                why = f"{kind} hold released: the pilot is {'yawing' if kind == 'heading' else 'climbing'}"
+                self.holds.release(kind == "depth", kind == "heading", why)
+                self.notes.append(why)
 
     # -- preconditions -------------------------------------------------------------------
     def require_link(self, now: float) -> None:

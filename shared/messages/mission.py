@@ -27,6 +27,18 @@ __all__ = [
 Vec3 = tuple[float, float, float]
 Species = Literal["sea_cucumber", "urchin", "scallop"]
 SPECIES: tuple[str, ...] = ("sea_cucumber", "urchin", "scallop")
+# Nominal visible height over the longest side seen from above, by species (a mean over sizes
+# with the usual part buried): perception places a detection on the plane through its
+# mid-height, the sequencer puts the gripper's palm just above its top.
+HEIGHT_OVER_SIZE: dict[str, float] = {"sea_cucumber": 0.155, "urchin": 0.40, "scallop": 0.18}
+DEFAULT_SIZE_M: dict[str, float] = {"sea_cucumber": 0.17, "urchin": 0.10, "scallop": 0.10}
+
+
+def visible_height_m(species: str, size_m: float | None) -> float:
+    """The nominal visible height (m) of an animal of this species and seen size."""
+    size = size_m if size_m and size_m > 0 else DEFAULT_SIZE_M.get(species, 0.1)
+    return HEIGHT_OVER_SIZE.get(species, 0.2) * min(size, 0.3)
+
 
 # The mission's states (services/sequencer/machine.py holds the transitions and guards).
 StateName = Literal[

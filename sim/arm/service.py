@@ -14,8 +14,8 @@ import numpy as np
 from shared.bus import Bus
 from shared.clock import Clock
 from shared.config import Config
-from shared.kinematics import default_calibration
 from shared.frames import rot_zyx
+from shared.kinematics import default_calibration
 from shared.messages import ArmTruth, PneumaticTruth, SimVehicleTruth, VehicleTelemetry
 from shared.runtime import Health
 from shared.topics import topic

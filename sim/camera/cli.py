@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from shared.config import ConfigError
-from sim.camera import DEFAULT_HFOV_DEG
+from sim.camera import DEFAULT_HFOV_DEG, PARAMS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -70,8 +70,11 @@ def run(args: argparse.Namespace) -> int:
         unknown = sorted(set(values) - set(WORLD_PARAMS.by_name))
         if unknown:
             raise ConfigError("--world", unknown[0], f"unknown world parameter (known: {', '.join(sorted(WORLD_PARAMS.by_name))})")
+        # the image options are sim.camera's own params: the same bounds as in a launch file
+        cam = PARAMS.load({"name": args.camera, "width": args.width, "height": args.height,
+                           "hfov_deg": float(args.hfov), "jpeg_quality": args.quality}, "options")
         world = generate(values)
-        hfov = math.radians(args.hfov or DEFAULT_HFOV_DEG[args.camera])
+        hfov = math.radians(cam.hfov_deg or DEFAULT_HFOV_DEG[args.camera])
         rig = CameraRig.of(args.camera, args.width, args.height, hfov)
     except (ConfigError, ValueError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)

@@ -62,7 +62,7 @@ class Renderer:
     def __init__(self, world: World, rig: CameraRig, *, noise: bool = True, snow: bool = True,
                  exposure_range_m: float | None = None) -> None:
         self.world, self.rig = world, rig
-        self.sand = SandTexture.make(world.sand)
+        self.sand = SandTexture.cached(world.sand)
         self.rays, _, _ = rig.pixel_rays(GRID_PX)
         self.light_maps = LightMaps(self.rays, rig.width, rig.height)
         self.lighting = Lighting.for_range(world.water, exposure_range_m or EXPOSURE_RANGE_M.get(rig.name, 0.6))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -81,6 +82,12 @@ class SandTexture:
         patch = periodic_noise(rng, PATCH_TILE_PX, 6, 60)
         patches = np.clip(128 * (1.0 + 0.08 * patch), 0, 255).astype(np.uint8)
         return cls(levels, patches)
+
+    @staticmethod
+    @lru_cache(maxsize=4)
+    def cached(sand: Sand) -> SandTexture:
+        """One texture per sand look in this process (renderers of the same world share it)."""
+        return SandTexture.make(sand)
 
     def level_for(self, gsd_m: float) -> tuple[int, float]:
         """The pyramid level (and its metres per pixel) for a view sampling ``gsd_m`` per pixel."""

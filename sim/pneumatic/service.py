@@ -118,9 +118,9 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     loop = asyncio.get_running_loop()
 
     def on_data(data: bytes) -> None:
-        now = clock.now()
-        fw.step(now)
-        for reply in fw.receive(data, now):
+        # Frames first, physics after: when this process was late, frames waiting in the pty
+        # were sent in time and must not look like a silent host to the watchdog.
+        for reply in fw.receive(data, clock.now()):
             port.write(reply)
 
     port = PtyPort(link, loop, on_data)

@@ -162,8 +162,8 @@ class Gcs:
             if handler is not None:
                 try:
                     handler(ch, ap, msg)
-                except (ValueError, TypeError, OverflowError) as exc:  # odd field values
-                    self.warn("rx_invalid", f"{ch.name}: {kind} ignored: {exc}")
+                except Exception as exc:  # odd field values must not take the link down
+                    self.warn("rx_invalid", f"{ch.name}: {kind} ignored: {type(exc).__name__}: {exc}")
         self.flush()
 
     def _for_us(self, target_system: int) -> bool:

@@ -61,7 +61,8 @@ class ScaledClock:
 
 def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:
     """The simulator and its MAVLink side for a checked ``sim.vehicle`` config section."""
-    params = ParamStore()
+    # Configured for the water it dives in (ArduSub's default is fresh water, 1.0).
+    params = ParamStore({"BARO_SPECIFIC_GR": config["water_density_kg_m3"] / 1000.0})
     for name, value in dict(config["ardusub"]).items():
         if (
             isinstance(value, bool)
@@ -126,12 +127,12 @@ class SimVehicle:
         self._follow_reboot()
 
     def _follow_reboot(self) -> None:
+        """While the autopilot reboots, the link behaves as a process that died (if asked)."""
         rebooting = self.sim.autopilot is None
         if rebooting and self.link.accepting and self.drop_tcp_on_reboot:
-            self.link.accepting = False
-            self.link.drop_clients()
+            self.link.go_offline()
         elif not rebooting and not self.link.accepting:
-            self.link.accepting = True
+            self.link.go_online()
 
     def advance(self) -> None:
         """Simulate up to the clock's time and send what is due."""

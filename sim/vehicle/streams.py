@@ -63,7 +63,7 @@ class StreamSchedule:
         if msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
             return HEARTBEAT_S
         hz = self.group_hz.get(_GROUP_OF[msgid], 0.0)
-        return 1.0 / hz if hz > 0 else None
+        return max(1.0 / hz, MIN_INTERVAL_S) if hz > 0 else None
 
     def interval_s(self, msgid: int) -> float | None:
         """The present interval of a message (None: not sent)."""

@@ -47,6 +47,7 @@ class Endpoint:
     @classmethod
     def parse(cls, text: str) -> Endpoint:
         kind, sep, rest = text.partition(":")
+        kind = "udpin" if kind == "udp" else kind  # pymavlink's udp: listens
         host, sep2, port = rest.rpartition(":")
         if not sep or not sep2 or kind not in KINDS:
             raise EndpointError(
@@ -151,6 +152,7 @@ class Link:
         self._server: asyncio.base_events.Server | None = None
         self._udp: _Udp | None = None
         self._task: asyncio.Task[None] | None = None
+        self._relisten: asyncio.Future[None] | None = None
 
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
@@ -191,11 +193,42 @@ class Link:
             if peer.transport is not None:
                 peer.transport.close()
 
+    def go_offline(self) -> None:
+        """As a process that died: TCP clients are dropped and (tcpin) connections refused."""
+        self.accepting = False
+        self.drop_clients()
+        if self._server is not None:
+            self._server.close()
+            self._server = None
+
+    def go_online(self) -> None:
+        """Accept and listen again (tcpin listens anew in the background)."""
+        self.accepting = True
+        if self.endpoint.kind == "tcpin" and self._server is None and self._relisten is None:
+            self._relisten = asyncio.ensure_future(self._listen_again())
+
+    async def _listen_again(self) -> None:
+        e = self.endpoint
+        try:
+            while self._server is None and self.accepting:
+                try:
+                    self._server = await asyncio.get_running_loop().create_server(
+                        lambda: _TcpPeer(self), e.host, e.port, reuse_address=True
+                    )
+                except OSError as exc:
+                    log.warning("cannot listen on %s again yet: %s", e, exc)
+                    await asyncio.sleep(RECONNECT_S)
+        finally:
+            self._relisten = None
+
     @property
     def peer_count(self) -> int:
         return len(self.tcp_peers) + (len(self._udp.peers) if self._udp else 0)
 
     async def close(self) -> None:
+        self.accepting = False
+        if self._relisten is not None:
+            self._relisten.cancel()
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):

@@ -170,7 +170,7 @@ def run_level(env, endpoint, bus, logger_pid, load, seconds, frames_dir, status)
                          capture_output=True, text=True, env=env, timeout=seconds + 120)
     time.sleep(1.0)  # the tail of the queue reaches the disk
     cpu = (cpu_seconds(logger_pid) - cpu0) / (time.monotonic() - t0)
-    bus.request(dive, DiveRequest(action="stop"), timeout=30)
+    bus.request(dive, DiveRequest(action="stop"), timeout=60)
     if pub.returncode != 0:
         raise RuntimeError(pub.stderr)
     report = json.loads(pub.stdout.strip().splitlines()[-1])
@@ -226,9 +226,13 @@ def bench_logging(args) -> list[dict]:
                   f"{r['cpu_cores']:>6.2f} {r['queue_fill_max']:>6.1%} {r['mib_s']:>7.1f}", flush=True)
             if lost or r["reached"] < 0.95:
                 break
+    except Exception as exc:  # report what was measured so far
+        print(f"stopped at this level: {type(exc).__name__}: {exc}")
     finally:
         bus.close()
-        print(stop(logger)[-400:] if args.verbose else "", end="")
+        out = stop(logger)
+        if args.verbose:
+            print(out[-2000:])
         router.close()
         shutil.rmtree(tmp, ignore_errors=True)
     return results

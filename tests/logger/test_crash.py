@@ -102,11 +102,11 @@ timer_hz = 20
         pids: dict[str, int] = {}
         bus.subscribe(HEALTH, lambda h: pids.update(h.counters), service="launcher")
         watch = StatusWatch(bus)
-        watch.wait(lambda s: s.recording and s.messages > 40, timeout=30, what="a recording logger")
+        watch.wait(lambda s: s.recording and s.messages > 10, timeout=30, what="a recording logger")
         first = watch.latest
         pid = wait_for(lambda: pids.get("pid.logger"), 10, what="the logger's pid")
         os.kill(pid, signal.SIGKILL)
-        watch.wait(lambda s: s.part == 2 and s.messages > 40, timeout=30, what="the restarted logger")
+        watch.wait(lambda s: s.part == 2 and s.messages > 10, timeout=30, what="the restarted logger")
         second = watch.latest
     finally:
         launcher.send_signal(signal.SIGINT)

@@ -17,7 +17,7 @@ DIVE = topic("logger/dive")
 def test_armed_trigger_makes_one_file_set_per_dive_with_pre_roll(bus_factory, logger_factory, tmp_path):
     bus = bus_factory("vehicle")
     watch = StatusWatch(bus)
-    logger = logger_factory(trigger="armed", stop_delay_s=0.5, pre_roll_s=0.5)
+    logger = logger_factory(trigger="armed", stop_delay_s=0.3, pre_roll_s=0.3)
     watch.wait(lambda s: not s.recording, what="the logger up, waiting for arming")
     time.sleep(0.3)
     sent = []
@@ -30,12 +30,12 @@ def test_armed_trigger_makes_one_file_set_per_dive_with_pre_roll(bus_factory, lo
             sent.append(msg)
             time.sleep(0.05)
 
-    telemetry(False, 1.0)
-    telemetry(True, 1.5)
-    watch.wait(lambda s: s.recording, what="recording after arming")
-    telemetry(False, 1.5)
+    telemetry(False, 0.6)
     telemetry(True, 1.2)
-    telemetry(False, 1.5)
+    watch.wait(lambda s: s.recording, what="recording after arming")
+    telemetry(False, 1.0)
+    telemetry(True, 1.1)  # dive ids have a one-second resolution
+    telemetry(False, 1.0)
     watch.wait(lambda s: not s.recording, what="stopped after disarming")
     logger.stop()
     folders = dive_folders(tmp_path / "logs")
@@ -44,9 +44,9 @@ def test_armed_trigger_makes_one_file_set_per_dive_with_pre_roll(bus_factory, lo
         msgs = [json.loads(m.data) for m in DiveLog([folder]).messages({"seapick/rov1/vehicle/telemetry"})]
         armed = [m["armed"] for m in msgs]
         first_armed = armed.index(True)
-        assert 5 <= first_armed <= 12  # ~0.5 s of pre-roll at 20 Hz before the arming
+        assert 3 <= first_armed <= 8  # ~0.3 s of pre-roll at 20 Hz before the arming
         last_armed = len(armed) - 1 - armed[::-1].index(True)
-        assert 5 <= len(armed) - 1 - last_armed <= 14  # the dive ends ~0.5 s after disarming
+        assert 3 <= len(armed) - 1 - last_armed <= 10  # the dive ends ~0.3 s after disarming
         assert not any(not a for a in armed[first_armed:last_armed + 1])
         record = json.loads((folder / "dive.json").read_text())
         assert record["trigger"] == "armed" and not record["open"]

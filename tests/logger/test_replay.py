@@ -191,7 +191,9 @@ def test_keys_pause_step_and_resume_on_a_terminal(router, bus_factory, tmp_path)
                             cwd=REPO, stdin=slave, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     os.close(slave)
     try:
-        time.sleep(1.5)
+        banner = proc.stderr.readline().decode()
+        assert "paused" in banner and "keys:" in banner, banner
+        time.sleep(0.5)
         assert cap.got == []  # paused
         os.write(master, b"\x1b[C")  # → one message
         wait_for(lambda: len(cap.got) == 1, 5, what="one stepped message")

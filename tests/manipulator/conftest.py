@@ -29,7 +29,7 @@ TRUTH = topic("sim/arm/truth")
 PNEUMATIC = topic("sim/pneumatic/truth")
 TELEMETRY = topic("vehicle/telemetry")
 GOTO = topic("manipulator/cmd/goto")
-SPEED = 3.0  # sim clock speed of the stack
+SPEED = 2.0  # sim clock speed of the stack (and the demo tests)
 
 
 def wait_for(predicate, timeout: float, what: str, interval: float = 0.02):

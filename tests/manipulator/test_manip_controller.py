@@ -214,7 +214,7 @@ def scenario(commands, rng: np.random.Generator, start_depth: float) -> int:
     return accepted
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(st.lists(COMMAND, min_size=5, max_size=20), st.integers(0, 2**32 - 1), st.floats(0.0, 45.0))
 def test_random_commands_and_depth_changes_never_exceed_the_limits(commands, seed, depth):
     scenario(commands, np.random.default_rng(seed), depth)

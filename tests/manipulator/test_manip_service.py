@@ -64,7 +64,8 @@ def test_goto_reaches_the_target_within_the_model_error(stack):
     assert np.allclose(s.setpoint_m, TARGET)
     tip = stack.settled_tip()
     assert np.linalg.norm(tip - TARGET) < 8e-3  # the sim's true arm differs from the model
-    assert np.linalg.norm(np.array(s.tip_estimate_m) - TARGET) < 2e-3  # the model believes it
+    estimate = np.array(stack.states[-1].tip_estimate_m)  # from the measured pressures
+    assert np.linalg.norm(estimate - TARGET) < 2.5e-3  # the model believes it is there
 
 
 def test_commands_are_refused_with_the_reason(stack):

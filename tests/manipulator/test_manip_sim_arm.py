@@ -104,8 +104,12 @@ def test_arm_depth_prefers_the_simulated_vehicle_and_falls_back_to_telemetry():
     assert depth.depth_m(0.0) == 0.0
     depth.on_telemetry(VehicleTelemetry(depth_m=10.0))
     assert depth.depth_m(0.0) == pytest.approx(10.15)
-    pitch_up = SimVehicleTruth(position_ned_m=(0.0, 0.0, 12.0), velocity_ned_m_s=(0.0, 0.0, 0.0),
-                               depth_m=12.0, pitch_rad=np.radians(10.0))
+    pitch_up = SimVehicleTruth(
+        position_ned_m=(0.0, 0.0, 12.0),
+        velocity_ned_m_s=(0.0, 0.0, 0.0),
+        depth_m=12.0,
+        pitch_rad=np.radians(10.0),
+    )
     depth.on_truth(pitch_up, 5.0)
     # nose up: the mount, 0.2 m forward, rises by 0.2 sin(10 deg)
     expected = 12.0 - 0.2 * np.sin(np.radians(10)) + 0.15 * np.cos(np.radians(10))

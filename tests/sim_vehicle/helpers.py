@@ -21,8 +21,13 @@ from sim.world import generate
 T0 = 1_000.0
 
 
-def make_sim(current=(0.0, 0.0, 0.0), seabed_m=10.0, world_current_mps: float | None = None,
-             params: dict[str, float] | None = None, **settings: Any) -> VehicleSim:
+def make_sim(
+    current=(0.0, 0.0, 0.0),
+    seabed_m=10.0,
+    world_current_mps: float | None = None,
+    params: dict[str, float] | None = None,
+    **settings: Any,
+) -> VehicleSim:
     """A simulator at rest at the surface; ``world_current_mps`` uses sim/world's current field
     (mean, boundary layer, gusts, swings) instead of a constant one."""
     if world_current_mps is not None:
@@ -32,8 +37,13 @@ def make_sim(current=(0.0, 0.0, 0.0), seabed_m=10.0, world_current_mps: float | 
     return VehicleSim(T0, SimSettings(**settings), env, ParamStore(params))
 
 
-def fly(sim: VehicleSim, seconds: float, every: Callable[[], None] | None = None,
-        period_s: float = 0.25, check: Callable[[], None] | None = None) -> None:
+def fly(
+    sim: VehicleSim,
+    seconds: float,
+    every: Callable[[], None] | None = None,
+    period_s: float = 0.25,
+    check: Callable[[], None] | None = None,
+) -> None:
     """Advance ``seconds``, calling ``every()`` each ``period_s`` (a GCS streaming at 4 Hz) and
     ``check()`` after each period."""
     end = sim.t + seconds
@@ -52,7 +62,9 @@ def ready(sim: VehicleSim) -> None:
 
 
 def yaw_error_deg(sim: VehicleSim, target_deg: float) -> float:
-    return abs(math.degrees(math.remainder(sim.physics.state.yaw_rad - math.radians(target_deg), math.tau)))
+    return abs(
+        math.degrees(math.remainder(sim.physics.state.yaw_rad - math.radians(target_deg), math.tau))
+    )
 
 
 # -- over real MAVLink ---------------------------------------------------------------------
@@ -98,7 +110,9 @@ class MavClient:
     """A pymavlink GCS: a reader thread keeps every message; helpers wait for conditions."""
 
     def __init__(self, endpoint: str, sysid: int = 255, compid: int = 190) -> None:
-        self.conn = mavutil.mavlink_connection(endpoint, source_system=sysid, source_component=compid)
+        self.conn = mavutil.mavlink_connection(
+            endpoint, source_system=sysid, source_component=compid
+        )
         self.lock = threading.Lock()
         self.messages: dict[str, list[Any]] = defaultdict(list)
         self.stamps: dict[str, list[float]] = defaultdict(list)
@@ -154,8 +168,13 @@ class MavClient:
             items = self.messages[kind]
             return items[-1] if items else None
 
-    def wait(self, kind: str, pred: Callable[[Any], bool] = lambda m: True, timeout: float = 5.0,
-             after: int | None = None) -> Any:
+    def wait(
+        self,
+        kind: str,
+        pred: Callable[[Any], bool] = lambda m: True,
+        timeout: float = 5.0,
+        after: int | None = None,
+    ) -> Any:
         """The first ``kind`` message (from index ``after``, default: arriving from now) that
         satisfies ``pred``; AssertionError on timeout."""
         start = self.count(kind) if after is None else after
@@ -179,7 +198,9 @@ class MavClient:
         return self.conn.mav
 
     def heartbeat(self) -> None:
-        self.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        self.mav.heartbeat_send(
+            mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0
+        )
 
     def command(self, command: int, *params: float, timeout: float = 5.0) -> int:
         """COMMAND_LONG and its COMMAND_ACK's result."""
@@ -192,19 +213,41 @@ class MavClient:
         return self.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 
     def set_mode(self, number: int) -> int:
-        return self.command(mavutil.mavlink.MAV_CMD_DO_SET_MODE,
-                            mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
+        return self.command(
+            mavutil.mavlink.MAV_CMD_DO_SET_MODE,
+            mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            number,
+        )
 
     def depth_target(self, depth_m: float) -> None:
-        mask = 0b0000_1111_1111_1000  # only z: ignore x, y, velocities, accelerations, yaw, yaw rate
-        self.mav.set_position_target_global_int_send(0, 1, 1, mavutil.mavlink.MAV_FRAME_GLOBAL_INT,
-                                                     mask, 0, 0, -depth_m, 0, 0, 0, 0, 0, 0, 0, 0)
+        mask = (
+            0b0000_1111_1111_1000  # only z: ignore x, y, velocities, accelerations, yaw, yaw rate
+        )
+        self.mav.set_position_target_global_int_send(
+            0,
+            1,
+            1,
+            mavutil.mavlink.MAV_FRAME_GLOBAL_INT,
+            mask,
+            0,
+            0,
+            -depth_m,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
 
     def heading_target(self, heading_deg: float) -> None:
         half = math.radians(heading_deg) / 2
         q = [math.cos(half), 0.0, 0.0, math.sin(half)]
-        self.mav.set_attitude_target_send(0, 1, 1, mavutil.mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE,
-                                          q, 0, 0, 0, 0.5)
+        self.mav.set_attitude_target_send(
+            0, 1, 1, mavutil.mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, q, 0, 0, 0, 0.5
+        )
 
     def manual(self, x: int = 0, y: int = 0, z: int = 500, r: int = 0) -> None:
         self.mav.manual_control_send(1, x, y, z, r, 0)

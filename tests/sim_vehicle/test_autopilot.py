@@ -16,8 +16,19 @@ from tests.sim_vehicle.helpers import fly, make_sim, ready, yaw_error_deg
 
 
 def test_mode_numbers_are_ardusubs():
-    assert modes.MODES == {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "CIRCLE": 7,
-                           "SURFACE": 9, "POSHOLD": 16, "MANUAL": 19, "MOTOR_DETECT": 20, "SURFTRAK": 21}
+    assert modes.MODES == {
+        "STABILIZE": 0,
+        "ACRO": 1,
+        "ALT_HOLD": 2,
+        "AUTO": 3,
+        "GUIDED": 4,
+        "CIRCLE": 7,
+        "SURFACE": 9,
+        "POSHOLD": 16,
+        "MANUAL": 19,
+        "MOTOR_DETECT": 20,
+        "SURFTRAK": 21,
+    }
 
 
 def test_boots_in_manual_and_reports_ardusubs_base_mode():
@@ -31,14 +42,21 @@ def test_boots_in_manual_and_reports_ardusubs_base_mode():
     assert ap.base_mode() == 209 | 8
 
 
-@pytest.mark.parametrize(("gain", "axes", "channels"), [
-    # axes x, y, z, r -> channels pitch, roll, throttle, yaw, forward, lateral (us)
-    (0.5, (1000, -1000, 1000, 1000), [1500, 1500, 1700, 1700, 1700, 1300]),
-    (0.5, (0, 0, 500, 0), [1500] * 6),
-    (0.5, (-1000, 1000, 0, -1000), [1500, 1500, 1300, 1300, 1300, 1700]),
-    (1.0, (1000, 0, 1000, 0), [1500, 1500, 1900, 1500, 1900, 1500]),
-    (1.0, (3000, 0, 5000, -3000), [1500, 1500, 1900, 1100, 1900, 1500]),  # limited to 1100..1900
-])
+@pytest.mark.parametrize(
+    ("gain", "axes", "channels"),
+    [
+        # axes x, y, z, r -> channels pitch, roll, throttle, yaw, forward, lateral (us)
+        (0.5, (1000, -1000, 1000, 1000), [1500, 1500, 1700, 1700, 1700, 1300]),
+        (0.5, (0, 0, 500, 0), [1500] * 6),
+        (0.5, (-1000, 1000, 0, -1000), [1500, 1500, 1300, 1300, 1300, 1700]),
+        (1.0, (1000, 0, 1000, 0), [1500, 1500, 1900, 1500, 1900, 1500]),
+        (
+            1.0,
+            (3000, 0, 5000, -3000),
+            [1500, 1500, 1900, 1100, 1900, 1500],
+        ),  # limited to 1100..1900
+    ],
+)
 def test_manual_control_maps_to_rc_channels_like_joystick_cpp(gain, axes, channels):
     rc = RcInput()
     rc.manual_control(*axes, gain, 1.0, t=0.0)
@@ -50,7 +68,9 @@ def test_mixer_gives_yaw_priority_and_stays_in_range():
     assert all(-1.0 <= u <= 1.0 for u in out)
     assert out[4] == out[5] == 1.0
     # motors 2 and 3 (and 1 and 4) share the translation: half their difference is the yaw
-    assert (out[1] - out[2]) / 2 == pytest.approx(0.5) and (out[3] - out[0]) / 2 == pytest.approx(0.5)
+    assert (out[1] - out[2]) / 2 == pytest.approx(0.5) and (out[3] - out[0]) / 2 == pytest.approx(
+        0.5
+    )
 
 
 def test_manual_control_is_obeyed_only_from_the_gcs_sysid_where_it_is_a_heartbeat():
@@ -78,13 +98,18 @@ def test_arming_checks():
     fly(sim, 2.5)
     sim.set_depth_sensor_fault(True)
     fly(sim, 0.1)
-    assert ap.arm() == modes.FAILED and (modes.SEV_CRITICAL, "PreArm: Baro not healthy") in ap.out.texts
+    assert (
+        ap.arm() == modes.FAILED
+        and (modes.SEV_CRITICAL, "PreArm: Baro not healthy") in ap.out.texts
+    )
     sim.set_depth_sensor_fault(False)
     sim.params.set("BATT_ARM_VOLT", 30.0)
     fly(sim, 0.1)
     assert ap.arm() == modes.FAILED
     sim.params.set("BATT_ARM_VOLT", 0.0)
-    assert ap.arm() == modes.ACCEPTED and ap.arm() == modes.ACCEPTED, "arming an armed vehicle is fine"
+    assert ap.arm() == modes.ACCEPTED and ap.arm() == modes.ACCEPTED, (
+        "arming an armed vehicle is fine"
+    )
 
 
 def test_mode_changes_that_ardusub_refuses():
@@ -99,7 +124,10 @@ def test_mode_changes_that_ardusub_refuses():
     assert ap.set_mode(modes.ALT_HOLD) and ap.set_mode(modes.SURFACE) and ap.set_mode(modes.MANUAL)
     sim.set_depth_sensor_fault(True)
     fly(sim, 0.1)
-    assert not ap.set_mode(modes.ALT_HOLD) and (modes.SEV_WARNING, "Flight mode change failed ALT_HOLD") in texts
+    assert (
+        not ap.set_mode(modes.ALT_HOLD)
+        and (modes.SEV_WARNING, "Flight mode change failed ALT_HOLD") in texts
+    )
     assert ap.set_mode(modes.STABILIZE) and ap.mode == modes.STABILIZE
 
 
@@ -228,8 +256,10 @@ def test_surface_mode_climbs_then_holds_at_the_surface_in_alt_hold():
     assert ap.mode == modes.ALT_HOLD and sim.physics.state.down_m < 0.2
 
 
-@pytest.mark.parametrize(("action", "expect"), [(0, "nothing"), (1, "warn"), (2, "disarm"),
-                                                (3, "ALT_HOLD"), (4, "SURFACE")])
+@pytest.mark.parametrize(
+    ("action", "expect"),
+    [(0, "nothing"), (1, "warn"), (2, "disarm"), (3, "ALT_HOLD"), (4, "SURFACE")],
+)
 def test_gcs_failsafe_after_fs_gcs_timeout(action, expect):
     sim = make_sim(params={"FS_GCS_ENABLE": action, "FS_GCS_TIMEOUT": 3.0})
     ready(sim)
@@ -246,7 +276,9 @@ def test_gcs_failsafe_after_fs_gcs_timeout(action, expect):
         return
     assert lost and ap.failsafe.gcs
     if expect == "warn":
-        assert ap.armed and ap.mode == modes.STABILIZE and ap.system_status() == modes.STATE_CRITICAL
+        assert (
+            ap.armed and ap.mode == modes.STABILIZE and ap.system_status() == modes.STATE_CRITICAL
+        )
     elif expect == "disarm":
         assert not ap.armed
     else:

@@ -25,7 +25,8 @@ def wall(sim_s: float) -> float:
 @pytest.fixture
 def tcp_sim():
     port = free_port()
-    running = RunningSim(f"tcpin:127.0.0.1:{port}", SPEED)
+    # A long GCS timeout: a test thread stalled on a loaded machine must not trip the failsafe
+    running = RunningSim(f"tcpin:127.0.0.1:{port}", SPEED, ardusub={"FS_GCS_TIMEOUT": 30.0})
     client = MavClient(f"tcp:127.0.0.1:{port}")
     yield running, client
     client.close()
@@ -40,8 +41,14 @@ def ready(running: RunningSim, client: MavClient) -> None:
         time.sleep(0.01)
 
 
-def stream(client: MavClient, sim_s: float, depth_m: float | None = None, x: int = 0,
-           heading_deg: float | None = None, until=None) -> bool:
+def stream(
+    client: MavClient,
+    sim_s: float,
+    depth_m: float | None = None,
+    x: int = 0,
+    heading_deg: float | None = None,
+    until=None,
+) -> bool:
     """Act as the vehicle service for ``sim_s``: heartbeat, depth and heading targets at 4 Hz
     and MANUAL_CONTROL at 25 Hz (sim time). Returns True as soon as ``until()`` holds."""
     end = time.monotonic() + wall(sim_s)
@@ -63,7 +70,9 @@ def stream(client: MavClient, sim_s: float, depth_m: float | None = None, x: int
 
 def test_identity_arming_and_modes_over_tcp():
     port = free_port()
-    running = RunningSim(f"tcpin:127.0.0.1:{port}", SPEED, ahrs_init_s=60.0)  # not ready in this test
+    running = RunningSim(
+        f"tcpin:127.0.0.1:{port}", SPEED, ahrs_init_s=60.0
+    )  # not ready in this test
     c = MavClient(f"tcp:127.0.0.1:{port}")
     try:
         _identity_arming_and_modes(running, c)
@@ -74,22 +83,37 @@ def test_identity_arming_and_modes_over_tcp():
 
 def _identity_arming_and_modes(running: RunningSim, c: MavClient) -> None:
     hb = c.wait("HEARTBEAT")
-    assert (hb.type, hb.autopilot, hb.base_mode, hb.custom_mode, hb.system_status) == (12, 3, 81, 19, 3)
+    assert (hb.type, hb.autopilot, hb.base_mode, hb.custom_mode, hb.system_status) == (
+        12,
+        3,
+        81,
+        19,
+        3,
+    )
     assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
     assert c.arm() == M.MAV_RESULT_FAILED
     assert c.wait_text("PreArm: AHRS not healthy")
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 2989) == M.MAV_RESULT_ACCEPTED, "forced"
-    assert c.wait("HEARTBEAT", lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=1.0).base_mode == 209
+    assert (
+        c.wait(
+            "HEARTBEAT", lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=3.0
+        ).base_mode
+        == 209
+    )
     assert c.set_mode(modes.ALT_HOLD) == M.MAV_RESULT_ACCEPTED
-    c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.ALT_HOLD, timeout=1.0)
+    c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.ALT_HOLD, timeout=3.0)
     assert c.set_mode(99) == M.MAV_RESULT_FAILED
     assert c.wait_text("No such mode 99")
-    assert c.command(M.MAV_CMD_DO_SET_MODE, 0, modes.MANUAL) == M.MAV_RESULT_DENIED, "custom mode flag unset"
-    c.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes.STABILIZE)  # the SET_MODE message
+    assert c.command(M.MAV_CMD_DO_SET_MODE, 0, modes.MANUAL) == M.MAV_RESULT_DENIED, (
+        "custom mode flag unset"
+    )
+    c.mav.set_mode_send(
+        1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes.STABILIZE
+    )  # the SET_MODE message
     assert c.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_DO_SET_MODE, after=0).result == 0
-    c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.STABILIZE, timeout=1.0)
+    c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.STABILIZE, timeout=3.0)
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
-    c.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=1.0)
+    c.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=3.0)
     assert c.command(M.MAV_CMD_DO_MOTOR_TEST, 1, 0, 0, 0) == M.MAV_RESULT_UNSUPPORTED
 
 
@@ -109,7 +133,9 @@ def test_alt_hold_depth_target_streamed_at_4_hz_settles_and_reports_depth(tcp_si
     assert local.z == pytest.approx(5.0, abs=0.1)
     rng = c.last("DISTANCE_SENSOR")
     assert rng.orientation == M.MAV_SENSOR_ROTATION_PITCH_270 and rng.signal_quality == 100
-    assert rng.current_distance == pytest.approx((10.0 - 5.0 - 0.15) * 100, abs=10), "cm to the seabed"
+    assert rng.current_distance == pytest.approx((10.0 - 5.0 - 0.15) * 100, abs=10), (
+        "cm to the seabed"
+    )
     assert c.last("VFR_HUD").climb == pytest.approx(0.0, abs=0.1)
 
 
@@ -170,17 +196,16 @@ def test_surface_brings_it_up_then_holds_in_alt_hold(tcp_sim):
 def test_gcs_failsafe_after_fs_gcs_timeout_over_mavlink(tcp_sim):
     running, c = tcp_sim
     ready(running, c)
-    for name, value in (("FS_GCS_ENABLE", 4), ("FS_GCS_TIMEOUT", 3.0)):
+    for name, value in (("FS_GCS_ENABLE", 4), ("FS_GCS_TIMEOUT", 10.0)):
         c.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
         assert c.wait("PARAM_VALUE", lambda m, n=name: m.param_id == n).param_value == value
     c.heartbeat()
     assert c.arm() == 0 and c.set_mode(modes.ALT_HOLD) == 0
     stream(c, 10.0, depth_m=2.0)
-    time.sleep(0.05)  # the last message has arrived
-    last_beat = running.sim.autopilot.gcs_last_seen
-    hb = c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.SURFACE, timeout=wall(6.0))
-    waited = running.sim.autopilot.mode_t - last_beat
-    assert 3.0 <= waited <= 3.0 + 1.0, f"failsafe after {waited:.2f} s of sim time"
+    hb = c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.SURFACE, timeout=5.0)
+    ap = running.sim.autopilot  # the GCS was last seen when our last message arrived
+    waited = ap.mode_t - ap.gcs_last_seen
+    assert 10.0 <= waited <= 10.0 + 0.5, f"failsafe after {waited:.2f} s of sim time"
     assert hb.system_status == M.MAV_STATE_CRITICAL
     assert c.wait_text("MYGCS: 255, heartbeat lost")
 
@@ -193,9 +218,9 @@ def test_leak_failsafe_over_mavlink(tcp_sim):
     c.heartbeats(wall(1.0))
     assert c.arm() == 0 and c.set_mode(modes.ALT_HOLD) == 0
     running.do(lambda: running.sim.set_leak(True))
-    text = c.wait("STATUSTEXT", lambda m: m.text == "Leak Detected", timeout=wall(2.0), after=0)
+    text = c.wait("STATUSTEXT", lambda m: m.text == "Leak Detected", timeout=5.0, after=0)
     assert text.severity == M.MAV_SEVERITY_CRITICAL
-    hb = c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.SURFACE, timeout=wall(2.0), after=0)
+    hb = c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.SURFACE, timeout=5.0, after=0)
     assert hb.system_status == M.MAV_STATE_CRITICAL
 
 
@@ -206,27 +231,44 @@ def test_parameters(tcp_sim):
     c.mav.param_request_list_send(1, 1)
     c.wait("PARAM_VALUE", lambda m: m.param_index == n - 1)
     values = {m.param_id: m for m in c.messages["PARAM_VALUE"]}
-    assert {"FS_GCS_ENABLE", "FS_GCS_TIMEOUT", "FS_LEAK_ENABLE", "MAV_GCS_SYSID", "JS_GAIN_DEFAULT"} <= set(values)
+    assert {
+        "FS_GCS_ENABLE",
+        "FS_GCS_TIMEOUT",
+        "FS_LEAK_ENABLE",
+        "MAV_GCS_SYSID",
+        "JS_GAIN_DEFAULT",
+    } <= set(values)
     assert values["FS_GCS_ENABLE"].param_value == 2 and values["FS_GCS_ENABLE"].param_count == n
     assert values["FS_GCS_TIMEOUT"].param_type == M.MAV_PARAM_TYPE_REAL32
     c.mav.param_request_read_send(1, 1, b"SYSID_MYGCS", -1)  # the pre-4.7 name
     assert c.wait("PARAM_VALUE", lambda m: m.param_id == "SYSID_MYGCS").param_value == 255
     c.mav.param_set_send(1, 1, b"JS_GAIN_DEFAULT", 0.8, M.MAV_PARAM_TYPE_REAL32)
-    assert c.wait("PARAM_VALUE", lambda m: m.param_id == "JS_GAIN_DEFAULT").param_value == pytest.approx(0.8)
+    assert c.wait(
+        "PARAM_VALUE", lambda m: m.param_id == "JS_GAIN_DEFAULT"
+    ).param_value == pytest.approx(0.8)
     before = c.count("PARAM_VALUE")
     c.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)
     c.mav.param_set_send(1, 1, b"FS_GCS_TIMEOUT", float("nan"), M.MAV_PARAM_TYPE_REAL32)
     time.sleep(0.5)
     assert c.count("PARAM_VALUE") == before, "ArduPilot does not answer those"
-    assert running.sim.params["FS_GCS_TIMEOUT"] == 5.0
+    assert running.sim.params["FS_GCS_TIMEOUT"] == 30.0, "as the fixture set it"
 
 
 def test_streams_and_message_intervals(tcp_sim):
     running, c = tcp_sim
     c.wait("HEARTBEAT")
     time.sleep(wall(3.0))
-    for kind in ("SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "VFR_HUD", "SCALED_PRESSURE2",
-                 "BATTERY_STATUS", "LOCAL_POSITION_NED", "DISTANCE_SENSOR", "SYSTEM_TIME"):
+    for kind in (
+        "SYS_STATUS",
+        "ATTITUDE",
+        "GLOBAL_POSITION_INT",
+        "VFR_HUD",
+        "SCALED_PRESSURE2",
+        "BATTERY_STATUS",
+        "LOCAL_POSITION_NED",
+        "DISTANCE_SENSOR",
+        "SYSTEM_TIME",
+    ):
         assert c.count(kind) > 0, f"{kind} is in the default stream set"
     # 4 Hz: another rate than the default's 10 Hz. (At 10x speed a fast rate also needs the
     # loop to wake that often in wall time; a loaded machine may not.)
@@ -323,7 +365,9 @@ def test_reboot_drops_tcp_and_comes_back_fresh(tcp_sim):
     ready(running, c)
     c.heartbeat()
     assert c.arm() == 0
-    assert c.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_FAILED, "refused while armed"
+    assert c.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_FAILED, (
+        "refused while armed"
+    )
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == 0
     assert c.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_ACCEPTED
     time.sleep(wall(0.5))

@@ -54,7 +54,9 @@ def test_reverse_thrust_is_weaker_than_forward():
 
 @pytest.mark.parametrize("heading_deg", [0.0, 37.0, 200.0])
 def test_a_drifting_vehicle_moves_with_the_current(heading_deg):
-    ph = RovPhysics(Hull(cop_offset_m=0.0), BodyState(down_m=5.0, yaw_rad=math.radians(heading_deg)))
+    ph = RovPhysics(
+        Hull(cop_offset_m=0.0), BodyState(down_m=5.0, yaw_rad=math.radians(heading_deg))
+    )
     ph.set_environment((0.2, -0.1, 0.0), math.inf)
     run(ph, 60.0, [0.0, 0.0, 0.0, 0.0, 0.02, 0.02])  # a little up-thrust: neutral in depth
     vn, ve, _ = ph.state.velocity_ned()
@@ -99,7 +101,9 @@ def test_the_step_is_stable_and_consistent_over_the_allowed_rates(dt):
     for _ in range(round(20.0 / dt)):
         ph.step(dt, [0.6, 0.4, 0.6, 0.4, -0.2, -0.2])
     s = ph.state
-    assert all(math.isfinite(v) for v in (s.north_m, s.east_m, s.down_m, s.surge_m_s, s.yaw_rate_rad_s))
+    assert all(
+        math.isfinite(v) for v in (s.north_m, s.east_m, s.down_m, s.surge_m_s, s.yaw_rate_rad_s)
+    )
     ref = RovPhysics(state=BodyState(down_m=5.0))
     ref.set_environment((0.1, 0.2, 0.0), math.inf)
     for _ in range(round(20.0 / 0.001)):

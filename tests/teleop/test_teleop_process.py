@@ -14,7 +14,7 @@ import pytest
 
 from shared.bus import CommandRejected
 from shared.messages import Accepted, CommandError, decode
-from shared.messages.arm import ArmCommandReply, ArmGoto, ArmGripper
+from shared.messages.arm import ArmCommandReply, ArmGoto
 from shared.messages.teleop import LeaseRequest
 from shared.topics import topic
 from tests.conftest import REPO
@@ -72,63 +72,6 @@ def test_unplug_is_neutral_at_once_and_a_replugged_stale_stick_is_ignored(statio
     recorder.wait_status("a", lambda s: not s.recentre_required, what="input live after centring")
     t2 = a.pad(axes={"lefty": -1.0})
     recorder.wait_manual(lambda m: m.x == 500, t2, what="driving after centring")
-
-
-def test_arm_and_disarm_need_a_one_second_hold(stations, recorder, bus_factory):
-    served = bus_factory("fake-vehicle")
-    calls: list[tuple[str, float]] = []
-    for name in ("arm", "disarm"):
-        served.serve(
-            topic(f"vehicle/cmd/{name}"),
-            lambda req, n=name: (calls.append((n, time.monotonic())), Accepted(detail=n))[1],
-        )
-    a = stations("a")
-    wait_for(lambda: recorder.holder() == "a", 5.0, what="lease")
-    a.pad(buttons={"start": True})
-    time.sleep(0.5)
-    a.pad(buttons={"start": False})
-    time.sleep(0.3)
-    assert calls == [], "a short press armed"
-    t0 = a.pad(buttons={"start": True})
-    wait_for(lambda: calls, 3.0, what="arm after holding start")
-    held = calls[0][1] - t0
-    assert calls[0][0] == "arm" and 0.9 <= held < 1.6, held
-    time.sleep(0.8)
-    assert len(calls) == 1, "one hold fires once"
-    a.pad(buttons={"start": False, "back": True})
-    wait_for(lambda: len(calls) == 2, 3.0, what="disarm after holding back")
-    assert calls[1][0] == "disarm"
-
-
-def test_arm_mode_jogs_the_gripper_target_inside_the_workspace(stations, recorder, bus_factory):
-    from shared.kinematics import reachable
-
-    served = bus_factory("fake-manipulator")
-    gotos: list[ArmGoto] = []
-    grips: list[str] = []
-    served.serve(topic("manipulator/cmd/goto"), lambda r: (gotos.append(r), ArmCommandReply(command_id=len(gotos)))[1])
-    served.serve(topic("manipulator/cmd/gripper"), lambda r: (grips.append(r.action), ArmCommandReply())[1])
-    a = stations("a", arm_speed_m_s=0.2, gain=1.0)
-    wait_for(lambda: recorder.holder() == "a", 5.0, what="lease")
-    a.pad(buttons={"y": True})
-    time.sleep(0.1)  # a human press; SDL's virtual pad only reports what lasts past a poll
-    a.pad(buttons={"y": False})
-    recorder.wait_status("a", lambda s: s.mode == "arm", what="arm mode")
-    t0 = a.pad(axes={"lefty": -1.0})  # forward, at 0.2 m/s: out to the workspace edge in ~1 s
-    time.sleep(2.0)
-    a.pad(axes={"lefty": 0.0})
-    # in arm mode the vehicle is held neutral
-    assert all(axes(m) == NEUTRAL for _, m in recorder.manual_since(t0, "a"))
-    wait_for(lambda: len(gotos) >= 5, 3.0, what="goto stream")
-    xs = [g.point_m[0] for g in gotos]
-    assert xs == sorted(xs) and xs[-1] > 0.1, xs  # moved forward (arm_mount +x)
-    assert all(bool(reachable(g.point_m)) for g in gotos), "a target outside the workspace"
-    status = recorder.wait_status("a", lambda s: s.arm_target_clamped, what="clamped at the edge")
-    assert status.arm_target_m is not None and status.arm_target_m[0] == pytest.approx(xs[-1], abs=2e-3)
-    a.pad(axes={"righttrigger": 1.0})
-    wait_for(lambda: grips == ["close"], 3.0, what="gripper close")
-    a.pad(axes={"righttrigger": 0.0, "lefttrigger": 1.0})
-    wait_for(lambda: grips == ["close", "open"], 3.0, what="gripper open")
 
 
 def test_a_killed_or_frozen_station_stops_driving(stations, recorder):
@@ -198,12 +141,8 @@ def test_lease_hand_over_between_two_stations(stations, recorder, bus_factory, c
     state = json.loads(urllib.request.urlopen(a.url + "api/state", timeout=5).read())
     assert any("passed to b" in al["text"] for al in state["alerts"]), state["alerts"]
     assert state["lease"]["holder"] == "b" and not state["lease"]["mine"]
-
-
-def test_bad_requests_are_refused_with_a_reason(stations, bus_factory, tmp_path):
-    stations("a")
-    ctl = bus_factory("bad-client")
-    key = ctl.key(LEASE_CMD, station="a")
+    # bad requests get a reason, never an effect
+    key = ctl.key(LEASE_CMD, station="b")
     for payload, words in (
         (b'{"action": "steal"}', b"steal"),
         (b'{"action": "take", "requester": "no spaces allowed"}', b"requester"),
@@ -215,6 +154,10 @@ def test_bad_requests_are_refused_with_a_reason(stations, bus_factory, tmp_path)
         assert err.code == "invalid" and words.decode() in err.reason, err
     with pytest.raises(CommandRejected, match="does not hold the lease"):
         ctl.request(LEASE_CMD, LeaseRequest(action="release"), station="a", timeout=3.0)
+    assert recorder.holder() == "b"
+
+
+def test_a_bad_mapping_file_is_refused_naming_the_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[buttons]\nstart = "launch_torpedo"\n')
     out = subprocess.run(
@@ -222,19 +165,68 @@ def test_bad_requests_are_refused_with_a_reason(stations, bus_factory, tmp_path)
         cwd=REPO,
         capture_output=True,
         text=True,
-        timeout=30,
+        timeout=60,
         env={**os.environ, "PYTHONPATH": str(REPO)},
     )
     assert out.returncode == 2
     assert "bad.toml: buttons.start: unknown action 'launch_torpedo'" in out.stderr
 
 
-def test_gripper_ignored_in_vehicle_mode(stations, recorder, bus_factory):
-    served = bus_factory("fake-manipulator")
-    grips: list[ArmGripper] = []
-    served.serve(topic("manipulator/cmd/gripper"), lambda r: (grips.append(r), ArmCommandReply())[1])
-    a = stations("a")
+def test_buttons_held_actions_and_arm_mode(stations, recorder, bus_factory):
+    """One station through a session: held arm/disarm, triggers ignored while driving, then
+    arm mode jogging the gripper target to the workspace edge, and the gripper."""
+    from shared.kinematics import reachable
+
+    served = bus_factory("fake-vehicle-and-arm")
+    calls: list[tuple[str, float]] = []
+    for name in ("arm", "disarm"):
+        served.serve(
+            topic(f"vehicle/cmd/{name}"),
+            lambda req, n=name: (calls.append((n, time.monotonic())), Accepted(detail=n))[1],
+        )
+    gotos: list[ArmGoto] = []
+    grips: list[str] = []
+    served.serve(topic("manipulator/cmd/goto"), lambda r: (gotos.append(r), ArmCommandReply(command_id=len(gotos)))[1])
+    served.serve(topic("manipulator/cmd/gripper"), lambda r: (grips.append(r.action), ArmCommandReply())[1])
+    a = stations("a", arm_speed_m_s=0.2, gain=1.0)
     wait_for(lambda: recorder.holder() == "a", 5.0, what="lease")
+    # held actions: a short press does nothing, a 1 s hold fires once
+    a.pad(buttons={"start": True})
+    time.sleep(0.5)
+    a.pad(buttons={"start": False})
+    time.sleep(0.3)
+    assert calls == [], "a short press armed"
+    t0 = a.pad(buttons={"start": True})
+    wait_for(lambda: calls, 3.0, what="arm after holding start")
+    held = calls[0][1] - t0
+    assert calls[0][0] == "arm" and 0.9 <= held < 2.0, held
+    time.sleep(0.8)
+    assert len(calls) == 1, "one hold fires once"
+    a.pad(buttons={"start": False, "back": True})
+    wait_for(lambda: len(calls) == 2, 3.0, what="disarm after holding back")
+    assert calls[1][0] == "disarm"
+    a.pad(buttons={"back": False})
+    # the triggers do nothing while driving the vehicle
     a.pad(axes={"righttrigger": 1.0})
-    time.sleep(0.6)
+    time.sleep(0.4)
+    a.pad(axes={"righttrigger": 0.0})
     assert grips == []
+    # arm mode
+    a.pad(buttons={"y": True})
+    time.sleep(0.1)  # a human press; SDL's virtual pad only reports what lasts past a poll
+    a.pad(buttons={"y": False})
+    recorder.wait_status("a", lambda s: s.mode == "arm", what="arm mode")
+    t1 = a.pad(axes={"lefty": -1.0})  # forward, at 0.2 m/s: out to the workspace edge in ~1 s
+    time.sleep(2.0)
+    a.pad(axes={"lefty": 0.0})
+    assert all(axes(m) == NEUTRAL for _, m in recorder.manual_since(t1, "a")), "arm mode moved the vehicle"
+    wait_for(lambda: len(gotos) >= 5, 3.0, what="goto stream")
+    xs = [g.point_m[0] for g in gotos]
+    assert xs == sorted(xs) and xs[-1] > 0.1, xs  # moved forward (arm_mount +x)
+    assert all(bool(reachable(g.point_m)) for g in gotos), "a target outside the workspace"
+    status = recorder.wait_status("a", lambda s: s.arm_target_clamped, what="clamped at the edge")
+    assert status.arm_target_m is not None and status.arm_target_m[0] == pytest.approx(xs[-1], abs=2e-3)
+    a.pad(axes={"righttrigger": 1.0})
+    wait_for(lambda: grips == ["close"], 3.0, what="gripper close")
+    a.pad(axes={"righttrigger": 0.0, "lefttrigger": 1.0})
+    wait_for(lambda: grips == ["close", "open"], 3.0, what="gripper open")

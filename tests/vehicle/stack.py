@@ -38,14 +38,27 @@ def _toml(value: Any) -> str:
 
 
 class SimStack:
-    def __init__(self, tmp: Path, speed: float = 6.0, sim: dict | None = None, service: dict | None = None):
+    def __init__(
+        self, tmp: Path, speed: float = 6.0, sim: dict | None = None, service: dict | None = None
+    ):
         self.zenoh = f"tcp/127.0.0.1:{free_port()}"
         port = free_port()
         # as deploy/sim.toml and ArduSub SITL: the autopilot sends to the port the service listens on
         sim = {"mavlink": f"udpout:127.0.0.1:{port}", **(sim or {})}
         service = {"mavlink": f"udpin:127.0.0.1:{port}", **(service or {})}
-        lines = ["[launch]", 'vehicle = "rov1"', "simulation = true", f"speed = {speed}", "",
-                 "[zenoh]", f'listen = ["{self.zenoh}"]', "", "[sim.clock]", "", "[sim.vehicle]"]
+        lines = [
+            "[launch]",
+            'vehicle = "rov1"',
+            "simulation = true",
+            f"speed = {speed}",
+            "",
+            "[zenoh]",
+            f'listen = ["{self.zenoh}"]',
+            "",
+            "[sim.clock]",
+            "",
+            "[sim.vehicle]",
+        ]
         lines += [f"{k} = {_toml(v)}" for k, v in sim.items()]
         lines += ["", "[services.vehicle]"] + [f"{k} = {_toml(v)}" for k, v in service.items()]
         self.path = tmp / "stack.toml"
@@ -54,8 +67,21 @@ class SimStack:
         env = dict(os.environ, PYTHONPATH=str(REPO))
         env.pop("SEAPICK_ZENOH_CONNECT", None)
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "shared.cli", "launch", str(self.path), "--no-table", "--log-dir",
-             str(self.log_dir)], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+            [
+                sys.executable,
+                "-m",
+                "shared.cli",
+                "launch",
+                str(self.path),
+                "--no-table",
+                "--log-dir",
+                str(self.log_dir),
+            ],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         self.bus = Bus.open("rov1", "acceptance", ZenohSettings(connect=(self.zenoh,)))
         self.tm: list[VehicleTelemetry] = []
         self.truth: list[Any] = []
@@ -78,7 +104,9 @@ class SimStack:
 
     def until(self, predicate, timeout: float, what: str) -> VehicleTelemetry:
         """Wait (wall s) until the newest telemetry satisfies ``predicate``; returns it."""
-        return wait_for(lambda: bool(self.tm) and predicate(self.tm[-1]) and self.tm[-1], timeout, what=what)
+        return wait_for(
+            lambda: bool(self.tm) and predicate(self.tm[-1]) and self.tm[-1], timeout, what=what
+        )
 
     def since(self, stamp_ns: int) -> list[VehicleTelemetry]:
         return [t for t in list(self.tm) if t.stamp_ns >= stamp_ns]
@@ -86,13 +114,19 @@ class SimStack:
     def sim_sleep(self, seconds: float) -> None:
         """Wait ``seconds`` of sim time (by the telemetry's stamps)."""
         start = self.until(lambda t: True, 10, "telemetry").stamp_ns
-        wait_for(lambda: self.tm[-1].stamp_ns - start >= seconds * 1e9, seconds + 30,
-                 what=f"{seconds} s of sim time")
+        wait_for(
+            lambda: self.tm[-1].stamp_ns - start >= seconds * 1e9,
+            seconds + 30,
+            what=f"{seconds} s of sim time",
+        )
 
     def pid(self, instance: str) -> int:
         key = f"pid.{instance}"
-        return wait_for(lambda: (h := self.health.get("launcher")) and h.counters.get(key), 10,
-                        what=f"the pid of {instance}")
+        return wait_for(
+            lambda: (h := self.health.get("launcher")) and h.counters.get(key),
+            10,
+            what=f"the pid of {instance}",
+        )
 
     def request(self, name: str, req: Any, timeout: float = 30.0) -> Any:
         return self.bus.request(topic(f"vehicle/cmd/{name}"), req, timeout=timeout)
@@ -116,8 +150,11 @@ class SimStack:
 def start(tmp: Path, **kw: Any) -> SimStack:
     stack = SimStack(tmp, **kw)
     try:
-        stack.until(lambda t: t.link == "connected" and t.depth_m is not None and t.attitude_valid, 60,
-                    "the vehicle service connected to sim.vehicle")
+        stack.until(
+            lambda t: t.link == "connected" and t.depth_m is not None and t.attitude_valid,
+            60,
+            "the vehicle service connected to sim.vehicle",
+        )
     except BaseException:
         print(stack.close(), stack.log(), stack.log("sim.vehicle"))
         raise

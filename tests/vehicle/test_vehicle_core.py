@@ -361,3 +361,18 @@ def test_param_read_and_pose_transform(rig):
     assert tf.rotation.z == pytest.approx(math.sin(math.pi / 4)) and tf.rotation.w == pytest.approx(
         math.cos(math.pi / 4)
     )
+
+
+def test_the_pilot_climbing_or_yawing_takes_the_axis_from_its_hold(rig):
+    rig.connect(armed=True, mode=ALT_HOLD)
+    rig.core.hold_depth(5.0, rig.now)
+    rig.core.hold_heading(1.0, rig.now)
+    waiting = rig.core.hold_heading(1.0, rig.now, wait=True)
+    rig.core.on_pilot(Axes(0, 0, 520, 30), rig.now)  # inside the deadband
+    assert rig.core.holds.depth is not None and rig.core.holds.heading is not None
+    rig.core.on_pilot(Axes(0, 0, 500, 400), rig.now)
+    assert rig.core.holds.heading is None and rig.core.holds.depth is not None
+    assert waiting.outcome.verdict == "rejected" and "the pilot is yawing" in waiting.outcome.detail
+    rig.core.on_pilot(Axes(0, 0, 800, 0), rig.now)
+    assert rig.core.holds.depth is None
+    assert rig.core.take_notes()[-1] == "depth hold released: the pilot is climbing"

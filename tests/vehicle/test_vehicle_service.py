@@ -121,6 +121,14 @@ def test_bad_input_is_refused_clearly_and_nothing_reaches_the_autopilot(service,
         obs.bus.request(topic("vehicle/cmd/set_mode"), SetModeRequest(mode="WARP"), timeout=5)
     with pytest.raises(CommandInvalid):
         obs.bus.request(topic("vehicle/cmd/move"), MoveRequest(x=1, duration_s=-1.0), timeout=5)
+    obs.bus.session.put(
+        obs.bus.key(topic("vehicle/manual")), b'{"x": 5000, "z": 500}'
+    )  # pilot stream
+    wait_for(
+        lambda: obs.health["vehicle"].counters.get("bus.dropped", 0) >= 1,
+        5,
+        what="the bad input dropped",
+    )
     time.sleep(0.5)
     assert not peer.names(since) & STEERING
     assert all((m.x, m.y, m.z, m.r) == (0, 0, 500, 0) for m in peer.frames("MANUAL_CONTROL", since))
