@@ -31,5 +31,9 @@ PARAMS = Params((
     param("reconnect_max_s", float, 5.0, unit="s", min=0.05, max=600.0, help="longest reconnect delay"),
 ))  # fmt: skip
 
-COMPONENT = Component("camera", PARAMS, "services.camera.service:run",
-                      "camera streamer: V4L2, network stream, file, folder or simulator -> JPEG on Zenoh")
+COMPONENT = Component(
+    "camera",
+    PARAMS,
+    "services.camera.service:run",
+    "camera streamer: V4L2, network stream, file, folder or simulator -> JPEG on Zenoh",
+)

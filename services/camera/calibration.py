@@ -44,7 +44,9 @@ def load_file(path: str, frame_id: str) -> CameraCalibration:
     fs = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
     try:
         if not fs.isOpened():
-            raise CalibrationError(f"calibration file {path}: OpenCV cannot read it (YAML, JSON or XML)")
+            raise CalibrationError(
+                f"calibration file {path}: OpenCV cannot read it (YAML, JSON or XML)"
+            )
         k = fs.getNode("camera_matrix").mat()
         d = fs.getNode("distortion_coefficients").mat()
         width = int(fs.getNode("image_width").real() or 0)
@@ -54,7 +56,9 @@ def load_file(path: str, frame_id: str) -> CameraCalibration:
     finally:
         fs.release()
     if k is None or k.shape != (3, 3) or not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
-        raise CalibrationError(f"calibration file {path}: camera_matrix must be a 3x3 matrix with fx, fy > 0")
+        raise CalibrationError(
+            f"calibration file {path}: camera_matrix must be a 3x3 matrix with fx, fy > 0"
+        )
     if width <= 0 or height <= 0:
         raise CalibrationError(f"calibration file {path}: image_width and image_height must be > 0")
     dist = [] if d is None else [float(v) for v in d.ravel()]
@@ -62,14 +66,21 @@ def load_file(path: str, frame_id: str) -> CameraCalibration:
         raise CalibrationError(f"calibration file {path}: distortion_coefficients must be finite")
     kk = [float(v) for v in k.ravel()]
     return CameraCalibration(
-        timestamp=Time.from_ns(0), frame_id=frame_id, width=width, height=height,
-        distortion_model="rational_polynomial" if len(dist) > 5 else "plumb_bob", D=dist, K=kk,
+        timestamp=Time.from_ns(0),
+        frame_id=frame_id,
+        width=width,
+        height=height,
+        distortion_model="rational_polynomial" if len(dist) > 5 else "plumb_bob",
+        D=dist,
+        K=kk,
         R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        P=[kk[0], 0.0, kk[2], 0.0, 0.0, kk[4], kk[5], 0.0, 0.0, 0.0, 1.0, 0.0])
+        P=[kk[0], 0.0, kk[2], 0.0, 0.0, kk[4], kk[5], 0.0, 0.0, 0.0, 1.0, 0.0],
+    )
 
 
-def for_output(width: int, height: int, frame_id: str, hfov_rad: float,
-               base: CameraCalibration | None = None) -> CameraCalibration:
+def for_output(
+    width: int, height: int, frame_id: str, hfov_rad: float, base: CameraCalibration | None = None
+) -> CameraCalibration:
     """``base`` (a file's or the simulator's) scaled to the output size, else the pinhole."""
     if base is not None:
         return msgspec.structs.replace(scaled(base, width, height), frame_id=frame_id)

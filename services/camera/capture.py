@@ -66,8 +66,14 @@ class CaptureSettings:
 
 
 class CaptureWorker(threading.Thread):
-    def __init__(self, spec: SourceSpec, settings: CaptureSettings, clock,
-                 on_frame: Callable[[Frame], None], on_state: Callable[[bool, str], None]) -> None:
+    def __init__(
+        self,
+        spec: SourceSpec,
+        settings: CaptureSettings,
+        clock,
+        on_frame: Callable[[Frame], None],
+        on_state: Callable[[bool, str], None],
+    ) -> None:
         super().__init__(name=f"capture {spec.describe()}", daemon=True)
         self.spec, self.settings, self.clock = spec, settings, clock
         self.on_frame, self.on_state = on_frame, on_state
@@ -85,8 +91,14 @@ class CaptureWorker(threading.Thread):
         attempts = 0
         while not self._stop.is_set():
             try:
-                reader = open_reader(self.spec, self.settings.width, self.settings.height,
-                                     self.settings.fps, self.settings.loop, self.settings.timeout_s)
+                reader = open_reader(
+                    self.spec,
+                    self.settings.width,
+                    self.settings.height,
+                    self.settings.fps,
+                    self.settings.loop,
+                    self.settings.timeout_s,
+                )
             except SourceGone as exc:
                 self._down(str(exc))
                 continue
@@ -125,7 +137,9 @@ class CaptureWorker(threading.Thread):
                 wait = next_t - time.monotonic()
                 if wait > 0 and self._stop.wait(wait):
                     return
-                next_t = max(next_t + period / max(self.clock.speed, 1e-3), time.monotonic() - period)
+                next_t = max(
+                    next_t + period / max(self.clock.speed, 1e-3), time.monotonic() - period
+                )
             try:
                 frame, data = reader.read()
             except BadFrame as exc:

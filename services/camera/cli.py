@@ -19,16 +19,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ls.set_defaults(func=run_list)
     snap = sub.add_parser("snapshot", help="save the newest frame of one camera")
     snap.add_argument("name", help="camera name (see seapick camera list)")
-    snap.add_argument("-o", "--output", default="frame.jpg", help="file to write (default frame.jpg)")
+    snap.add_argument(
+        "-o", "--output", default="frame.jpg", help="file to write (default frame.jpg)"
+    )
     _common(snap)
     snap.set_defaults(func=run_snapshot)
     parser.set_defaults(func=lambda _a: (parser.print_help(), 2)[1])
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--connect", action="append", help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)")
+    p.add_argument(
+        "--connect",
+        action="append",
+        help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)",
+    )
     p.add_argument("--vehicle", default="rov1", help="vehicle id (default rov1)")
-    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for answers (default 3)")
+    p.add_argument(
+        "--timeout", type=float, default=3.0, help="seconds to wait for answers (default 3)"
+    )
 
 
 def _open(args: argparse.Namespace, prog: str):
@@ -56,9 +64,13 @@ def collect_infos(bus, timeout_s: float) -> list:
     info = topic("camera/{camera}/info")
     out = []
     # every camera's queryable, not just the best match (they are complete queryables)
-    replies = bus.session.get(bus.pattern(info), payload=encode(Empty()),
-                              encoding=zenoh.Encoding(encoding_of(Empty)), timeout=timeout_s,
-                              target=zenoh.QueryTarget.ALL)
+    replies = bus.session.get(
+        bus.pattern(info),
+        payload=encode(Empty()),
+        encoding=zenoh.Encoding(encoding_of(Empty)),
+        timeout=timeout_s,
+        target=zenoh.QueryTarget.ALL,
+    )
     for reply in replies:
         if reply.ok is None:
             continue
@@ -92,14 +104,33 @@ def run_list(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     t = Table(title=f"cameras of {args.vehicle}")
-    for col in ("camera", "instance", "source", "size", "fps", "frames", "drops", "reconnects", "state"):
+    for col in (
+        "camera",
+        "instance",
+        "source",
+        "size",
+        "fps",
+        "frames",
+        "drops",
+        "reconnects",
+        "state",
+    ):
         t.add_column(col)
     for i in infos:
         state = i.state if i.connected else f"{i.state} (disconnected)"
         if i.last_error and i.state != "ok":
             state += f": {i.last_error}"
-        t.add_row(i.camera, i.instance, i.source, f"{i.width}x{i.height}", f"{i.fps:.1f}", str(i.frames),
-                  str(i.drops), str(i.reconnects), state)
+        t.add_row(
+            i.camera,
+            i.instance,
+            i.source,
+            f"{i.width}x{i.height}",
+            f"{i.fps:.1f}",
+            str(i.frames),
+            str(i.drops),
+            str(i.reconnects),
+            state,
+        )
     Console().print(t)
     return 0
 
@@ -120,7 +151,9 @@ def run_snapshot(args: argparse.Namespace) -> int:
     if bus is None:
         return 2
     try:
-        frame = bus.request(topic("camera/{camera}/snapshot"), Empty(), timeout=args.timeout, camera=args.name)
+        frame = bus.request(
+            topic("camera/{camera}/snapshot"), Empty(), timeout=args.timeout, camera=args.name
+        )
     except CommandFailed as exc:
         print(f"{prog}: {exc} (is the stack running? see seapick camera list)", file=sys.stderr)
         return 1
@@ -131,5 +164,7 @@ def run_snapshot(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"{prog}: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
         return 1
-    print(f"{out}: frame {frame.sequence} of camera {args.name} ({len(frame.data) // 1024} KiB, {frame.format})")
+    print(
+        f"{out}: frame {frame.sequence} of camera {args.name} ({len(frame.data) // 1024} KiB, {frame.format})"
+    )
     return 0

@@ -53,19 +53,36 @@ class CameraState:
     def info(self, health, clock) -> CameraInfo:
         now = clock.now()
         return CameraInfo(
-            stamp_ns=clock.now_ns(), camera=self.name, instance=self.instance,
-            source=self.spec.describe(), source_kind=self.spec.kind, connected=self.connected,
-            state=health.state, last_error=health.last_error, width=self.size[0], height=self.size[1],
-            fps_target=self.config.fps, fps=round(self.meter.fps(now), 2), frames=self.meter.frames,
-            drops=self.meter.drops, reconnects=self.reconnects, encode_ms=round(self.meter.encode_ms(), 3))
+            stamp_ns=clock.now_ns(),
+            camera=self.name,
+            instance=self.instance,
+            source=self.spec.describe(),
+            source_kind=self.spec.kind,
+            connected=self.connected,
+            state=health.state,
+            last_error=health.last_error,
+            width=self.size[0],
+            height=self.size[1],
+            fps_target=self.config.fps,
+            fps=round(self.meter.fps(now), 2),
+            frames=self.meter.frames,
+            drops=self.meter.drops,
+            reconnects=self.reconnects,
+            encode_ms=round(self.meter.encode_ms(), 3),
+        )
 
     def calibration(self, stamp_ns: int) -> CameraCalibration | None:
         if not self.size[0]:
             return None
         if self.spec.kind == "sim" and self.base_calibration is None:
             return None  # the simulator's own is the truth: wait for it
-        cal = calib.for_output(self.size[0], self.size[1], self.frame_id,
-                               math.radians(self.config.hfov_deg), self.base_calibration)
+        cal = calib.for_output(
+            self.size[0],
+            self.size[1],
+            self.frame_id,
+            math.radians(self.config.hfov_deg),
+            self.base_calibration,
+        )
         cal.timestamp = Time.from_ns(stamp_ns)
         return cal
 
@@ -78,7 +95,9 @@ async def run(config, bus, clock, health) -> None:
     except ValueError as exc:
         raise ValueError(f"camera {name!r}: {exc}") from None
     if config.reconnect_min_s > config.reconnect_max_s:
-        raise ValueError(f"camera {name!r}: reconnect_min_s {config.reconnect_min_s} > reconnect_max_s {config.reconnect_max_s}")
+        raise ValueError(
+            f"camera {name!r}: reconnect_min_s {config.reconnect_min_s} > reconnect_max_s {config.reconnect_max_s}"
+        )
     cam = CameraState(name, bus.service, spec, config)
     if config.calibration_file:
         cam.base_calibration = calib.load_file(config.calibration_file, cam.frame_id)
@@ -86,8 +105,13 @@ async def run(config, bus, clock, health) -> None:
     health.figures.update(fps=0.0, drops=0, encode_ms=0.0)
 
     def publish(frame: Frame, stamp: Time | None = None) -> None:
-        msg = CompressedImage(timestamp=stamp or Time.from_ns(frame.stamp_ns), frame_id=cam.frame_id,
-                              data=frame.data, format="jpeg", sequence=cam.seq)
+        msg = CompressedImage(
+            timestamp=stamp or Time.from_ns(frame.stamp_ns),
+            frame_id=cam.frame_id,
+            data=frame.data,
+            format="jpeg",
+            sequence=cam.seq,
+        )
         bus.publish(IMAGE, msg, camera=name)
         cam.seq += 1
         cam.last = msg
@@ -99,7 +123,9 @@ async def run(config, bus, clock, health) -> None:
 
     def on_snapshot(_req: Empty) -> CompressedImage:
         if cam.last is None:
-            raise Reject(f"camera {name} has no frame yet ({cam.reason or 'waiting for the source'})")
+            raise Reject(
+                f"camera {name} has no frame yet ({cam.reason or 'waiting for the source'})"
+            )
         return cam.last
 
     bus.serve(SNAPSHOT, on_snapshot, camera=name)
@@ -143,10 +169,16 @@ def _start_capture(spec, config, clock, loop, cam: CameraState, publish) -> Capt
         with contextlib.suppress(RuntimeError):
             loop.call_soon_threadsafe(apply)
 
-    settings = CaptureSettings(width=config.width, height=config.height, fps=config.fps,
-                               quality=config.jpeg_quality, loop=config.loop,
-                               timeout_s=config.open_timeout_s, backoff_first_s=config.reconnect_min_s,
-                               backoff_max_s=config.reconnect_max_s)
+    settings = CaptureSettings(
+        width=config.width,
+        height=config.height,
+        fps=config.fps,
+        quality=config.jpeg_quality,
+        loop=config.loop,
+        timeout_s=config.open_timeout_s,
+        backoff_first_s=config.reconnect_min_s,
+        backoff_max_s=config.reconnect_max_s,
+    )
     worker = CaptureWorker(spec, settings, clock, on_frame, on_state)
     worker.start()
     return worker
@@ -158,10 +190,16 @@ def _follow_simulator(bus, cam: CameraState, config, loop, pool, publish, health
     def on_calibration(msg: CameraCalibration) -> None:
         cam.base_calibration = msg
 
+    last_sent = [-1.0]
+
     def on_frame(msg: CompressedImage) -> None:
         if cam.sim_seq is not None and msg.sequence > cam.sim_seq + 1:
             cam.meter.dropped(msg.sequence - cam.sim_seq - 1)  # lost between sim.camera and here
         cam.sim_seq = msg.sequence
+        stamp_s = msg.stamp_ns / 1e9
+        if config.fps > 0 and 0 <= stamp_s - last_sent[0] < 0.98 / config.fps:
+            return  # the simulator renders faster than this camera is asked to send
+        last_sent[0] = stamp_s
         try:
             w, h = jpeg.jpeg_size(msg.data)
         except jpeg.JpegError as exc:
@@ -176,7 +214,9 @@ def _follow_simulator(bus, cam: CameraState, config, loop, pool, publish, health
             cam.meter.dropped()  # still resizing the previous one
             return
         busy[0] = True
-        fut = loop.run_in_executor(pool, _resize, msg, config.width, config.height, config.jpeg_quality)
+        fut = loop.run_in_executor(
+            pool, _resize, msg, config.width, config.height, config.jpeg_quality
+        )
 
         def done(f: asyncio.Future) -> None:
             busy[0] = False
@@ -207,9 +247,14 @@ async def _supervise(bus, cam: CameraState, config, clock, health, worker) -> No
     while True:
         now = clock.now()
         age = cam.meter.last_frame_age(now)
-        health.figures.update(fps=round(cam.meter.fps(now), 2), drops=cam.meter.drops,
-                              encode_ms=round(cam.meter.encode_ms(), 3), reconnects=cam.reconnects,
-                              width=cam.size[0], height=cam.size[1])
+        health.figures.update(
+            fps=round(cam.meter.fps(now), 2),
+            drops=cam.meter.drops,
+            encode_ms=round(cam.meter.encode_ms(), 3),
+            reconnects=cam.reconnects,
+            width=cam.size[0],
+            height=cam.size[1],
+        )
         health.counters["drops"] = cam.meter.drops
         if worker is not None:
             health.counters["reconnects"] = worker.reconnects

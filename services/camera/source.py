@@ -26,11 +26,38 @@ import numpy as np
 from services.camera.jpeg import JpegError, jpeg_size
 
 Kind = Literal["sim", "device", "stream", "file", "folder"]
-STREAM_SCHEMES = ("rtsp://", "rtsps://", "rtmp://", "udp://", "rtp://", "tcp://", "http://", "https://", "srt://")
-VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mjpeg", ".mjpg", ".h264", ".h265", ".ts", ".m4v"}
+STREAM_SCHEMES = (
+    "rtsp://",
+    "rtsps://",
+    "rtmp://",
+    "udp://",
+    "rtp://",
+    "tcp://",
+    "http://",
+    "https://",
+    "srt://",
+)
+VIDEO_SUFFIXES = {
+    ".mp4",
+    ".avi",
+    ".mkv",
+    ".mov",
+    ".webm",
+    ".mjpeg",
+    ".mjpg",
+    ".h264",
+    ".h265",
+    ".ts",
+    ".m4v",
+}
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp"}
-_PREFIXES: dict[str, Kind] = {"device:": "device", "v4l2:": "device", "stream:": "stream",
-                              "file:": "file", "folder:": "folder"}
+_PREFIXES: dict[str, Kind] = {
+    "device:": "device",
+    "v4l2:": "device",
+    "stream:": "stream",
+    "file:": "file",
+    "folder:": "folder",
+}
 
 
 class SourceError(ValueError):
@@ -58,12 +85,14 @@ def parse_source(text: str) -> SourceSpec:
     """The source a ``source`` param names (files and folders need not exist yet)."""
     raw = text.strip()
     if not raw:
-        raise SourceError("source is empty (use sim, a device, a URL, a video file or an image folder)")
+        raise SourceError(
+            "source is empty (use sim, a device, a URL, a video file or an image folder)"
+        )
     if raw == "sim":
         return SourceSpec("sim", "")
     for prefix, kind in _PREFIXES.items():
         if raw.startswith(prefix):
-            target = raw[len(prefix):].strip()
+            target = raw[len(prefix) :].strip()
             if not target:
                 raise SourceError(f"source {raw!r}: nothing after {prefix!r}")
             if kind == "device":
@@ -74,7 +103,9 @@ def parse_source(text: str) -> SourceSpec:
     if raw.lower().startswith(STREAM_SCHEMES):
         return SourceSpec("stream", raw)
     if "://" in raw:
-        raise SourceError(f"source {raw!r}: unknown URL scheme (know {', '.join(s[:-3] for s in STREAM_SCHEMES)})")
+        raise SourceError(
+            f"source {raw!r}: unknown URL scheme (know {', '.join(s[:-3] for s in STREAM_SCHEMES)})"
+        )
     if raw.isdigit() or raw.startswith("/dev/video"):
         _check_device(raw, raw)
         return SourceSpec("device", raw)
@@ -83,8 +114,10 @@ def parse_source(text: str) -> SourceSpec:
         return SourceSpec("folder", raw)
     if path.suffix.lower() in VIDEO_SUFFIXES or path.is_file():
         return SourceSpec("file", raw)
-    raise SourceError(f"source {raw!r}: no such file or folder (prefix it with file: or folder: "
-                      "if it will appear later)")
+    raise SourceError(
+        f"source {raw!r}: no such file or folder (prefix it with file: or folder: "
+        "if it will appear later)"
+    )
 
 
 def _check_device(target: str, raw: str) -> None:
@@ -115,8 +148,9 @@ class Reader:
 class CaptureReader(Reader):
     """cv2.VideoCapture: devices, streams, files."""
 
-    def __init__(self, spec: SourceSpec, width: int, height: int, fps: float, loop: bool,
-                 timeout_s: float) -> None:
+    def __init__(
+        self, spec: SourceSpec, width: int, height: int, fps: float, loop: bool, timeout_s: float
+    ) -> None:
         self.spec, self.loop = spec, loop
         self.paced = spec.kind == "file"
         if spec.kind == "file" and not os.path.isfile(spec.target):
@@ -134,7 +168,10 @@ class CaptureReader(Reader):
                 self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
             if fps > 0:
                 self.cap.set(cv2.CAP_PROP_FPS, fps)
-        self.size = (int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        self.size = (
+            int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
+            int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
+        )
         own = float(self.cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self.fps = own if 0.0 < own < 1000.0 else 0.0
 
@@ -224,8 +261,14 @@ class FolderReader(Reader):
             raise SourceGone(f"image folder {self.spec.target} disappeared")
 
 
-def open_reader(spec: SourceSpec, width: int = 0, height: int = 0, fps: float = 0.0,
-                loop: bool = True, timeout_s: float = 5.0) -> Reader:
+def open_reader(
+    spec: SourceSpec,
+    width: int = 0,
+    height: int = 0,
+    fps: float = 0.0,
+    loop: bool = True,
+    timeout_s: float = 5.0,
+) -> Reader:
     """Open a non-sim source; raises SourceGone when it is not there (yet)."""
     if spec.kind == "folder":
         return FolderReader(spec, loop)

@@ -92,8 +92,9 @@ class ChannelCatalog:
             name = name or "json"
             data, status = self.schema(name)
             return ChannelSpec(key, "json", name, "jsonschema", data, status, meta)
-        return ChannelSpec(key, _MCAP_ENCODING.get(mime, mime or "zenoh/bytes"), name, "", b"",
-                           "not_json", meta)
+        return ChannelSpec(
+            key, _MCAP_ENCODING.get(mime, mime or "zenoh/bytes"), name, "", b"", "not_json", meta
+        )
 
 
 def schema_bytes(msg_type: type) -> bytes:
@@ -165,7 +166,11 @@ def _property(prop: dict[str, Any]) -> dict[str, Any] | None:
     prop = _typed_enum(prop)
     kind = prop.get("type")
     if kind in _FOXGLOVE_SCALARS:
-        if prop.get("contentEncoding") not in (None, "base64") or kind != "string" and "contentEncoding" in prop:
+        if (
+            prop.get("contentEncoding") not in (None, "base64")
+            or kind != "string"
+            and "contentEncoding" in prop
+        ):
             return None
         return prop
     if kind == "object":

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import mcap.writer
+import zstandard
 from mcap.writer import CompressionType, Writer
 
 from services.logger.channels import ChannelCatalog, ChannelSpec, probe_stamp
@@ -30,7 +32,11 @@ from services.logger.samplequeue import Sample
 NS = 1_000_000_000
 PROFILE = ""  # no MCAP profile: plain json + jsonschema channels
 LIBRARY = "seapick-logger"
-COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 _PART = re.compile(r"_(\d{3,})\.mcap$")
 
 
@@ -42,10 +48,37 @@ class Attachment:
     create_time_ns: int = 0
 
 
+class _ZstdAtLevel:
+    """Stands in for the ``zstandard`` module inside ``mcap.writer``, which compresses every
+    chunk with ``zstandard.compress(data)`` (level 3, no way to ask for another). Level 1 is
+    three times faster on camera frames (base64 JPEG) for the same size. Should mcap change how
+    it compresses, this is simply not used and chunks stay level 3."""
+
+    def __init__(self) -> None:
+        self.level = 3
+        self._compressors: dict[int, zstandard.ZstdCompressor] = {}
+
+    def compress(self, data: bytes, level: int | None = None) -> bytes:
+        lvl = self.level if level is None else level
+        c = self._compressors.get(lvl)
+        if c is None:
+            c = self._compressors[lvl] = zstandard.ZstdCompressor(level=lvl)
+        return c.compress(data)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(zstandard, name)
+
+
+ZSTD = _ZstdAtLevel()
+if getattr(mcap.writer, "zstandard", None) is zstandard:
+    mcap.writer.zstandard = ZSTD
+
+
 @dataclass(frozen=True)
 class PartSettings:
     chunk_size: int = 1 << 20
     compression: str = "zstd"
+    zstd_level: int = 1
     split_size_bytes: int = 1 << 30
     split_time_ns: int = 1800 * NS
 
@@ -65,15 +98,26 @@ class _Channel:
 class PartWriter:
     """One MCAP file: schemas and channels registered as keys appear, messages in chunks."""
 
-    def __init__(self, path: Path, settings: PartSettings, catalog: ChannelCatalog,
-                 metadata: dict[str, dict[str, str]], attachments: Iterable[Attachment],
-                 now_ns: int, sequences: dict[tuple[str, str], int]) -> None:
+    def __init__(
+        self,
+        path: Path,
+        settings: PartSettings,
+        catalog: ChannelCatalog,
+        metadata: dict[str, dict[str, str]],
+        attachments: Iterable[Attachment],
+        now_ns: int,
+        sequences: dict[tuple[str, str], int],
+    ) -> None:
         self.path = path
         self._sequences = sequences  # per channel, continued across the parts of a dive
         self.started_ns = now_ns
         self._file: IO[bytes] = open(path, "xb", buffering=1 << 20)  # noqa: SIM115 - owned
-        self._writer = Writer(self._file, chunk_size=settings.chunk_size,
-                              compression=COMPRESSION[settings.compression])
+        ZSTD.level = settings.zstd_level  # one logger per process: one level
+        self._writer = Writer(
+            self._file,
+            chunk_size=settings.chunk_size,
+            compression=COMPRESSION[settings.compression],
+        )
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._catalog = catalog
         self._schemas: dict[str, int] = {}
@@ -99,8 +143,11 @@ class PartWriter:
         ch = self._channels.get(ident)
         if ch is None:
             ch = self._register(sample.key, sample.encoding)
-        stamp = probe_stamp(sample.payload, sample.log_time_ns) if ch.spec.message_encoding == "json" \
+        stamp = (
+            probe_stamp(sample.payload, sample.log_time_ns)
+            if ch.spec.message_encoding == "json"
             else None
+        )
         publish_ns = stamp.publish_time_ns if stamp else sample.log_time_ns
         if stamp is not None and stamp.sequence is not None:
             if ch.last_frame is not None and stamp.sequence > ch.last_frame + 1:
@@ -108,8 +155,9 @@ class PartWriter:
             ch.last_frame = stamp.sequence
         ch.sequence += 1
         self._sequences[ident] = ch.sequence
-        self._writer.add_message(ch.id, sample.log_time_ns, sample.payload, publish_ns,
-                                 ch.sequence & 0xFFFFFFFF)
+        self._writer.add_message(
+            ch.id, sample.log_time_ns, sample.payload, publish_ns, ch.sequence & 0xFFFFFFFF
+        )
         self.messages += 1
         return ch.spec
 
@@ -119,13 +167,16 @@ class PartWriter:
         if spec.schema_encoding:
             schema_id = self._schemas.get(spec.schema_name, 0)
             if not schema_id:
-                schema_id = self._writer.register_schema(spec.schema_name, spec.schema_encoding,
-                                                         spec.schema_data)
+                schema_id = self._writer.register_schema(
+                    spec.schema_name, spec.schema_encoding, spec.schema_data
+                )
                 self._schemas[spec.schema_name] = schema_id
         meta = dict(spec.metadata)
         if spec.schema_name and not spec.schema_encoding:
             meta["schema_name"] = spec.schema_name
-        channel_id = self._writer.register_channel(spec.topic, spec.message_encoding, schema_id, meta)
+        channel_id = self._writer.register_channel(
+            spec.topic, spec.message_encoding, schema_id, meta
+        )
         ch = _Channel(channel_id, spec, self._sequences.get((key, encoding), 0))
         self._channels[(key, encoding)] = ch
         return ch
@@ -226,7 +277,9 @@ class DiveStore:
         if age_s > self.resume_window_s or record.vehicle != self.vehicle or not record.open:
             self._close_stale(folder, record)
             return None
-        self.active_path.write_text(json.dumps({"dive_id": record.dive_id, "pid": os.getpid()}) + "\n")
+        self.active_path.write_text(
+            json.dumps({"dive_id": record.dive_id, "pid": os.getpid()}) + "\n"
+        )
         return record, folder
 
     def _close_stale(self, folder: Path, record: DiveRecord) -> None:

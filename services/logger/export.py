@@ -29,8 +29,11 @@ MAVLINK_MAGIC = (b"\xfd", b"\xfe")  # MAVLink 2 and 1 start bytes
 
 def _base64_fields(channel: ChannelInfo) -> set[str]:
     schema = channel.json_schema or {}
-    return {k for k, v in schema.get("properties", {}).items()
-            if isinstance(v, dict) and v.get("contentEncoding") == "base64"}
+    return {
+        k
+        for k, v in schema.get("properties", {}).items()
+        if isinstance(v, dict) and v.get("contentEncoding") == "base64"
+    }
 
 
 def flatten(value: Any, prefix: str = "", out: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -60,9 +63,14 @@ class CsvResult:
     columns: int
 
 
-def export_csv(log: DiveLog, directory: Path, include: Iterable[str] = (),
-               exclude: Iterable[str] = (), start_ns: int | None = None,
-               end_ns: int | None = None) -> list[CsvResult]:
+def export_csv(
+    log: DiveLog,
+    directory: Path,
+    include: Iterable[str] = (),
+    exclude: Iterable[str] = (),
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+) -> list[CsvResult]:
     channels = log.channels()
     topics = select(channels, tuple(include), tuple(exclude))
     topics = {t for t in topics if channels[t].message_encoding == "json"}
@@ -81,9 +89,15 @@ def export_csv(log: DiveLog, directory: Path, include: Iterable[str] = (),
         if isinstance(doc, dict):
             for field_name in hidden[t] & doc.keys():
                 value = doc.pop(field_name)
-                doc[f"{field_name}_bytes"] = len(base64.b64decode(value)) if isinstance(value, str) else 0
-        row = {"log_time_ns": m.log_time_ns, "publish_time_ns": m.publish_time_ns,
-               "sequence": m.sequence, **flatten(doc)}
+                doc[f"{field_name}_bytes"] = (
+                    len(base64.b64decode(value)) if isinstance(value, str) else 0
+                )
+        row = {
+            "log_time_ns": m.log_time_ns,
+            "publish_time_ns": m.publish_time_ns,
+            "sequence": m.sequence,
+            **flatten(doc),
+        }
         rows[t].append(row)
         columns[t].update(dict.fromkeys(row))
     results = []
@@ -113,8 +127,9 @@ def mavlink_topics(log: DiveLog, include: Iterable[str] = ()) -> set[str]:
     return {t for t, c in channels.items() if c.schema_name == MAVLINK_SCHEMA}
 
 
-def mavlink_frames(messages: Iterable[LogMessage], direction: str = "both",
-                   clock: str = "stamp") -> Iterator[tuple[int, bytes]]:
+def mavlink_frames(
+    messages: Iterable[LogMessage], direction: str = "both", clock: str = "stamp"
+) -> Iterator[tuple[int, bytes]]:
     """(time µs, frame) of each MavlinkPacket message; ``clock``: ``stamp`` (the packet's
     stamp: sim time in a simulation) or ``log`` (when the logger received it)."""
     for m in messages:
@@ -132,15 +147,23 @@ def mavlink_frames(messages: Iterable[LogMessage], direction: str = "both",
         yield t_ns // 1000, frame
 
 
-def export_tlog(log: DiveLog, path: Path, include: Iterable[str] = (), direction: str = "both",
-                clock: str = "stamp", start_ns: int | None = None,
-                end_ns: int | None = None) -> TlogResult:
+def export_tlog(
+    log: DiveLog,
+    path: Path,
+    include: Iterable[str] = (),
+    direction: str = "both",
+    clock: str = "stamp",
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+) -> TlogResult:
     if direction not in ("rx", "tx", "both"):
         raise ValueError(f"bad direction {direction!r}: rx, tx or both")
     topics = mavlink_topics(log, include)
     if not topics:
-        raise ValueError(f"no {MAVLINK_SCHEMA} channel in this log (is the vehicle service's "
-                         "vehicle/mavlink recorded?)")
+        raise ValueError(
+            f"no {MAVLINK_SCHEMA} channel in this log (is the vehicle service's "
+            "vehicle/mavlink recorded?)"
+        )
     packets = skipped = 0
     last_us = 0
     path.parent.mkdir(parents=True, exist_ok=True)

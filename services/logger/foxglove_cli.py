@@ -29,14 +29,27 @@ DEFAULT_PORT = 8765
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", default="rov1", help="vehicle id (default rov1; * for all)")
     parser.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0: all)")
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port ({DEFAULT_PORT})")
-    parser.add_argument("--extra-keys", nargs="+", default=[], metavar="KEYEXPR",
-                        help="more key expressions to bridge (e.g. a BlueOS vehicle's)")
-    parser.add_argument("--connect", action="append",
-                        help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)")
+    parser.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port ({DEFAULT_PORT})"
+    )
+    parser.add_argument(
+        "--extra-keys",
+        nargs="+",
+        default=[],
+        metavar="KEYEXPR",
+        help="more key expressions to bridge (e.g. a BlueOS vehicle's)",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)",
+    )
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds")
-    parser.add_argument("--write-layout", metavar="FILE",
-                        help="write the Foxglove layout for --vehicle to FILE and exit")
+    parser.add_argument(
+        "--write-layout",
+        metavar="FILE",
+        help="write the Foxglove layout for --vehicle to FILE and exit",
+    )
     parser.set_defaults(func=run)
 
 
@@ -64,10 +77,16 @@ class Bridge:
                 if spec.message_encoding != "json":
                     ch = False
                 else:
-                    schema = self._fg.Schema(name=spec.schema_name, encoding=spec.schema_encoding,
-                                             data=spec.schema_data)
-                    ch = self._fg.Channel(key, message_encoding="json", schema=schema,
-                                          metadata=dict(spec.metadata), context=self._context)
+                    schema = self._fg.Schema(
+                        name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data
+                    )
+                    ch = self._fg.Channel(
+                        key,
+                        message_encoding="json",
+                        schema=schema,
+                        metadata=dict(spec.metadata),
+                        context=self._context,
+                    )
                 self._channels[ident] = ch
         return ch
 
@@ -96,18 +115,28 @@ def run(args: argparse.Namespace) -> int:
     try:
         import foxglove
     except ImportError:
-        print("seapick foxglove: needs the foxglove-sdk package (pip install foxglove-sdk)", file=sys.stderr)
+        print(
+            "seapick foxglove: needs the foxglove-sdk package (pip install foxglove-sdk)",
+            file=sys.stderr,
+        )
         return 2
     env = ZenohSettings.from_env()
     connect = tuple(args.connect or env.connect or ("tcp/127.0.0.1:7447",))
     try:
-        session = zenoh.open(ZenohSettings(mode="client", connect=connect, listen=(),
-                                           config_file=env.config_file).to_config())
+        session = zenoh.open(
+            ZenohSettings(
+                mode="client", connect=connect, listen=(), config_file=env.config_file
+            ).to_config()
+        )
     except zenoh.ZError as exc:
-        print(f"seapick foxglove: cannot join Zenoh at {', '.join(connect)}: {exc}", file=sys.stderr)
+        print(
+            f"seapick foxglove: cannot join Zenoh at {', '.join(connect)}: {exc}", file=sys.stderr
+        )
         return 2
     try:
-        server = foxglove.start_server(name=f"seapick {args.vehicle}", host=args.host, port=args.port)
+        server = foxglove.start_server(
+            name=f"seapick {args.vehicle}", host=args.host, port=args.port
+        )
     except Exception as exc:  # the sdk raises its own error types (port in use, bad host)
         session.close()
         print(f"seapick foxglove: cannot serve on {args.host}:{args.port}: {exc}", file=sys.stderr)
@@ -118,8 +147,11 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    print(f"seapick foxglove: ws://{args.host}:{server.port} bridging {', '.join(keys)} "
-          f"(Zenoh {', '.join(connect)})", flush=True)
+    print(
+        f"seapick foxglove: ws://{args.host}:{server.port} bridging {', '.join(keys)} "
+        f"(Zenoh {', '.join(connect)})",
+        flush=True,
+    )
     try:
         deadline = time.monotonic() + args.duration if args.duration > 0 else None
         while not stop.wait(0.5):
@@ -131,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
         server.stop()
         session.close()
     skipped = sum(bridge.skipped.values())
-    print(f"seapick foxglove: forwarded {sum(bridge.forwarded.values())} messages on "
-          f"{len(bridge.forwarded)} topics" + (f", skipped {skipped} non-JSON" if skipped else ""))
+    print(
+        f"seapick foxglove: forwarded {sum(bridge.forwarded.values())} messages on "
+        f"{len(bridge.forwarded)} topics" + (f", skipped {skipped} non-JSON" if skipped else "")
+    )
     return 0

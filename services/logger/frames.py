@@ -43,17 +43,27 @@ class FramesResult:
     fps: float
 
 
-def export_frames(log: DiveLog, output: Path, camera: str = "", topic_glob: str = "",
-                  mp4: bool = False, fps: float = 0.0, start_ns: int | None = None,
-                  end_ns: int | None = None) -> FramesResult:
+def export_frames(
+    log: DiveLog,
+    output: Path,
+    camera: str = "",
+    topic_glob: str = "",
+    mp4: bool = False,
+    fps: float = 0.0,
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+) -> FramesResult:
     topics = camera_topics(log, camera, topic_glob)
     if not topics:
         have = sorted(t for t, c in log.channels().items() if c.schema_name == IMAGE_SCHEMA)
-        raise ValueError(f"no camera {camera or topic_glob!r} in this log "
-                         f"(image topics: {', '.join(have) or 'none'})")
+        raise ValueError(
+            f"no camera {camera or topic_glob!r} in this log "
+            f"(image topics: {', '.join(have) or 'none'})"
+        )
     if len(topics) > 1:
-        raise ValueError(f"camera {camera!r} matches several topics ({', '.join(topics)}): "
-                         "give --topic")
+        raise ValueError(
+            f"camera {camera!r} matches several topics ({', '.join(topics)}): give --topic"
+        )
     topic = topics[0]
     if mp4:
         return _mp4(log, topic, output, fps, start_ns, end_ns)

@@ -73,19 +73,36 @@ class LogInfo:
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "files": self.files, "start_ns": self.start_ns, "end_ns": self.end_ns,
-            "duration_s": round(self.duration_s, 3), "messages": self.messages,
-            "topics": {k: {"schema": t.schema, "encoding": t.encoding, "count": t.count,
-                           "bytes": t.bytes, "rate_hz": round(t.rate_hz(), 3),
-                           "gaps": [{"start_ns": s, "length_s": round(d, 3)} for s, d in t.gaps()],
-                           **({"invalid": t.invalid, "first_invalid": t.first_invalid}
-                              if self.validated else {})}
-                       for k, t in sorted(self.topics.items())},
+            "files": self.files,
+            "start_ns": self.start_ns,
+            "end_ns": self.end_ns,
+            "duration_s": round(self.duration_s, 3),
+            "messages": self.messages,
+            "topics": {
+                k: {
+                    "schema": t.schema,
+                    "encoding": t.encoding,
+                    "count": t.count,
+                    "bytes": t.bytes,
+                    "rate_hz": round(t.rate_hz(), 3),
+                    "gaps": [{"start_ns": s, "length_s": round(d, 3)} for s, d in t.gaps()],
+                    **(
+                        {"invalid": t.invalid, "first_invalid": t.first_invalid}
+                        if self.validated
+                        else {}
+                    ),
+                }
+                for k, t in sorted(self.topics.items())
+            },
             "metadata": [{"file": f, "name": n, "data": d} for f, n, d in self.metadata],
-            "attachments": [{"file": f, "name": n, "media_type": m, "bytes": b}
-                            for f, n, m, b in self.attachments],
+            "attachments": [
+                {"file": f, "name": n, "media_type": m, "bytes": b}
+                for f, n, m, b in self.attachments
+            ],
             "events": [{"log_time_ns": t, "topic": k, "message": m} for t, k, m in self.events],
-            "part_gaps": [{"after": f, "start_ns": s, "length_s": round(d, 3)} for f, s, d in self.part_gaps],
+            "part_gaps": [
+                {"after": f, "start_ns": s, "length_s": round(d, 3)} for f, s, d in self.part_gaps
+            ],
         }
 
 
@@ -99,7 +116,7 @@ class Validator:
         self._by_schema: dict[bytes, Any] = {}
 
     def problem(self, m: LogMessage) -> str:
-        """"" if the message decodes and validates, else why not."""
+        """ "" if the message decodes and validates, else why not."""
         ch = m.channel
         if ch.message_encoding != "json":
             return ""
@@ -114,14 +131,20 @@ class Validator:
         if v is None:
             v = self._by_schema[ch.schema_data] = self._cls(schema)
         err = next(iter(v.iter_errors(doc)), None)
-        return "" if err is None else f"{'/'.join(map(str, err.absolute_path)) or '<root>'}: {err.message[:200]}"
+        return (
+            ""
+            if err is None
+            else f"{'/'.join(map(str, err.absolute_path)) or '<root>'}: {err.message[:200]}"
+        )
 
 
 def is_event_topic(topic: str, patterns: Iterable[str] = EVENT_TOPICS) -> bool:
     return any(fnmatch.fnmatchcase(topic, p) for p in patterns)
 
 
-def summarize(log: DiveLog, validate: bool = False, event_topics: Iterable[str] = EVENT_TOPICS) -> LogInfo:
+def summarize(
+    log: DiveLog, validate: bool = False, event_topics: Iterable[str] = EVENT_TOPICS
+) -> LogInfo:
     patterns = tuple(event_topics)
     topics: dict[str, TopicStats] = {}
     events: list[tuple[int, str, Any]] = []
@@ -136,7 +159,11 @@ def summarize(log: DiveLog, validate: bool = False, event_topics: Iterable[str] 
         st.bytes += len(m.data)
         st.times.append(m.log_time_ns)
         span = per_part.setdefault(m.part, [m.log_time_ns, m.log_time_ns, 0])
-        span[0], span[1], span[2] = min(span[0], m.log_time_ns), max(span[1], m.log_time_ns), span[2] + 1
+        span[0], span[1], span[2] = (
+            min(span[0], m.log_time_ns),
+            max(span[1], m.log_time_ns),
+            span[2] + 1,
+        )
         if validator is not None:
             problem = validator.problem(m)
             if problem:
@@ -152,10 +179,18 @@ def summarize(log: DiveLog, validate: bool = False, event_topics: Iterable[str] 
     for p in log.parts:
         end = p.scan_end
         span = per_part.get(p.index, [0, 0, 0])
-        files.append({"file": str(p.path), "bytes": p.path.stat().st_size, "indexed": p.indexed,
-                      "messages": span[2], "start_ns": span[0], "end_ns": span[1],
-                      "cut": bool(end and not end.complete),
-                      "problem": "" if p.indexed else (end.reason if end else "")})
+        files.append(
+            {
+                "file": str(p.path),
+                "bytes": p.path.stat().st_size,
+                "indexed": p.indexed,
+                "messages": span[2],
+                "start_ns": span[0],
+                "end_ns": span[1],
+                "cut": bool(end and not end.complete),
+                "problem": "" if p.indexed else (end.reason if end else ""),
+            }
+        )
     part_gaps = []
     ordered = sorted((s for s in per_part.items()), key=lambda kv: kv[1][0])
     for (a, sa), (_b, sb) in zip(ordered, ordered[1:], strict=False):
@@ -164,5 +199,14 @@ def summarize(log: DiveLog, validate: bool = False, event_topics: Iterable[str] 
     starts = [t.times[0] for t in topics.values() if t.times]
     ends = [t.times[-1] for t in topics.values() if t.times]
     attachments = [(p.path.name, n, mt, b) for p in log.parts for n, mt, b in p.attachments]
-    return LogInfo(files, min(starts, default=0), max(ends, default=0), topics, log.metadata(),
-                   attachments, events, part_gaps, validate)
+    return LogInfo(
+        files,
+        min(starts, default=0),
+        max(ends, default=0),
+        topics,
+        log.metadata(),
+        attachments,
+        events,
+        part_gaps,
+        validate,
+    )

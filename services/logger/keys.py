@@ -12,8 +12,16 @@ import sys
 import threading
 from collections.abc import Callable
 
-KEYS = {b" ": "toggle", b"\x1b[C": "step", b"\x1b[A": "faster", b"\x1b[B": "slower",
-        b"q": "quit", b"\x1bOC": "step", b"\x1bOA": "faster", b"\x1bOB": "slower"}
+KEYS = {
+    b" ": "toggle",
+    b"\x1b[C": "step",
+    b"\x1b[A": "faster",
+    b"\x1b[B": "slower",
+    b"q": "quit",
+    b"\x1bOC": "step",
+    b"\x1bOA": "faster",
+    b"\x1bOB": "slower",
+}
 _PREFIXES = {k[:i] for k in KEYS for i in range(1, len(k))}
 
 

@@ -43,7 +43,9 @@ class ChannelInfo:
         if "zenoh_encoding" in meta:
             return meta["zenoh_encoding"]
         if self.message_encoding == "json":
-            return f"application/json;{self.schema_name}" if self.schema_name else "application/json"
+            return (
+                f"application/json;{self.schema_name}" if self.schema_name else "application/json"
+            )
         return "zenoh/bytes"
 
     @cached_property
@@ -69,8 +71,12 @@ class LogMessage:
 def _channel(ch: Channel, schema: Schema | None) -> ChannelInfo:
     meta = tuple(sorted(ch.metadata.items()))
     if schema is None:
-        return ChannelInfo(ch.topic, ch.message_encoding, dict(meta).get("schema_name", ""), "", b"", meta)
-    return ChannelInfo(ch.topic, ch.message_encoding, schema.name, schema.encoding, schema.data, meta)
+        return ChannelInfo(
+            ch.topic, ch.message_encoding, dict(meta).get("schema_name", ""), "", b"", meta
+        )
+    return ChannelInfo(
+        ch.topic, ch.message_encoding, schema.name, schema.encoding, schema.data, meta
+    )
 
 
 class LogPart:
@@ -83,9 +89,16 @@ class LogPart:
                 reader = make_reader(f)
                 summary = reader.get_summary()
                 self.indexed = summary is not None and bool(summary.chunk_indexes)
-                self.metadata = [(m.name, dict(m.metadata)) for m in reader.iter_metadata()] if self.indexed else []
-                self.attachments = [(a.name, a.media_type, len(a.data)) for a in reader.iter_attachments()] \
-                    if self.indexed else []
+                self.metadata = (
+                    [(m.name, dict(m.metadata)) for m in reader.iter_metadata()]
+                    if self.indexed
+                    else []
+                )
+                self.attachments = (
+                    [(a.name, a.media_type, len(a.data)) for a in reader.iter_attachments()]
+                    if self.indexed
+                    else []
+                )
         except NotMcap as exc:
             raise LogError(f"{path}: {exc}") from None
         except (McapError, OSError, ValueError, EOFError, IndexError) as exc:
@@ -133,19 +146,25 @@ class LogPart:
             else:
                 yield from (r for r in scan(f) if isinstance(r, Attachment))
 
-    def messages(self, topics: set[str] | None = None, start_ns: int | None = None,
-                 end_ns: int | None = None) -> Iterator[LogMessage]:
+    def messages(
+        self, topics: set[str] | None = None, start_ns: int | None = None, end_ns: int | None = None
+    ) -> Iterator[LogMessage]:
         with open(self.path, "rb") as f:
             if self.indexed:
                 reader = make_reader(f)
                 channels: dict[int, ChannelInfo] = {}
                 for schema, ch, msg in reader.iter_messages(
-                        topics=list(topics) if topics is not None else None, log_time_order=True,
-                        starting_at=start_ns, ending_before=end_ns):
+                    topics=list(topics) if topics is not None else None,
+                    log_time_order=True,
+                    starting_at=start_ns,
+                    ending_before=end_ns,
+                ):
                     info = channels.get(ch.id)
                     if info is None:
                         info = channels[ch.id] = _channel(ch, schema)
-                    yield LogMessage(info, msg.log_time, msg.publish_time, msg.sequence, msg.data, self.index)
+                    yield LogMessage(
+                        info, msg.log_time, msg.publish_time, msg.sequence, msg.data, self.index
+                    )
             else:
                 yield from _reordered(self._scanned(f, topics, start_ns, end_ns))
 
@@ -161,7 +180,9 @@ class LogPart:
                 info = channels.get(r.channel_id)
                 if info is None or (topics is not None and info.topic not in topics):
                     continue
-                if (start_ns is not None and r.log_time < start_ns) or (end_ns is not None and r.log_time >= end_ns):
+                if (start_ns is not None and r.log_time < start_ns) or (
+                    end_ns is not None and r.log_time >= end_ns
+                ):
                     continue
                 yield LogMessage(info, r.log_time, r.publish_time, r.sequence, r.data, self.index)
 
@@ -181,12 +202,16 @@ def expand(paths: Iterable[str | Path]) -> list[Path]:
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            parts = sorted(q for q in p.glob("*.mcap") if not q.name.endswith(".recovered.mcap"))
+            # a 0-byte part is a logger killed as it opened the file: nothing to read
+            parts = sorted(q for q in p.glob("*.mcap")
+                           if not q.name.endswith(".recovered.mcap") and q.stat().st_size > 0)
             if not parts:
                 dives = sorted(q.name for q in p.iterdir() if q.is_dir() and any(q.glob("*.mcap")))
                 if dives:
-                    raise LogError(f"{p} holds several dives ({', '.join(dives[-5:])}): give one "
-                                   "dive folder or its files")
+                    raise LogError(
+                        f"{p} holds several dives ({', '.join(dives[-5:])}): give one "
+                        "dive folder or its files"
+                    )
                 raise LogError(f"{p}: no .mcap files in this folder")
             out.extend(parts)
         elif p.exists():
@@ -204,8 +229,9 @@ class DiveLog:
     def __init__(self, paths: Iterable[str | Path]) -> None:
         self.parts = [LogPart(p, i) for i, p in enumerate(expand(paths))]
 
-    def messages(self, topics: set[str] | None = None, start_ns: int | None = None,
-                 end_ns: int | None = None) -> Iterator[LogMessage]:
+    def messages(
+        self, topics: set[str] | None = None, start_ns: int | None = None, end_ns: int | None = None
+    ) -> Iterator[LogMessage]:
         streams = [p.messages(topics, start_ns, end_ns) for p in self.parts]
         if len(streams) == 1:
             return streams[0]

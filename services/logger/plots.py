@@ -28,13 +28,27 @@ TELEMETRY = "vehicle/telemetry"
 ARM = "manipulator/state"
 STATE = "sequencer/state"
 EVENT = "sequencer/event"
-EVENT_STYLE = {"pick_attempt": ("v", "tab:orange"), "place": ("s", "tab:blue"),
-               "abort": ("x", "tab:red"), "failsafe": ("x", "tab:red"), "target_seen": (".", "tab:gray")}
-_FIELDS = {TELEMETRY: ("depth_m", "depth_target_m", "seabed_depth_m", "heading_rad",
-                       "heading_target_rad", "position_ned_m", "goto_target_ned_m"),
-           ARM: ("tip_estimate_m", "target_m", "setpoint_m", "setpoints_pa", "measured_pa"),
-           STATE: ("state",),
-           EVENT: ("kind", "ok", "detail", "position_ned_m")}
+EVENT_STYLE = {
+    "pick_attempt": ("v", "tab:orange"),
+    "place": ("s", "tab:blue"),
+    "abort": ("x", "tab:red"),
+    "failsafe": ("x", "tab:red"),
+    "target_seen": (".", "tab:gray"),
+}
+_FIELDS = {
+    TELEMETRY: (
+        "depth_m",
+        "depth_target_m",
+        "seabed_depth_m",
+        "heading_rad",
+        "heading_target_rad",
+        "position_ned_m",
+        "goto_target_ned_m",
+    ),
+    ARM: ("tip_estimate_m", "target_m", "setpoint_m", "setpoints_pa", "measured_pa"),
+    STATE: ("state",),
+    EVENT: ("kind", "ok", "detail", "position_ned_m"),
+}
 
 
 @dataclass
@@ -46,7 +60,9 @@ class Columns:
 
     def array(self, name: str, width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(times, values) where the field is present; vectors as (n, width) float arrays."""
-        keep = [(t, v) for t, v in zip(self.t, self.values.get(name, []), strict=False) if v is not None]
+        keep = [
+            (t, v) for t, v in zip(self.t, self.values.get(name, []), strict=False) if v is not None
+        ]
         if width is not None:
             keep = [(t, v) for t, v in keep if isinstance(v, list) and len(v) >= width]
         if not keep:
@@ -74,7 +90,9 @@ def collect(log: DiveLog, start_ns: int) -> dict[str, Columns]:
             continue
         cols.t.append((m.log_time_ns - start_ns) / NS)
         for name in _FIELDS[wanted[m.channel.topic]]:
-            cols.values.setdefault(name, []).append(doc.get(name) if isinstance(doc, dict) else None)
+            cols.values.setdefault(name, []).append(
+                doc.get(name) if isinstance(doc, dict) else None
+            )
     return out
 
 
@@ -82,15 +100,25 @@ def collect(log: DiveLog, start_ns: int) -> dict[str, Columns]:
 
 
 def _no_data(ax, what: str) -> None:
-    ax.text(0.5, 0.5, f"no {what} in this log", ha="center", va="center", transform=ax.transAxes,
-            color="gray")
+    ax.text(
+        0.5,
+        0.5,
+        f"no {what} in this log",
+        ha="center",
+        va="center",
+        transform=ax.transAxes,
+        color="gray",
+    )
 
 
 def depth_panel(ax, data: dict[str, Columns]) -> bool:
     tel = data[TELEMETRY]
     drawn = False
-    for name, style, label in (("depth_m", "-", "depth"), ("depth_target_m", "--", "target"),
-                               ("seabed_depth_m", ":", "seabed")):
+    for name, style, label in (
+        ("depth_m", "-", "depth"),
+        ("depth_target_m", "--", "target"),
+        ("seabed_depth_m", ":", "seabed"),
+    ):
         t, v = tel.numbers(name)
         if len(t):
             ax.plot(t, v, style, label=label)
@@ -103,7 +131,10 @@ def depth_panel(ax, data: dict[str, Columns]) -> bool:
 def heading_panel(ax, data: dict[str, Columns]) -> bool:
     tel = data[TELEMETRY]
     drawn = False
-    for name, style, label in (("heading_rad", "-", "heading"), ("heading_target_rad", "--", "target")):
+    for name, style, label in (
+        ("heading_rad", "-", "heading"),
+        ("heading_target_rad", "--", "target"),
+    ):
         t, v = tel.numbers(name)
         if len(t):
             ax.plot(t, np.degrees(v) % 360.0, style, label=label)
@@ -124,8 +155,13 @@ def track_panel(ax, data: dict[str, Columns]) -> bool:
         ax.plot(g[:, 1], g[:, 0], "x", color="tab:orange", label="goto targets")
     ev = data[EVENT]
     _, pos = ev.array("position_ned_m", 2)
-    kinds_at = [k for k, v in zip(ev.values.get("kind", []), ev.values.get("position_ned_m", []),
-                                  strict=False) if isinstance(v, list) and len(v) >= 2]
+    kinds_at = [
+        k
+        for k, v in zip(
+            ev.values.get("kind", []), ev.values.get("position_ned_m", []), strict=False
+        )
+        if isinstance(v, list) and len(v) >= 2
+    ]
     for kind in ("pick_attempt", "place"):
         sel = np.array([k == kind for k in kinds_at], bool)
         if sel.any():
@@ -141,7 +177,9 @@ def arm_panel(ax, data: dict[str, Columns]) -> bool:
     t, tip = arm.array("tip_estimate_m", 3)
     if not len(t):
         return False
-    for i, (axis, color) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
+    for i, (axis, color) in enumerate(
+        zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)
+    ):
         ax.plot(t, tip[:, i] * 1000, "-", color=color, label=f"tip {axis}")
     ts, target = arm.array("setpoint_m", 3)
     if not len(ts):
@@ -161,7 +199,11 @@ def pressure_panel(ax, data: dict[str, Columns]) -> bool:
     width = min(len(v) for v in arm.values["measured_pa"] if isinstance(v, list) and v)
     tm, measured = arm.array("measured_pa", width)
     ts, setpoints = arm.array("setpoints_pa", width)
-    used = [i for i in range(width) if np.any(measured[:, i] != 0) or (len(ts) and np.any(setpoints[:, i] != 0))]
+    used = [
+        i
+        for i in range(width)
+        if np.any(measured[:, i] != 0) or (len(ts) and np.any(setpoints[:, i] != 0))
+    ]
     colors = [f"C{i % 10}" for i in range(width)]
     for i in used or range(min(width, 4)):
         ax.plot(tm, measured[:, i] / 1000, "-", color=colors[i], label=f"ch {i}")
@@ -192,8 +234,10 @@ def timeline_panel(ax, data: dict[str, Columns]) -> bool:
             continue
         ax.plot([tt], [top], marker, color=color, markersize=8)
     handles = [ax.plot([], [], m, color=c, label=k)[0] for k, (m, c) in EVENT_STYLE.items()]
-    handles += [ax.plot([], [], "^", color="tab:green", label="picked")[0],
-                ax.plot([], [], "x", color="tab:red", label="pick failed")[0]]
+    handles += [
+        ax.plot([], [], "^", color="tab:green", label="picked")[0],
+        ax.plot([], [], "x", color="tab:red", label="pick failed")[0],
+    ]
     ax.legend(handles=handles, loc="upper left", fontsize=7, ncol=4)
     ax.set(title="Mission state and events", xlabel="time (s)")
     return True
@@ -216,7 +260,9 @@ PANELS = (
 )
 
 
-def render(log: DiveLog, info: LogInfo, html_path: Path | None, png_dir: Path | None) -> dict[str, bool]:
+def render(
+    log: DiveLog, info: LogInfo, html_path: Path | None, png_dir: Path | None
+) -> dict[str, bool]:
     """Draw every panel; write the HTML report and/or PNGs. Returns which panels had data."""
     import matplotlib
 
@@ -255,11 +301,13 @@ def report_html(info: LogInfo, images: dict[str, bytes], drawn: dict[str, bool])
     topics = "".join(
         f"<tr><td>{esc(t.topic)}</td><td>{esc(t.schema)}</td><td>{t.count}</td>"
         f"<td>{t.rate_hz():.2f}</td><td>{len(t.gaps())}</td></tr>"
-        for t in sorted(info.topics.values(), key=lambda s: s.topic))
+        for t in sorted(info.topics.values(), key=lambda s: s.topic)
+    )
     figures = "".join(
         f"<figure><img alt='{esc(name)}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
         f"<figcaption>{esc(name)}{'' if drawn[name] else ' (no data)'}</figcaption></figure>"
-        for name, png in images.items())
+        for name, png in images.items()
+    )
     minutes = info.duration_s / 60.0
     title = esc(dive.get("dive_id", "dive log"))
     return f"""<!doctype html>

@@ -21,9 +21,16 @@ from services.logger.divefiles import Attachment
 
 REPO = Path(__file__).resolve().parents[2]
 ENV_LAUNCH_FILE = "SEAPICK_LAUNCH_FILE"
-_MEDIA = {".toml": "application/toml", ".json": "application/json", ".json5": "application/json5",
-          ".csv": "text/csv", ".yaml": "application/yaml", ".yml": "application/yaml",
-          ".txt": "text/plain", ".py": "text/x-python"}
+_MEDIA = {
+    ".toml": "application/toml",
+    ".json": "application/json",
+    ".json5": "application/json5",
+    ".csv": "text/csv",
+    ".yaml": "application/yaml",
+    ".yml": "application/yaml",
+    ".txt": "text/plain",
+    ".py": "text/x-python",
+}
 
 
 def software_version() -> str:
@@ -51,9 +58,14 @@ def git_commit(repo: Path = REPO) -> str:
 
 
 def software_metadata() -> dict[str, str]:
-    return {"software": "seapick", "software_version": software_version(),
-            "git_commit": git_commit(), "host": socket.gethostname(),
-            "python": platform.python_version(), "pid": str(os.getpid())}
+    return {
+        "software": "seapick",
+        "software_version": software_version(),
+        "git_commit": git_commit(),
+        "host": socket.gethostname(),
+        "python": platform.python_version(),
+        "pid": str(os.getpid()),
+    }
 
 
 def launch_file(configured: str) -> str:
@@ -102,8 +114,12 @@ def calibration_metadata(path: str, data: bytes) -> dict[str, str]:
 def attachment(path: str, name: str | None = None) -> Attachment:
     p = Path(path)
     data = p.read_bytes()
-    return Attachment(name or p.name, _MEDIA.get(p.suffix.lower(), "application/octet-stream"),
-                      data, int(p.stat().st_mtime * 1e9))
+    return Attachment(
+        name or p.name,
+        _MEDIA.get(p.suffix.lower(), "application/octet-stream"),
+        data,
+        int(p.stat().st_mtime * 1e9),
+    )
 
 
 CONFIG_SUFFIXES = {".toml", ".json", ".json5", ".yaml", ".yml", ".py", ".csv"}
@@ -136,15 +152,20 @@ def launch_references(launch: str) -> list[tuple[str, str]]:
     return out
 
 
-def collect(launch: str, calibration: str, extra: list[str]) -> tuple[
-        tuple[Attachment, ...], dict[str, dict[str, str]], list[str]]:
+def collect(
+    launch: str, calibration: str, extra: list[str]
+) -> tuple[tuple[Attachment, ...], dict[str, dict[str, str]], list[str]]:
     """Attachments, extra metadata records and the problems met (each naming its file)."""
     attachments: list[Attachment] = []
     records: dict[str, dict[str, str]] = {}
     problems: list[str] = []
-    wanted = [("launch file", f"launch/{Path(launch).name}", launch),
-              ("calibration", f"calibration/{Path(calibration).name}", calibration)]
-    wanted += [(where, f"config/{where}/{Path(p).name}", p) for where, p in launch_references(launch)]
+    wanted = [
+        ("launch file", f"launch/{Path(launch).name}", launch),
+        ("calibration", f"calibration/{Path(calibration).name}", calibration),
+    ]
+    wanted += [
+        (where, f"config/{where}/{Path(p).name}", p) for where, p in launch_references(launch)
+    ]
     wanted += [("attach", Path(p).name, p) for p in extra]
     seen: set[str] = set()
     for role, name, path in wanted:

@@ -88,8 +88,11 @@ class Recorder:
         rule = settings.rule
         self._trigger_key = ""
         if rule is not None:
-            self._trigger_key = rule.key if rule.key.startswith("seapick/") else \
-                f"seapick/{settings.vehicle}/{rule.key}"
+            self._trigger_key = (
+                rule.key
+                if rule.key.startswith("seapick/")
+                else f"seapick/{settings.vehicle}/{rule.key}"
+            )
         self._store = DiveStore(settings.directory, settings.vehicle, settings.resume_window_s)
         self._dive: DiveRecord | None = None
         self._folder: Path | None = None
@@ -152,8 +155,12 @@ class Recorder:
     def status(self) -> RecorderStatus:
         with self._lock:
             status = self._status
-        return replace(status, received=self.queue.pushed, dropped_queue=self.queue.dropped_total,
-                       queue_fill=round(min(self.queue.fill(), 1.0), 4))
+        return replace(
+            status,
+            received=self.queue.pushed,
+            dropped_queue=self.queue.dropped_total,
+            queue_fill=round(min(self.queue.fill(), 1.0), 4),
+        )
 
     # -- the writer thread --------------------------------------------------------------
     def _main(self) -> None:
@@ -168,7 +175,9 @@ class Recorder:
         s = self.settings
         self._apply(self.trigger.begin(time.time_ns()), "")
         next_flush = time.monotonic() + s.flush_interval_s
-        next_fsync = time.monotonic() + s.fsync_interval_s if s.fsync_interval_s > 0 else float("inf")
+        next_fsync = (
+            time.monotonic() + s.fsync_interval_s if s.fsync_interval_s > 0 else float("inf")
+        )
         drain_until = None
         while True:
             stopping = self._stopping.is_set()
@@ -200,7 +209,9 @@ class Recorder:
                 message = msgspec.json.decode(sample.payload)
             except msgspec.DecodeError:
                 message = None
-            self._apply(self.trigger.observe(self.settings.rule.active(message), sample.log_time_ns), "")
+            self._apply(
+                self.trigger.observe(self.settings.rule.active(message), sample.log_time_ns), ""
+            )
         if self.trigger.recording:
             self._write(sample)
         elif self.settings.pre_roll_s > 0:
@@ -221,16 +232,23 @@ class Recorder:
         if ident not in self._kinds:
             self._kinds[ident] = spec.status
             if spec.status != "known":
-                log.warning("recording %s (%s) %s", sample.key, sample.encoding,
-                            "with a permissive schema: unknown schema name" if spec.status == "unknown_schema"
-                            else "without schema: not JSON")
+                log.warning(
+                    "recording %s (%s) %s",
+                    sample.key,
+                    sample.encoding,
+                    "with a permissive schema: unknown schema name"
+                    if spec.status == "unknown_schema"
+                    else "without schema: not JSON",
+                )
 
     def _keep_pre_roll(self, sample: Sample) -> None:
         self._pre_roll.append(sample)
         self._pre_roll_size += len(sample.payload)
         horizon = sample.log_time_ns - int(self.settings.pre_roll_s * NS)
-        while self._pre_roll and (self._pre_roll[0].log_time_ns < horizon
-                                  or self._pre_roll_size > self.settings.pre_roll_bytes):
+        while self._pre_roll and (
+            self._pre_roll[0].log_time_ns < horizon
+            or self._pre_roll_size > self.settings.pre_roll_bytes
+        ):
             self._pre_roll_size -= len(self._pre_roll.popleft().payload)
 
     def _run_commands(self) -> None:
@@ -262,7 +280,9 @@ class Recorder:
                 part = self.settings.part
                 age_ns = time.time_ns() - self._part.started_ns
                 if size >= part.split_size_bytes or age_ns >= part.split_time_ns:
-                    self._rotate("split by size" if size >= part.split_size_bytes else "split by time")
+                    self._rotate(
+                        "split by size" if size >= part.split_size_bytes else "split by time"
+                    )
             self._store.heartbeat()
         elif self.trigger.recording and now >= self._retry_at:
             if self._dive is None:
@@ -296,7 +316,8 @@ class Recorder:
         """Open the dive's folder (or the one to resume) and its first part here."""
         try:
             self._dive, self._folder, self._resumed = self._store.open_dive(
-                time.time_ns(), self.settings.trigger)
+                time.time_ns(), self.settings.trigger
+            )
         except OSError as exc:  # retried by _periodic while the trigger says "diving"
             self._write_failed(exc)
             return
@@ -307,30 +328,47 @@ class Recorder:
         pre_roll, self._pre_roll, self._pre_roll_size = self._pre_roll, deque(), 0
         for sample in pre_roll:
             self._write(sample)
-        log.info("dive %s started (%s%s)", self._dive.dive_id, self.settings.trigger,
-                 ", resumed after a restart" if self._resumed else "")
+        log.info(
+            "dive %s started (%s%s)",
+            self._dive.dive_id,
+            self.settings.trigger,
+            ", resumed after a restart" if self._resumed else "",
+        )
 
     def _open_part(self) -> None:
         assert self._dive is not None and self._folder is not None
         now = time.time_ns()
         self._part_no += 1
         path = part_path(self._folder, self._dive.dive_id, self._part_no)
-        dive_meta = {**self.settings.metadata, "dive_id": self._dive.dive_id,
-                     "vehicle": self.settings.vehicle, "trigger": self.settings.trigger,
-                     "part": str(self._part_no), "dive_started": utc(self._dive.started_ns),
-                     "part_started": utc(now), "resumed": str(self._resumed and self._part_no > 1).lower(),
-                     "note": self._note}
+        dive_meta = {
+            **self.settings.metadata,
+            "dive_id": self._dive.dive_id,
+            "vehicle": self.settings.vehicle,
+            "trigger": self.settings.trigger,
+            "part": str(self._part_no),
+            "dive_started": utc(self._dive.started_ns),
+            "part_started": utc(now),
+            "resumed": str(self._resumed and self._part_no > 1).lower(),
+            "note": self._note,
+        }
         try:
-            self._part = PartWriter(path, self.settings.part, self.catalog,
-                                    {"seapick.dive": dive_meta, **self.settings.extra_metadata},
-                                    self.settings.attachments, now, self._sequences)
+            self._part = PartWriter(
+                path,
+                self.settings.part,
+                self.catalog,
+                {"seapick.dive": dive_meta, **self.settings.extra_metadata},
+                self.settings.attachments,
+                now,
+                self._sequences,
+            )
         except OSError as exc:
             self._part = None
             self._write_failed(exc)
             return
         self._write_error = ""
-        self._dive.parts.append({"part": self._part_no, "file": path.name, "started_ns": now,
-                                 "resumed": self._resumed})
+        self._dive.parts.append(
+            {"part": self._part_no, "file": path.name, "started_ns": now, "resumed": self._resumed}
+        )
         self._save_dive()
 
     def _close_part(self, reason: str) -> None:
@@ -338,7 +376,16 @@ class Recorder:
         if part is None:
             return
         try:
-            part.close({"reason": reason, "messages": str(part.messages), "ended": utc(time.time_ns())})
+            part.close(
+                {"reason": reason, "messages": str(part.messages), "ended": utc(time.time_ns())}
+            )
+            if part.messages == 0 and self._part_no > 1 and self._dive is not None:
+                # a split just before the end left nothing in it: no empty part in the set
+                part.path.unlink()
+                self._dive.parts = [e for e in self._dive.parts if e.get("part") != self._part_no]
+                self._part_no -= 1
+                self._save_dive()
+                return
             self._closed_bytes += part.path.stat().st_size
         except OSError as exc:
             self._write_failed(exc)
@@ -375,14 +422,18 @@ class Recorder:
         part = self._part
         kinds = list(self._kinds.values())
         status = RecorderStatus(
-            recording=self.trigger.recording, dive_id=self._dive.dive_id if self._dive else "",
-            part=self._part_no if self._dive else 0, path=str(part.path) if part else "",
+            recording=self.trigger.recording,
+            dive_id=self._dive.dive_id if self._dive else "",
+            part=self._part_no if self._dive else 0,
+            path=str(part.path) if part else "",
             messages=self._dive_messages,
             bytes=self._closed_bytes + (part.size() if part else 0),
             channels=part.channel_count if part else 0,
             dropped_write=self._dropped_write,
-            unknown_schema=kinds.count("unknown_schema"), not_json=kinds.count("not_json"),
+            unknown_schema=kinds.count("unknown_schema"),
+            not_json=kinds.count("not_json"),
             frames_missed=self._closed_frames_missed + (part.frames_missed if part else 0),
-            write_error=self._write_error)
+            write_error=self._write_error,
+        )
         with self._lock:
             self._status = status

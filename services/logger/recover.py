@@ -32,18 +32,25 @@ class RecoverReport:
     partial_messages: int
 
     def summary(self) -> str:
-        state = "was complete" if self.complete else \
-            f"stopped at byte {self.stopped_at} of {self.source_size} ({self.reason})"
-        return (f"{self.output}: {self.messages} messages on {self.channels} channels, "
-                f"{self.attachments} attachments, {self.metadata} metadata records "
-                f"(source {state}; {self.partial_messages} messages from a cut chunk)")
+        state = (
+            "was complete"
+            if self.complete
+            else f"stopped at byte {self.stopped_at} of {self.source_size} ({self.reason})"
+        )
+        return (
+            f"{self.output}: {self.messages} messages on {self.channels} channels, "
+            f"{self.attachments} attachments, {self.metadata} metadata records "
+            f"(source {state}; {self.partial_messages} messages from a cut chunk)"
+        )
 
 
 def default_output(source: Path) -> Path:
     return source.with_name(source.stem + ".recovered.mcap")
 
 
-def recover(source: str | Path, output: str | Path | None = None, chunk_size: int = 1 << 20) -> RecoverReport:
+def recover(
+    source: str | Path, output: str | Path | None = None, chunk_size: int = 1 << 20
+) -> RecoverReport:
     src = Path(source)
     dst = Path(output) if output else default_output(src)
     if dst.resolve() == src.resolve():
@@ -66,34 +73,61 @@ def recover(source: str | Path, output: str | Path | None = None, chunk_size: in
                 started = True
             if isinstance(record, Schema):
                 if record.id not in schema_ids:
-                    schema_ids[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+                    schema_ids[record.id] = writer.register_schema(
+                        record.name, record.encoding, record.data
+                    )
             elif isinstance(record, Channel):
                 if record.id not in channel_ids:
                     channel_ids[record.id] = writer.register_channel(
-                        record.topic, record.message_encoding, schema_ids.get(record.schema_id, 0),
-                        dict(record.metadata))
+                        record.topic,
+                        record.message_encoding,
+                        schema_ids.get(record.schema_id, 0),
+                        dict(record.metadata),
+                    )
             elif isinstance(record, Message):
                 new_id = channel_ids.get(record.channel_id)
                 if new_id is None:  # its channel record was lost with the damage
                     continue
-                writer.add_message(new_id, record.log_time, record.data, record.publish_time, record.sequence)
+                writer.add_message(
+                    new_id, record.log_time, record.data, record.publish_time, record.sequence
+                )
                 counts["messages"] += 1
             elif isinstance(record, Metadata):
                 writer.add_metadata(record.name, dict(record.metadata))
                 counts["metadata"] += 1
             elif isinstance(record, Attachment):
-                writer.add_attachment(record.create_time, record.log_time, record.name,
-                                      record.media_type, record.data)
+                writer.add_attachment(
+                    record.create_time, record.log_time, record.name, record.media_type, record.data
+                )
                 counts["attachments"] += 1
         if not started:
             writer.start()
         size = src.stat().st_size
-        writer.add_metadata("seapick.recovered", {
-            "source": src.name, "source_bytes": str(size), "readable_bytes": str(end.offset),
-            "complete": str(end.complete).lower(), "reason": end.reason,
-            "messages": str(counts["messages"]), "from_cut_chunk": str(end.partial_messages)})
+        writer.add_metadata(
+            "seapick.recovered",
+            {
+                "source": src.name,
+                "source_bytes": str(size),
+                "readable_bytes": str(end.offset),
+                "complete": str(end.complete).lower(),
+                "reason": end.reason,
+                "messages": str(counts["messages"]),
+                "from_cut_chunk": str(end.partial_messages),
+            },
+        )
         writer.finish()
     tmp.replace(dst)
-    return RecoverReport(str(src), str(dst), counts["messages"], len(channel_ids), len(schema_ids),
-                         counts["attachments"], counts["metadata"], end.complete, end.offset, size,
-                         end.reason, end.partial_messages)
+    return RecoverReport(
+        str(src),
+        str(dst),
+        counts["messages"],
+        len(channel_ids),
+        len(schema_ids),
+        counts["attachments"],
+        counts["metadata"],
+        end.complete,
+        end.offset,
+        size,
+        end.reason,
+        end.partial_messages,
+    )

@@ -46,8 +46,13 @@ def next_rate(rate: float, faster: bool) -> float:
 class Timeline:
     """Log time <-> wall time at a rate, pausable. Not thread-safe on its own (Player locks)."""
 
-    def __init__(self, start_log_ns: int, rate: float = 1.0, paused: bool = False,
-                 now_ns: Callable[[], int] = time.monotonic_ns) -> None:
+    def __init__(
+        self,
+        start_log_ns: int,
+        rate: float = 1.0,
+        paused: bool = False,
+        now_ns: Callable[[], int] = time.monotonic_ns,
+    ) -> None:
         self._now = now_ns
         self.rate = check_rate(rate)
         self.paused = paused
@@ -132,8 +137,13 @@ class Prefetch:
     """Reads messages ahead on a thread, bounded in bytes, so decompressing a chunk never
     delays a message that is due. ``None`` marks the end of one pass."""
 
-    def __init__(self, passes: Callable[[], Iterator[LogMessage]], loop: bool,
-                 max_bytes: int = 64 << 20, max_items: int = 50_000) -> None:
+    def __init__(
+        self,
+        passes: Callable[[], Iterator[LogMessage]],
+        loop: bool,
+        max_bytes: int = 64 << 20,
+        max_items: int = 50_000,
+    ) -> None:
         self._passes, self.loop = passes, loop
         self._max_bytes, self._max_items = max_bytes, max_items
         self._items: deque[LogMessage | None] = deque()
@@ -147,8 +157,11 @@ class Prefetch:
     def _put(self, item: LogMessage | None) -> bool:
         size = len(item.data) if item is not None else 0
         with self._cond:
-            while not self._closed and self._items and (
-                    self._bytes + size > self._max_bytes or len(self._items) >= self._max_items):
+            while (
+                not self._closed
+                and self._items
+                and (self._bytes + size > self._max_bytes or len(self._items) >= self._max_items)
+            ):
                 self._cond.wait(0.1)
             if self._closed:
                 return False
@@ -200,14 +213,24 @@ class ReplayStats:
         if not self.lateness_ns:
             return {}
         a = np.asarray(self.lateness_ns, dtype=np.float64) / 1e6
-        return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+        return {
+            "median": float(np.median(a)),
+            "p99": float(np.percentile(a, 99)),
+            "max": float(a.max()),
+        }
 
 
 class Player:
     """Publishes messages at their due times; controlled from other threads."""
 
-    def __init__(self, prefetch: Prefetch, timeline: Timeline, start_ns: int,
-                 publish: Callable[[LogMessage], None], end_ns: int) -> None:
+    def __init__(
+        self,
+        prefetch: Prefetch,
+        timeline: Timeline,
+        start_ns: int,
+        publish: Callable[[LogMessage], None],
+        end_ns: int,
+    ) -> None:
         self.prefetch, self.timeline = prefetch, timeline
         self.start_ns, self.end_ns = start_ns, end_ns
         self._publish = publish

@@ -42,28 +42,43 @@ def _rate(text: str) -> float:
     try:
         return check_rate(float(text))
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc) if "outside" in str(exc)
-                                         else f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            str(exc) if "outside" in str(exc) else f"not a number: {text!r}"
+        ) from None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="MCAP parts or dive folders")
-    parser.add_argument("--rate", type=_rate, default=1.0, help=f"speed factor {RATE_MIN:g}..{RATE_MAX:g}")
+    parser.add_argument(
+        "--rate", type=_rate, default=1.0, help=f"speed factor {RATE_MIN:g}..{RATE_MAX:g}"
+    )
     parser.add_argument("--start", help="seconds from the start, epoch seconds or an ISO time")
     parser.add_argument("--end", help="seconds from the start, epoch seconds or an ISO time")
     parser.add_argument("--topics", nargs="+", default=[], metavar="GLOB", help="only these topics")
     parser.add_argument("--exclude", nargs="+", default=[], metavar="GLOB", help="not these topics")
-    parser.add_argument("--remap", action="append", default=[], metavar="OLD=NEW",
-                        help="publish keys under OLD (a key or prefix) under NEW instead")
+    parser.add_argument(
+        "--remap",
+        action="append",
+        default=[],
+        metavar="OLD=NEW",
+        help="publish keys under OLD (a key or prefix) under NEW instead",
+    )
     parser.add_argument("--loop", action="store_true", help="start again at the end")
     parser.add_argument("--paused", action="store_true", help="start paused (space to play)")
     parser.add_argument("--clock", action="store_true", help="publish sim/clock from the replay")
     parser.add_argument("--clock-hz", type=float, default=100.0, help="sim/clock rate (wall Hz)")
     parser.add_argument("--vehicle", help="vehicle of the published sim/clock (default: the log's)")
-    parser.add_argument("--delay", type=float, default=0.5,
-                        help="seconds to wait after joining Zenoh before publishing")
-    parser.add_argument("--connect", action="append", help="Zenoh endpoint (default: "
-                        "$SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)")
+    parser.add_argument(
+        "--delay",
+        type=float,
+        default=0.5,
+        help="seconds to wait after joining Zenoh before publishing",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)",
+    )
     parser.add_argument("--no-keys", action="store_true", help="do not read keys from the terminal")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--stats", metavar="FILE", help="write counts and timing figures as JSON")
@@ -90,7 +105,9 @@ def _clock_map(log: DiveLog, topics: set[str], start: int, end: int) -> ClockMap
 
 
 def _vehicle(topics: list[str]) -> str:
-    counts = Counter(t.split("/")[1] for t in topics if t.startswith("seapick/") and t.count("/") >= 2)
+    counts = Counter(
+        t.split("/")[1] for t in topics if t.startswith("seapick/") and t.count("/") >= 2
+    )
     return counts.most_common(1)[0][0] if counts else "rov1"
 
 
@@ -108,8 +125,12 @@ class Publishers:
         if pub is None:
             q = QOS[qos_class(out)]
             pub = self._pubs[out] = self._session.declare_publisher(
-                out, encoding=zenoh.Encoding(encoding), congestion_control=q.congestion_control,
-                priority=q.priority, express=q.express)
+                out,
+                encoding=zenoh.Encoding(encoding),
+                congestion_control=q.congestion_control,
+                priority=q.priority,
+                express=q.express,
+            )
         return pub
 
     def publish(self, m: LogMessage) -> None:
@@ -124,8 +145,11 @@ class Publishers:
 def _open_session(args: argparse.Namespace) -> zenoh.Session:
     env = ZenohSettings.from_env()
     connect = tuple(args.connect or env.connect or ("tcp/127.0.0.1:7447",))
-    return zenoh.open(ZenohSettings(mode="client", connect=connect, listen=(),
-                                    config_file=env.config_file).to_config())
+    return zenoh.open(
+        ZenohSettings(
+            mode="client", connect=connect, listen=(), config_file=env.config_file
+        ).to_config()
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -165,8 +189,13 @@ def run(args: argparse.Namespace) -> int:
         if clock_map is not None:
             vehicle = args.vehicle or _vehicle(sorted(clock_topics) or sorted(topics))
             clock_key = remap(f"seapick/{vehicle}/sim/clock", rules)
-            threads.append(threading.Thread(target=_publish_clock, daemon=True, args=(
-                session, clock_key, player, clock_map, args.clock_hz, clock_stop)))
+            threads.append(
+                threading.Thread(
+                    target=_publish_clock,
+                    daemon=True,
+                    args=(session, clock_key, player, clock_map, args.clock_hz, clock_stop),
+                )
+            )
         for t in threads:
             t.start()
         wall0 = time.monotonic()
@@ -183,33 +212,60 @@ def run(args: argparse.Namespace) -> int:
         session.close()
     stats = player.stats
     late = stats.lateness_ms()
-    summary = (f"replayed {stats.published} messages on {len(publishers.count)} topics in {elapsed:.1f} s"
-               + (f" ({stats.loops} loops)" if stats.loops else "")
-               + (f"; lateness median {late['median']:.3f} ms, p99 {late['p99']:.3f} ms, "
-                  f"max {late['max']:.3f} ms" if late else ""))
+    summary = (
+        f"replayed {stats.published} messages on {len(publishers.count)} topics in {elapsed:.1f} s"
+        + (f" ({stats.loops} loops)" if stats.loops else "")
+        + (
+            f"; lateness median {late['median']:.3f} ms, p99 {late['p99']:.3f} ms, "
+            f"max {late['max']:.3f} ms"
+            if late
+            else ""
+        )
+    )
     print(summary, file=sys.stderr)
     if args.stats:
-        Path(args.stats).write_text(json.dumps({
-            "published": stats.published, "loops": stats.loops, "elapsed_s": elapsed,
-            "topics": dict(publishers.count), "lateness_ms": late}) + "\n")
+        Path(args.stats).write_text(
+            json.dumps(
+                {
+                    "published": stats.published,
+                    "loops": stats.loops,
+                    "elapsed_s": elapsed,
+                    "topics": dict(publishers.count),
+                    "lateness_ms": late,
+                }
+            )
+            + "\n"
+        )
     if prefetch.error is not None:
         return _fail(f"reading the log failed: {prefetch.error}")
     return 0
 
 
-def _publish_clock(session: zenoh.Session, key: str, player: Player, clock_map: ClockMap,
-                   hz: float, stop: threading.Event) -> None:
+def _publish_clock(
+    session: zenoh.Session,
+    key: str,
+    player: Player,
+    clock_map: ClockMap,
+    hz: float,
+    stop: threading.Event,
+) -> None:
     q = QOS["telemetry"]
-    pub = session.declare_publisher(key, encoding=zenoh.Encoding(encoding_of(Clock)),
-                                    congestion_control=q.congestion_control, priority=q.priority,
-                                    express=q.express)
+    pub = session.declare_publisher(
+        key,
+        encoding=zenoh.Encoding(encoding_of(Clock)),
+        congestion_control=q.congestion_control,
+        priority=q.priority,
+        express=q.express,
+    )
     try:
         period = 1.0 / hz
         next_t = time.monotonic()
         while not stop.is_set() and not player.done.is_set():
             pos, rate, paused = player.state()
             speed = max(rate * clock_map.speed(pos), 1e-6)
-            pub.put(encode(Clock(stamp_ns=max(clock_map.stamp(pos), 0), speed=speed, paused=paused)))
+            pub.put(
+                encode(Clock(stamp_ns=max(clock_map.stamp(pos), 0), speed=speed, paused=paused))
+            )
             next_t += period
             stop.wait(max(0.0, next_t - time.monotonic()))
     finally:
@@ -237,26 +293,40 @@ def _ui(args: argparse.Namespace, player: Player, start: int, end: int) -> None:
         if keys is not None:
             keys.__enter__()
         _, rate, paused = player.state()
-        print(f"seapick replay: {total:.1f} s of log at x{rate:g}"
-              + (" (paused: space plays)" if paused else "")
-              + ("; keys: space pause/resume, → step, ↑/↓ rate, q quit" if keys is not None and keys.active else ""),
-              file=sys.stderr, flush=True)
+        print(
+            f"seapick replay: {total:.1f} s of log at x{rate:g}"
+            + (" (paused: space plays)" if paused else "")
+            + (
+                "; keys: space pause/resume, → step, ↑/↓ rate, q quit"
+                if keys is not None and keys.active
+                else ""
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
         if not show:
             player.done.wait()
             return
+        from rich.console import Console
         from rich.progress import BarColumn, Progress, TextColumn
 
-        from rich.console import Console
-
-        with Progress(TextColumn("{task.description}"), BarColumn(),
-                      TextColumn("{task.completed:.1f}/{task.total:.1f} s  {task.fields[msgs]} msgs"),
-                      console=Console(stderr=True), transient=False) as bar:
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed:.1f}/{task.total:.1f} s  {task.fields[msgs]} msgs"),
+            console=Console(stderr=True),
+            transient=False,
+        ) as bar:
             task = bar.add_task("replay", total=total, msgs=0)
             while not player.done.wait(0.1):
                 pos, rate, paused = player.state()
                 label = f"{'paused' if paused else 'playing'} x{rate:g}"
-                bar.update(task, completed=(pos - start) / NS, description=label,
-                           msgs=player.stats.published)
+                bar.update(
+                    task,
+                    completed=(pos - start) / NS,
+                    description=label,
+                    msgs=player.stats.published,
+                )
             bar.update(task, completed=total, msgs=player.stats.published, description="done")
     finally:
         if keys is not None:

@@ -76,7 +76,7 @@ def inner_records(data: bytes) -> tuple[list[McapRecord], bool]:
             return out, False
         if opcode in _INNER:
             try:
-                out.append(_record(opcode, data[pos + 9:pos + 9 + length]))  # type: ignore[arg-type]
+                out.append(_record(opcode, data[pos + 9 : pos + 9 + length]))  # type: ignore[arg-type]
             except (ValueError, EndOfFile, struct.error, UnicodeDecodeError):
                 return out, False
         pos += 9 + length
@@ -87,7 +87,7 @@ def _chunk_header(body: bytes) -> tuple[int, int, str, int, int]:
     """(uncompressed_size, uncompressed_crc, compression, data_offset, data_length)."""
     _start, _end, size, crc = struct.unpack_from("<QQQI", body, 0)
     (clen,) = struct.unpack_from("<I", body, 28)
-    compression = body[32:32 + clen].decode()
+    compression = body[32 : 32 + clen].decode()
     (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
     return size, crc, compression, 40 + clen, dlen
 
@@ -113,7 +113,7 @@ def chunk_records(body: bytes, complete: bool) -> tuple[list[McapRecord], str]:
         size, crc, compression, offset, dlen = _chunk_header(body)
     except (struct.error, UnicodeDecodeError):
         return [], "chunk header cut"
-    data = body[offset:offset + dlen]
+    data = body[offset : offset + dlen]
     cut = not complete or len(data) < dlen
     try:
         raw = decompress(compression, data, size, not cut)

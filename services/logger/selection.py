@@ -50,7 +50,9 @@ def matches(topic: str, globs: Iterable[str]) -> bool:
     return any(_glob_re(g).match(topic) or _glob_re(g).match(rel) for g in globs)
 
 
-def select(topics: Iterable[str], include: Sequence[str] = (), exclude: Sequence[str] = ()) -> set[str]:
+def select(
+    topics: Iterable[str], include: Sequence[str] = (), exclude: Sequence[str] = ()
+) -> set[str]:
     """The topics that match an include glob (all when none is given) and no exclude glob."""
     return {t for t in topics if (not include or matches(t, include)) and not matches(t, exclude)}
 
@@ -67,19 +69,23 @@ class Remap:
         old, sep, new = text.partition("=")
         old, new = old.strip().strip("/"), new.strip().strip("/")
         if not sep or not old or not new:
-            raise ValueError(f"bad remap {text!r}: expected OLD=NEW, e.g. seapick/rov1=seapick/replay")
+            raise ValueError(
+                f"bad remap {text!r}: expected OLD=NEW, e.g. seapick/rov1=seapick/replay"
+            )
         for side, key in (("OLD", old), ("NEW", new)):
             bad = [s for s in key.split("/") if not _SEGMENT.match(s)]
             if bad:
-                raise ValueError(f"bad remap {text!r}: {side} segment {bad[0]!r} is not a plain key "
-                                 "segment (no wildcards)")
+                raise ValueError(
+                    f"bad remap {text!r}: {side} segment {bad[0]!r} is not a plain key "
+                    "segment (no wildcards)"
+                )
         return cls(old, new)
 
     def apply(self, key: str) -> str | None:
         if key == self.old:
             return self.new
         if key.startswith(self.old + "/"):
-            return self.new + key[len(self.old):]
+            return self.new + key[len(self.old) :]
         return None
 
 
@@ -101,8 +107,10 @@ def parse_time(text: str, log_start_ns: int) -> int:
         try:
             when = datetime.fromisoformat(text.replace("Z", "+00:00"))
         except ValueError:
-            raise ValueError(f"bad time {text!r}: seconds from the start (90), epoch seconds or "
-                             "an ISO time (2024-12-12T10:00:00Z)") from None
+            raise ValueError(
+                f"bad time {text!r}: seconds from the start (90), epoch seconds or "
+                "an ISO time (2024-12-12T10:00:00Z)"
+            ) from None
         if when.tzinfo is None:
             when = when.replace(tzinfo=UTC)
         return int(when.timestamp() * NS)
@@ -115,8 +123,9 @@ def parse_time(text: str, log_start_ns: int) -> int:
     return log_start_ns + int(value * NS)
 
 
-def time_window(start: str | None, end: str | None, log_start_ns: int,
-                log_end_ns: int) -> tuple[int, int]:
+def time_window(
+    start: str | None, end: str | None, log_start_ns: int, log_end_ns: int
+) -> tuple[int, int]:
     """[start, end) in ns, checked against each other and the log."""
     s = parse_time(start, log_start_ns) if start else log_start_ns
     e = parse_time(end, log_start_ns) if end else log_end_ns + 1

@@ -33,23 +33,39 @@ MIB = 1 << 20
 def recorder_settings(config: Config, vehicle: str) -> tuple[RecorderSettings, list[str]]:
     """Settings from the checked config; also the problems met reading attached files."""
     try:
-        rule = make_rule(config.trigger, config.trigger_key, config.trigger_field, config.trigger_idle)
+        rule = make_rule(
+            config.trigger, config.trigger_key, config.trigger_field, config.trigger_idle
+        )
     except ValueError as exc:
         raise ConfigError("logger", "trigger", str(exc)) from None
     calibration = config.calibration_file or provenance.default_calibration_file()
     launch = provenance.launch_file(config.launch_file)
     attachments, records, problems = provenance.collect(launch, calibration, list(config.attach))
     meta = {**provenance.software_metadata(), "launch_file": launch}
-    part = PartSettings(chunk_size=config.chunk_kib * 1024, compression=config.compression,
-                        split_size_bytes=int(config.split_size_mib * MIB),
-                        split_time_ns=int(config.split_time_s * NS))
+    part = PartSettings(
+        chunk_size=config.chunk_kib * 1024,
+        compression=config.compression,
+        zstd_level=config.zstd_level,
+        split_size_bytes=int(config.split_size_mib * MIB),
+        split_time_ns=int(config.split_time_s * NS),
+    )
     settings = RecorderSettings(
-        directory=Path(config.directory).expanduser(), vehicle=vehicle, trigger=config.trigger,
-        rule=rule, stop_delay_s=config.stop_delay_s, pre_roll_s=config.pre_roll_s, part=part,
-        flush_interval_s=config.flush_interval_s, fsync_interval_s=config.fsync_interval_s,
-        resume_window_s=config.resume_window_s, queue_bytes=int(config.queue_mib * MIB),
-        queue_samples=config.queue_samples, metadata=meta, extra_metadata=records,
-        attachments=attachments)
+        directory=Path(config.directory).expanduser(),
+        vehicle=vehicle,
+        trigger=config.trigger,
+        rule=rule,
+        stop_delay_s=config.stop_delay_s,
+        pre_roll_s=config.pre_roll_s,
+        part=part,
+        flush_interval_s=config.flush_interval_s,
+        fsync_interval_s=config.fsync_interval_s,
+        resume_window_s=config.resume_window_s,
+        queue_bytes=int(config.queue_mib * MIB),
+        queue_samples=config.queue_samples,
+        metadata=meta,
+        extra_metadata=records,
+        attachments=attachments,
+    )
     return settings, problems
 
 
@@ -58,25 +74,41 @@ def record_keys(config: Config, vehicle: str) -> list[str]:
 
 
 def status_message(s: RecorderStatus, trigger: str, stamp_ns: int) -> LoggerStatus:
-    return LoggerStatus(stamp_ns=stamp_ns, recording=s.recording, dive_id=s.dive_id, part=s.part,
-                        path=s.path, trigger=trigger, messages=s.messages, bytes=s.bytes,
-                        dropped=s.dropped_queue + s.dropped_write, channels=s.channels,
-                        queue_fill=s.queue_fill)
+    return LoggerStatus(
+        stamp_ns=stamp_ns,
+        recording=s.recording,
+        dive_id=s.dive_id,
+        part=s.part,
+        path=s.path,
+        trigger=trigger,
+        messages=s.messages,
+        bytes=s.bytes,
+        dropped=s.dropped_queue + s.dropped_write,
+        channels=s.channels,
+        queue_fill=s.queue_fill,
+    )
 
 
-def update_health(health: Health, s: RecorderStatus, recent_drops: int, problems: list[str]) -> None:
+def update_health(
+    health: Health, s: RecorderStatus, recent_drops: int, problems: list[str]
+) -> None:
     c = health.counters
     c["received"], c["written"] = s.received, s.messages
-    c["dropped"], c["dropped.queue_full"], c["dropped.write_error"] = \
-        s.dropped_queue + s.dropped_write, s.dropped_queue, s.dropped_write
+    c["dropped"], c["dropped.queue_full"], c["dropped.write_error"] = (
+        s.dropped_queue + s.dropped_write,
+        s.dropped_queue,
+        s.dropped_write,
+    )
     c["channels.unknown_schema"], c["channels.not_json"] = s.unknown_schema, s.not_json
     c["frames_missed"], c["bytes"], c["part"] = s.frames_missed, s.bytes, s.part
     health.figures["queue_fill"] = s.queue_fill
     if s.write_error:
         health.error(f"cannot write the dive log: {s.write_error}")
     elif recent_drops:
-        health.degraded(f"disk cannot keep up: dropped {recent_drops} samples in the last 5 s "
-                        f"(queue {s.queue_fill:.0%} full)")
+        health.degraded(
+            f"disk cannot keep up: dropped {recent_drops} samples in the last 5 s "
+            f"(queue {s.queue_fill:.0%} full)"
+        )
     elif problems:
         health.degraded("; ".join(problems))
     else:
@@ -106,8 +138,13 @@ async def run(config: Config, bus: Bus, clock, health: Health) -> None:
             s = await asyncio.to_thread(recorder.request, req.action, req.note)
         except (ValueError, TimeoutError) as exc:
             raise Reject(str(exc)) from None
-        return DiveReply(stamp_ns=clock.now_ns(), recording=s.recording, dive_id=s.dive_id,
-                         part=s.part, path=s.path)
+        return DiveReply(
+            stamp_ns=clock.now_ns(),
+            recording=s.recording,
+            dive_id=s.dive_id,
+            part=s.part,
+            path=s.path,
+        )
 
     bus.serve(DIVE, on_dive)
     end_dive = True
@@ -120,7 +157,7 @@ async def run(config: Config, bus: Bus, clock, health: Health) -> None:
             s = recorder.status()
             drops.append(s.dropped_queue + s.dropped_write)
             window = max(1, int(5 * config.status_hz))
-            del drops[:-window - 1]
+            del drops[: -window - 1]
             update_health(health, s, drops[-1] - drops[0], problems)
             bus.publish(STATUS, status_message(s, config.trigger, clock.now_ns()))
     except Exception:

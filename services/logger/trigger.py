@@ -50,8 +50,9 @@ class TriggerRule:
         return bool(value)
 
 
-def make_rule(mode: TriggerMode, key: str = "", field: str = "",
-              idle_values: Sequence[str] = ()) -> TriggerRule | None:
+def make_rule(
+    mode: TriggerMode, key: str = "", field: str = "", idle_values: Sequence[str] = ()
+) -> TriggerRule | None:
     """The rule for a mode; ``key``/``field``/``idle_values`` override a preset's."""
     if mode in ("always", "command"):
         return None

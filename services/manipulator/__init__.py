@@ -50,7 +50,8 @@ PARAMS = Params((
           help="arrived when every measured pressure is this close to its setpoint"),
     param("settle_timeout_s", float, 3.0, unit="s", min=0.1, max=60.0,
           help="report arrival (with a fault) if the pressures have not settled by then"),
-    param("calibration", str, "", help="calibration TOML (default: the shipped one of the simulated arm)"),
+    param("calibration", str, "",
+          help="calibration TOML (default: the shipped one of the simulated arm)"),
     param("backbone_points", int, 8, min=2, max=64, help="backbone points per bending segment"),
 ))  # fmt: skip
 

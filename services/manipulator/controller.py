@@ -388,7 +388,8 @@ class ArmController:
             elif now_s - self._settle_since_s > self.cfg.settle_timeout_s:
                 self.mode = "at_target"
                 self.faults["settle"] = (
-                    f"pressures {err / 1e3:.1f} kPa off their setpoints after {self.cfg.settle_timeout_s:g} s"
+                    f"pressures {err / 1e3:.1f} kPa off their setpoints after "
+                    f"{self.cfg.settle_timeout_s:g} s"
                 )
                 self._emit(self.command_id, True, f"arrived, not settled: {self.faults['settle']}")
         since = self._gripper_settle_since_s

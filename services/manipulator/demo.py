@@ -41,7 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write the figure to this PNG file")
     parser.add_argument(
-        "--speed", type=float, default=3.0, help="sim clock speed (x real time; default 3)"
+        "--speed",
+        type=float,
+        default=2.0,
+        help="sim clock speed (x real time; default 2; 1 on a busy machine)",
     )
     parser.add_argument("--directions", type=int, default=6, help="fig6: number of directions")
     parser.add_argument(
@@ -95,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         bus.close()
         launcher.stop()
     out = result.summary()
-    out.update(depth_m=args.depth, arm_depth_m=round(ready.depth_m, 3),
+    out.update(depth_m=args.depth, arm_depth_m=round(ready.depth_m, 3), link_drops=rig.link_drops,
                source="sim/arm/truth" if not args.port else "model estimate (measured pressures)",
                plot=None)  # fmt: skip
     if args.plot:

@@ -121,7 +121,8 @@ class DriverSession:
         elif kind == MsgType.HELLO_ACK:
             ack = HelloAck.decode(payload)
             if ack.protocol[0] != PROTOCOL_VERSION[0]:
-                self.fault = f"driver speaks protocol {ack.protocol[0]}.{ack.protocol[1]}, we {PROTOCOL_VERSION[0]}.x"
+                theirs, ours = f"{ack.protocol[0]}.{ack.protocol[1]}", f"{PROTOCOL_VERSION[0]}.x"
+                self.fault = f"driver speaks protocol {theirs}, we {ours}"
                 return
             if self.state == "handshaking":
                 self.hello, self.state, self.fault = ack, "connected", ""
@@ -146,4 +147,5 @@ class DriverSession:
         if self.hello is None:
             return ""
         fw = ".".join(map(str, self.hello.firmware))
-        return f"firmware {fw}, protocol {self.hello.protocol[0]}.{self.hello.protocol[1]}, {self.hello.channels} channels"
+        major, minor = self.hello.protocol
+        return f"firmware {fw}, protocol {major}.{minor}, {self.hello.channels} channels"

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shared.bus import Bus
+from shared.bus import Bus, CommandRejected
 from shared.kinematics import reachable
 from shared.kinematics.trajectory import (
     PAPER_ARC_END_M,
@@ -43,6 +43,7 @@ GOTO = topic("manipulator/cmd/goto")
 TRAJECTORY = topic("manipulator/cmd/trajectory")
 
 PAPER = {"fig8-line": 6.6, "fig8-arc": None}  # mm: the paper's bound on the tracking error
+MAX_LINK_DROPS = 3
 
 
 @dataclass
@@ -60,6 +61,7 @@ class Rig:
     truth: bool = True  # False: the model's estimate stands in for the true tip
     state: ArmState | None = None
     samples: list[Sample] = field(default_factory=list)
+    link_drops: int = 0
     _recording: bool = False
     _lock: threading.Lock = field(default_factory=threading.Lock)
     _stop: threading.Event = field(default_factory=threading.Event)
@@ -105,16 +107,27 @@ class Rig:
     def _timeout(self, sim_s: float) -> float:
         return sim_s / self.clock_speed * 1.5 + 10.0
 
+    def link_dropped(self, exc: CommandRejected) -> bool:
+        """True (and the link back) if ``exc`` was the driver link going down, up to
+        ``MAX_LINK_DROPS`` times: on an overloaded machine a stalled process trips the
+        driver's watchdog, which vents the arm; the step is then done again."""
+        if "driver link" not in exc.reason or self.link_drops >= MAX_LINK_DROPS:
+            return False
+        self.link_drops += 1
+        self.wait_ready(30.0)
+        return True
+
     def goto(self, point_m, speed_m_s: float) -> None:
-        here = (
-            np.array(self.state.setpoint_m) if self.state and self.state.setpoint_m else np.zeros(3)
-        )
-        dist = float(np.linalg.norm(np.asarray(point_m) - here)) + 0.3
-        self.bus.request(
-            GOTO,
-            ArmGoto(point_m=list(map(float, point_m)), speed_m_s=speed_m_s, wait=True),
-            timeout=self._timeout(dist / speed_m_s + 3),
-        )
+        while True:
+            here = np.array(self.state.setpoint_m) if self.state and self.state.setpoint_m else 0.0
+            dist = float(np.linalg.norm(np.asarray(point_m) - here)) + 0.3
+            req = ArmGoto(point_m=list(map(float, point_m)), speed_m_s=speed_m_s, wait=True)
+            try:
+                self.bus.request(GOTO, req, timeout=self._timeout(dist / speed_m_s + 3))
+                return
+            except CommandRejected as exc:
+                if not self.link_dropped(exc):
+                    raise
 
     def track(self, req: ArmTrajectory, duration_s: float) -> list[Sample]:
         """Follow a trajectory (``wait=True``); the tip samples stamped from the request to the
@@ -186,11 +199,17 @@ def fig8(rig: Rig, kind: str) -> Result:
     else:
         start, end, speed = PAPER_ARC_START_M, PAPER_ARC_END_M, PAPER_ARC_SPEED_M_S
         planned = arc_points(start, end, SPACING_M)
-    rig.goto(start, 0.04)
     length = float(np.sum(np.linalg.norm(np.diff(planned, axis=0), axis=1)))
     req = ArmTrajectory(kind=kind, points_m=[list(start), list(end)], speed_m_s=speed, wait=True)
-    t0 = time.monotonic()
-    tracked = rig.track(req, length / speed)
+    while True:
+        rig.goto(start, 0.04)
+        t0 = time.monotonic()
+        try:
+            tracked = rig.track(req, length / speed)
+            break
+        except CommandRejected as exc:
+            if not rig.link_dropped(exc):
+                raise
     wall = time.monotonic() - t0
     if len(tracked) < 10:
         raise RuntimeError(f"only {len(tracked)} tip samples recorded along the {kind}")
@@ -230,9 +249,12 @@ def fig6(
             targets.append(target)
             errors.append(err)
     table = np.array(rows)
-    by_d = [{"d_mm": round(d * 1e3), "mean_error_mm": round(float(table[table[:, 0] == d, 2].mean() * 1e3), 2),
-             "max_error_mm": round(float(table[table[:, 0] == d, 2].max() * 1e3), 2)}
-            for d in dists if np.any(table[:, 0] == d)]  # fmt: skip
+    by_d = []
+    for d in dists:
+        at_d = table[table[:, 0] == d, 2] * 1e3
+        if at_d.size:
+            by_d.append({"d_mm": round(d * 1e3), "mean_error_mm": round(float(at_d.mean()), 2),
+                         "max_error_mm": round(float(at_d.max()), 2)})  # fmt: skip
     return Result("fig6", np.array(errors), np.array(targets), [], np.array(targets), extra={
         "z_mm": z_m * 1e3, "directions": directions, "by_distance": by_d,
         "rows": [{"d_mm": round(d * 1e3), "phi_deg": round(p, 1), "error_mm": round(e * 1e3, 2)}

@@ -76,7 +76,7 @@ class Manipulator:
         self.ctrl = build_controller(config)
         self.calibration = self.ctrl.planner.calibration
         self.session = DriverSession(config.hello_period_s, config.readback_timeout_s)
-        self.path = config.port.format(vehicle=bus.vehicle)
+        self.path = config.port.replace("{vehicle}", bus.vehicle)
         self.port = SerialPort(self.path, config.baud, asyncio.get_running_loop(),
                                self._on_data, self._on_lost)  # fmt: skip
         self.waiters: dict[int, asyncio.Future[Event]] = {}

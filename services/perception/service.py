@@ -26,6 +26,7 @@ from shared.messages import (
 from shared.topics import topic
 
 TARGETS = topic("perception/targets")
+SEABED_MEMORY_S = 120.0
 
 
 def _vec(values: list[float], name: str) -> tuple[float, float, float]:
@@ -47,6 +48,7 @@ class Perception:
         self.telemetry: VehicleTelemetry | None = None
         self.telemetry_at = 0.0
         self.history: deque[VehicleTelemetry] = deque(maxlen=64)
+        self.seabed: tuple[float, int] | None = None  # last seabed depth seen, its stamp
         self.backbone: np.ndarray | None = None
         self._mask_key: tuple | None = None
         self._mask: np.ndarray | None = None
@@ -63,6 +65,21 @@ class Perception:
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
         self.telemetry, self.telemetry_at = msg, time.monotonic()
         self.history.append(msg)
+        if msg.altitude_valid and msg.seabed_depth_m is not None:
+            self.seabed = (msg.seabed_depth_m, msg.stamp_ns)
+
+    def altitude(self, t: VehicleTelemetry) -> float | None:
+        """The rangefinder's altitude; below its minimum range (0.3 m for a Ping, while the
+        vehicle settles to pick) the last seabed depth it gave, less the depth now."""
+        if t.altitude_valid and t.altitude_m:
+            return t.altitude_m
+        if self.seabed is None or t.depth_m is None:
+            return None
+        depth, stamp_ns = self.seabed
+        if abs(t.stamp_ns - stamp_ns) > SEABED_MEMORY_S * 1e9:
+            return None
+        alt = depth - t.depth_m  # vehicle/telemetry's seabed_depth_m is depth + altitude
+        return alt if alt > 0.05 else None
 
     def pose_at(self, stamp_ns: int) -> VehicleTelemetry | None:
         """The telemetry nearest a frame's stamp (the vehicle moves while frames travel)."""
@@ -97,7 +114,7 @@ class Perception:
         age_s = abs(t.stamp_ns - frame.stamp_ns) / 1e9 if t is not None else math.inf
         fresh = age_s <= self.config.telemetry_max_age_s and time.monotonic() - self.telemetry_at <= (
             self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3) + 1.0)
-        altitude = t.altitude_m if fresh and t.altitude_valid and t.altitude_m else None
+        altitude = self.altitude(t) if fresh and t is not None else None
         m_per_px = None
         if altitude is not None:
             height = altitude + DEFAULT_MOUNTS.rangefinder_m[2] - self.camera.position_body_m[2]

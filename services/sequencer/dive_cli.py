@@ -78,6 +78,8 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
                                       else f"udpin:127.0.0.1:{mav_port}")
             if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
                 section["port"] = pty
+            if comp.name == "logger" and "resume_window_s" in keys:
+                section["resume_window_s"] = 0.0  # each dive its own log, never the last one's
             if comp.name == "sequencer":
                 if args.mission:
                     section["mission"] = args.mission

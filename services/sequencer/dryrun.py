@@ -167,6 +167,12 @@ class CheckRov:
         self._r("until")
         return bool(condition())
 
+    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.08,
+                            timeout_s: float = 60.0) -> None:
+        await self.vehicle.hold_altitude(altitude_m, wait, tolerance_m, timeout_s)
+
+    seabed_depth_m = property(lambda self: 10.0)
+
     async def park_arm(self) -> None:
         self._r("park_arm")
 

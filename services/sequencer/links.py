@@ -8,7 +8,9 @@ simulation); the bus request's own (wall) timeout is scaled by the clock's speed
 
 from __future__ import annotations
 
+import asyncio
 import math
+import time
 from typing import Any
 
 from services.sequencer.checks import MissionError, arm_point, depth, number
@@ -33,6 +35,7 @@ from shared.messages import (
 from shared.topics import topic
 
 WALL_MARGIN_S = 3.0
+RELINK_WALL_S = 8.0  # a command that failed while its link was down is sent again once it is back
 
 
 def wall_timeout(clock: Any, sim_s: float) -> float:
@@ -44,13 +47,29 @@ class _Link:
     def __init__(self, bus: Any, clock: Any) -> None:
         self.bus, self.clock = bus, clock
 
+    def link_up(self) -> bool:
+        """Whether the service's own link (autopilot, driver) is up now."""
+        return True
+
     async def _call(self, key: str, request: Any, sim_timeout_s: float = 5.0) -> Any:
-        try:
-            return await self.bus.arequest(
-                topic(key), request, timeout=wall_timeout(self.clock, sim_timeout_s)
-            )
-        except CommandFailed as exc:
-            raise MissionError(f"{key}: {exc.reason}") from None
+        """Send one command; if it failed while the link was down (a busy machine, a
+        reconnecting driver), send it once more when the link is back."""
+        for attempt in (1, 2):
+            try:
+                return await self.bus.arequest(
+                    topic(key), request, timeout=wall_timeout(self.clock, sim_timeout_s)
+                )
+            except CommandFailed as exc:
+                if attempt == 2 or self.link_up() or not await self._relink():
+                    raise MissionError(f"{key}: {exc.reason}") from None
+
+    async def _relink(self) -> bool:
+        deadline = time.monotonic() + RELINK_WALL_S
+        while time.monotonic() < deadline:
+            if self.link_up():
+                return True
+            await asyncio.sleep(0.05)
+        return False
 
 
 class VehicleLink(_Link):
@@ -111,6 +130,9 @@ class VehicleLink(_Link):
                                                                 motion=motion))
 
     # -- what the telemetry says ---------------------------------------------------------
+    def link_up(self) -> bool:
+        return self.telemetry is not None and self.telemetry.link == "connected"
+
     @property
     def has_dvl(self) -> bool:
         t = self.telemetry
@@ -159,14 +181,17 @@ class ArmLink(_Link):
     async def vent(self, reason: str = "") -> None:
         await self._call("manipulator/cmd/vent", ArmVent(reason=reason))
 
+    def link_up(self) -> bool:
+        return self.state is not None and self.state.link == "connected"
+
     @property
     def fault(self) -> str:
-        """Why the manipulator cannot work now ("" when it can)."""
+        """Why the manipulator cannot work now ("" when it can): no state, or its driver
+        link down. (``state.faults`` are the manipulator's own reports of a motion that went
+        wrong; the motion's command fails with them.)"""
         s = self.state
         if s is None:
             return "no manipulator state (is the manipulator service running?)"
-        if s.faults:
-            return ", ".join(s.faults)
         if s.link != "connected":
             return f"driver link {s.link}"
         return ""

@@ -199,8 +199,7 @@ class Picker:
         rov, s = self.rov, self.rov.settings
         await rov.until(lambda: rov.altitude_m is not None, 5.0)  # a rangefinder dropout passes
         rov.runtime.enter("settle", f"{s.pick_altitude_m:.2f} m over #{target.id}", target.id)
-        await rov.vehicle.hold_altitude(s.pick_altitude_m, wait=True, tolerance_m=0.04,
-                                        timeout_s=60.0)
+        await rov.hold_altitude(s.pick_altitude_m, wait=True, tolerance_m=0.03, timeout_s=60.0)
 
     async def park(self) -> None:
         """The arm over the basket: out of the top camera's view of the target."""

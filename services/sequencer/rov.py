@@ -43,6 +43,9 @@ from shared.messages.mission import SPECIES
 from shared.topics import topic
 
 SURFACE_DEPTH_M = 0.3
+RANGE_MIN_M = 0.45  # hold altitudes below this as depths: a Ping's minimum range is 0.3 m
+SEABED_MEMORY_S = 120.0
+SEABED_MEMORY_M = 3.0
 
 
 class Basket:
@@ -141,8 +144,39 @@ class Rov:
 
     @property
     def altitude_m(self) -> float | None:
+        """Height above the seabed: the rangefinder's, or — below its minimum range, as when
+        the vehicle settles to pick — the last seabed depth it measured less the depth now."""
         t = self.telemetry
-        return t.altitude_m if t and t.altitude_valid else None
+        if t is None:
+            return None
+        if t.altitude_valid and t.altitude_m is not None:
+            return t.altitude_m
+        seabed = self.seabed_depth_m
+        return None if seabed is None or t.depth_m is None else seabed - t.depth_m
+
+    @property
+    def seabed_depth_m(self) -> float | None:
+        """The last seabed depth the rangefinder gave, if recent and near (else None)."""
+        if self._seabed is None:
+            return None
+        depth, at_s, ne = self._seabed
+        near = math.dist(ne, self.position_ne()) <= SEABED_MEMORY_M
+        return depth if near and self.clock.now() - at_s <= SEABED_MEMORY_S else None
+
+    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.08,
+                            timeout_s: float = 60.0) -> None:
+        """Hold a height above the seabed: with the rangefinder while it is in range, else as
+        a depth below the last seabed depth it measured."""
+        t = self.telemetry
+        seabed = self.seabed_depth_m
+        ranged = t is not None and t.altitude_valid and altitude_m >= RANGE_MIN_M
+        if not ranged and seabed is not None:
+            await self.vehicle.hold_depth(max(seabed - altitude_m, 0.0), wait=wait,
+                                          tolerance_m=tolerance_m, timeout_s=timeout_s)
+            if altitude_m < RANGE_MIN_M or not wait:
+                return
+        await self.vehicle.hold_altitude(altitude_m, wait=wait, tolerance_m=tolerance_m,
+                                         timeout_s=timeout_s)
 
     @property
     def heading_rad(self) -> float:
@@ -181,9 +215,13 @@ class Rov:
     _depth_target: float | None = None
 
     # -- subscriptions ---------------------------------------------------------------------
+    _seabed: tuple[float, float, tuple[float, float]] | None = None
+
     def _on_telemetry(self, msg: VehicleTelemetry) -> None:
         self.vehicle.telemetry = msg
         self.odometry.on_telemetry(msg)
+        if msg.altitude_valid and msg.seabed_depth_m is not None:
+            self._seabed = (msg.seabed_depth_m, self.clock.now(), self.position_ne())
 
     def _on_arm_state(self, msg: ArmState) -> None:
         self.arm.state = msg
@@ -330,7 +368,7 @@ class Rov:
                 raise MissionError(f"no seabed seen down to the depth limit {self.settings.max_depth_m:g} m")
             self._depth_target = depth
             await self.vehicle.hold_depth(depth, wait=True, tolerance_m=0.3, timeout_s=limit_s)
-        await self.vehicle.hold_altitude(altitude_m, wait=True, tolerance_m=0.08, timeout_s=limit_s)
+        await self.hold_altitude(altitude_m, wait=True, tolerance_m=0.08, timeout_s=limit_s)
         self._depth_target = None
 
     def search(self, area: Area | None = None, pattern: str = "lawnmower",

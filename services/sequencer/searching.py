@@ -93,9 +93,9 @@ class Searcher:
         rov = self.rov
         rov.runtime.enter("search", f"leg {leg + 1} of {len(waypoints)}")
         if rov.altitude_m is None or abs(rov.altitude_m - alt) > 0.1:
-            await rov.vehicle.hold_altitude(alt, wait=True, tolerance_m=0.1)
+            await rov.hold_altitude(alt, wait=True, tolerance_m=0.1)
         else:
-            await rov.vehicle.hold_altitude(alt, wait=False)
+            await rov.hold_altitude(alt, wait=False)
         flight = asyncio.ensure_future(self._legs(waypoints, leg, rejoin))
         try:
             while not flight.done():

@@ -25,15 +25,23 @@ DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--station", help="this station's id (default: the host name)")
-    parser.add_argument("--input", choices=("auto", "sdl", "keyboard", "none"), help="input device (default auto)")
-    parser.add_argument("--pad", help="use the pad whose name contains this (or with this SDL GUID)")
+    parser.add_argument(
+        "--input", choices=("auto", "sdl", "keyboard", "none"), help="input device (default auto)"
+    )
+    parser.add_argument(
+        "--pad", help="use the pad whose name contains this (or with this SDL GUID)"
+    )
     parser.add_argument("--mapping", help="TOML mapping file (see seapick teleop mapping)")
     parser.add_argument("--sdl-mappings", help="extra SDL mappings (gamecontrollerdb.txt)")
     parser.add_argument("--host", help="page address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, help="page port (default 8088; 0: any free port)")
     parser.add_argument("--no-page", action="store_true", help="do not serve the surface page")
-    parser.add_argument("--camera", action="append", help="a camera to show (repeat; default side, top)")
-    parser.add_argument("--no-auto-acquire", action="store_true", help="do not take a vacant lease at start")
+    parser.add_argument(
+        "--camera", action="append", help="a camera to show (repeat; default side, top)"
+    )
+    parser.add_argument(
+        "--no-auto-acquire", action="store_true", help="do not take a vacant lease at start"
+    )
     parser.add_argument("--gain", type=float, help="starting gain 0.1..1 (default 0.5)")
     _network(parser)
     parser.set_defaults(func=run)
@@ -45,7 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mapping = sub.add_parser("mapping", help="print the mapping in force (checks a mapping file)")
     mapping.add_argument("file", nargs="?", help="a TOML mapping file")
     mapping.set_defaults(func=run_mapping)
-    lease = sub.add_parser("lease", help="who holds the control lease; ask a station to take or release it")
+    lease = sub.add_parser(
+        "lease", help="who holds the control lease; ask a station to take or release it"
+    )
     lease.add_argument("action", choices=("status", "take", "release"))
     lease.add_argument("--station", help="the station to ask (take: the one that takes control)")
     lease.add_argument("--json", action="store_true")
@@ -56,7 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _network(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", default="rov1", help="vehicle id (default rov1)")
     p.add_argument(
-        "--connect", action="append", help=f"Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or {DEFAULT_CONNECT})"
+        "--connect",
+        action="append",
+        help=f"Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or {DEFAULT_CONNECT})",
     )
 
 
@@ -69,7 +81,7 @@ def _settings(args: argparse.Namespace, mode: str) -> ZenohSettings:
 
 def run(args: argparse.Namespace) -> int:
     from services.teleop import COMPONENT
-    from services.teleop.service import default_station
+    from services.teleop.service import check_station, default_station
     from shared.runtime.service import Common, run_component
 
     section: dict[str, Any] = {}
@@ -91,15 +103,15 @@ def run(args: argparse.Namespace) -> int:
     if args.no_auto_acquire:
         section["auto_acquire"] = False
     try:
-        config = COMPONENT.params.load(section, "seapick teleop")
+        config = COMPONENT.params.load(section, "options")
         if config.mapping_file:
             from services.teleop.mapping import load_mapping
 
             load_mapping(config.mapping_file)  # refuse a bad file before anything starts
-    except ConfigError as exc:
+        station = check_station(config.station or default_station())
+    except (ConfigError, ValueError) as exc:
         print(f"seapick teleop: {exc}", file=sys.stderr)
         return 2
-    station = config.station or default_station()
     config["station"] = station
     common = Common(vehicle=args.vehicle, zenoh=_settings(args, "peer"))
     return run_component(COMPONENT, f"teleop-{station}", config, common)
@@ -121,7 +133,11 @@ def run_pads(args: argparse.Namespace) -> int:
     if not pads:
         print("no joystick found (is it plugged in, and readable in /dev/input?)")
     for p in pads:
-        kind = "game controller" if p["game_controller"] else "raw joystick (use axisN/buttonN in a mapping file)"
+        kind = (
+            "game controller"
+            if p["game_controller"]
+            else "raw joystick (use axisN/buttonN in a mapping file)"
+        )
         print(f"{p['index']}: {p['name']}  guid {p['guid']}  {kind}")
     return 0
 
@@ -163,17 +179,36 @@ def run_lease(args: argparse.Namespace) -> int:
                 return 1
             s = got[-1]
             if args.json:
-                print(json.dumps({"holder": s.holder, "epoch": s.epoch, "previous": s.previous, "reason": s.reason}))
+                print(
+                    json.dumps(
+                        {
+                            "holder": s.holder,
+                            "epoch": s.epoch,
+                            "previous": s.previous,
+                            "reason": s.reason,
+                        }
+                    )
+                )
             else:
-                since = time.strftime("%H:%M:%S", time.localtime(s.since_ns / 1e9)) if s.since_ns else "?"
-                print(f"holder: {s.holder or 'nobody'} (epoch {s.epoch}, since {since}; {s.reason})")
+                since = (
+                    time.strftime("%H:%M:%S", time.localtime(s.since_ns / 1e9))
+                    if s.since_ns
+                    else "?"
+                )
+                print(
+                    f"holder: {s.holder or 'nobody'} (epoch {s.epoch}, since {since}; {s.reason})"
+                )
             return 0
         if not args.station:
             print(f"seapick teleop lease {args.action}: --station is needed", file=sys.stderr)
             return 2
-        req = LeaseRequest(action=args.action, requester="cli", reason=f"seapick teleop lease {args.action}")
+        req = LeaseRequest(
+            action=args.action, requester="cli", reason=f"seapick teleop lease {args.action}"
+        )
         try:
-            reply = bus.request(topic("teleop/{station}/lease"), req, timeout=5.0, station=args.station)
+            reply = bus.request(
+                topic("teleop/{station}/lease"), req, timeout=5.0, station=args.station
+            )
         except CommandFailed as exc:
             print(f"seapick teleop lease {args.action}: {exc}", file=sys.stderr)
             return 1

@@ -21,16 +21,17 @@ from services.teleop.armjog import ArmJog
 from services.teleop.core import Neutral, Step, TeleopCore
 from services.teleop.hud import Hud
 from services.teleop.inputs import make_input
-from services.teleop.lease import Change, Lease
+from services.teleop.lease import Change
+from services.teleop.leasing import LeaseAgent
 from services.teleop.mapping import load_mapping
 from services.teleop.web.server import FrameHub, PageServer
-from shared.bus import Bus, CommandFailed, CommandTimeout, CommandUnavailable, Reject
+from shared.bus import Bus, CommandFailed, Reject
 from shared.clock import Clock
 from shared.config import Config
 from shared.messages import CompressedImage, Empty, Health, Log
 from shared.messages.arm import ArmGoto, ArmGripper
 from shared.messages.mission import AbortRequest
-from shared.messages.teleop import LeaseReply, LeaseRequest, LeaseState, TeleopStatus
+from shared.messages.teleop import LeaseState, TeleopStatus
 from shared.messages.vehicle import (
     ArmRequest,
     ManualInput,
@@ -45,9 +46,7 @@ log = logging.getLogger("seapick.teleop")
 MANUAL = topic("vehicle/manual")
 TELEMETRY = topic("vehicle/telemetry")
 STATUSTEXT = topic("vehicle/statustext")
-LEASE = topic("teleop/lease")
 STATUS = topic("teleop/{station}/status")
-LEASE_CMD = topic("teleop/{station}/lease")
 ARM_STATE = topic("manipulator/state")
 IMAGE = topic("camera/{camera}/image")
 SEQUENCER_STATE = topic("sequencer/state")
@@ -69,10 +68,17 @@ def default_station() -> str:
     return name or "station"
 
 
+def check_station(name: str) -> str:
+    """A station id is one key segment (teleop/<station>/...)."""
+    if not re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", name):
+        raise ValueError(f"station {name!r}: use 1-64 letters, digits, '_', '.' or '-'")
+    return name
+
+
 class Teleop:
     def __init__(self, config: Config, bus: Bus, clock: Clock, health: HealthReport) -> None:
         self.config, self.bus, self.clock, self.health = config, bus, clock, health
-        self.station = config.station or default_station()
+        self.station = check_station(config.station or default_station())
         self.mapping = load_mapping(config.mapping_file)
         self.input = make_input(config)
         self.core = TeleopCore(
@@ -82,7 +88,9 @@ class Teleop:
             arm_speed_m_s=config.arm_speed_m_s,
             recentre_s=config.recentre_s,
         )
-        self.lease = Lease(self.station, config.lease_timeout_s)
+        self.lease = LeaseAgent(
+            bus, clock, self.station, config.lease_timeout_s, self._lease_changed, self._lease_state
+        )
         self.jog = ArmJog()
         self.hud = Hud(self.station, list(config.cameras))
         self.frames = FrameHub()
@@ -176,13 +184,8 @@ class Teleop:
         last = time.monotonic()
         while True:
             now = time.monotonic()
-            if now - last > self.config.lease_timeout_s and self.lease.mine:
-                self._apply(
-                    self.lease.release(
-                        self.clock.now_ns(), f"{self.station} stalled for {now - last:.1f} s"
-                    )
-                )
-                self._publish_lease()
+            if now - last > self.config.lease_timeout_s:  # frozen: another may drive now
+                self.lease.release(f"{self.station} stalled for {now - last:.1f} s")
             last = now
             try:
                 pad = self.input.poll(now)
@@ -303,15 +306,7 @@ class Teleop:
         return reply
 
     # -- the lease -------------------------------------------------------------------------
-    def _publish_lease(self) -> None:
-        msg = self.lease.message(self.clock.now_ns())
-        self.hud.on_lease(msg)
-        self.bus.publish(LEASE, msg)
-
-    def _apply(self, change: Change | None) -> None:
-        if change is None:
-            return
-        self.hud.on_lease(self.lease.state)
+    def _lease_changed(self, change: Change) -> None:
         self.note("warning", change.text)
         if change.lost and self.manual != Neutral:
             with contextlib.suppress(Exception):  # our last word to the vehicle: neutral
@@ -321,110 +316,32 @@ class Teleop:
             self.manual = Neutral
         self._publish_status()
 
-    def on_lease_state(self, msg: LeaseState) -> None:
-        change = self.lease.on_state(msg, time.monotonic())
-        self._apply(change)
-        if change is None and self.lease.mine and msg.holder != self.station:
-            self._publish_lease()  # someone has an older view: tell them at once
-        self.hud.on_lease(self.lease.state)
-
-    def _reply(self, detail: str) -> LeaseReply:
-        return LeaseReply(
-            stamp_ns=self.clock.now_ns(),
-            holder=self.lease.holder,
-            epoch=self.lease.state.epoch,
-            detail=detail,
-        )
-
-    async def take(self, reason: str = "") -> LeaseReply:
-        """This station takes control: a vacant lease at once, else by asking the holder."""
-        if self.lease.mine:
-            return self._reply("this station already holds the lease")
-        why = reason or f"requested at {self.station}"
-        if not self.lease.vacant(time.monotonic()):
-            holder = self.lease.holder
-            try:
-                reply = await self.bus.arequest(
-                    LEASE_CMD,
-                    LeaseRequest(action="handover", requester=self.station, reason=why),
-                    timeout=2.0,
-                    station=holder,
-                )
-            except (CommandUnavailable, CommandTimeout) as exc:
-                if not self.lease.vacant(time.monotonic()):
-                    raise Reject(
-                        f"the holder {holder} does not answer ({exc.reason}); it is still heard, try again"
-                    ) from None
-            except CommandFailed as exc:
-                raise Reject(f"{holder} refused the hand-over: {exc.reason}") from None
-            else:
-                self._apply(
-                    self.lease.granted(
-                        reply.holder,
-                        reply.epoch,
-                        self.clock.now_ns(),
-                        reply.detail or f"handed over by {holder}",
-                        time.monotonic(),
-                    )
-                )
-                if self.lease.mine:
-                    self._publish_lease()
-                    return self._reply(f"handed over by {holder}")
-                raise Reject(
-                    f"{holder} answered, but the lease is now {reply.holder or 'nobody'}'s"
-                )
-        self._apply(self.lease.acquire(self.clock.now_ns(), why))
-        self._publish_lease()
-        return self._reply("acquired (the lease was vacant)")
-
     async def _take_noted(self) -> None:
         try:
-            await self.take()
+            await self.lease.take()
         except Reject as exc:
             self.note("warning", f"take control: {exc.reason}")
 
-    async def on_lease_request(self, req: LeaseRequest) -> LeaseReply:
-        if req.action == "take":
-            return await self.take(req.reason or f"asked by {req.requester}")
-        if not self.lease.mine:
-            raise Reject(
-                f"{self.station} does not hold the lease ({self.lease.holder or 'nobody'} does)"
-            )
-        now_ns = self.clock.now_ns()
-        if req.action == "handover":
-            why = f"taken over by {req.requester}" + (f": {req.reason}" if req.reason else "")
-            self._apply(self.lease.hand_over(req.requester, now_ns, why))
-        else:
-            self._apply(
-                self.lease.release(
-                    now_ns, f"released ({req.reason or 'asked by ' + req.requester})"
-                )
-            )
-        self._publish_lease()
-        return self._reply(self.lease.state.reason)
-
-    async def lease_loop(self) -> None:
+    async def status_loop(self) -> None:
         if self.config.auto_acquire:
             await asyncio.sleep(self.config.lease_timeout_s)  # listen for a holder first
-            if self.lease.vacant(time.monotonic()):
-                self._apply(
-                    self.lease.acquire(
-                        self.clock.now_ns(), f"{self.station} started and nobody held it"
-                    )
-                )
+            self.lease.acquire_if_vacant(f"{self.station} started and nobody held it")
         period = 1.0 / self.config.status_hz
         while True:
             if self.lease.mine:
-                self._publish_lease()
+                self.lease.publish()
             self._publish_status()
             self.hud.check(time.monotonic(), self.clock.now_ns())
             self.health.figures["gain"] = self.core.gain
             await asyncio.sleep(period)
 
     # -- the page --------------------------------------------------------------------------
+    def _lease_state(self, state: LeaseState) -> None:
+        self.hud.on_lease(state)
+
     async def page_take(self, args: dict[str, Any]) -> dict[str, Any]:
         try:
-            reply = await self.take("from the page")
+            reply = await self.lease.take("from the page")
         except Reject as exc:
             raise ValueError(exc.reason) from None
         return {"detail": reply.detail, "holder": reply.holder}
@@ -432,8 +349,7 @@ class Teleop:
     async def page_release(self, args: dict[str, Any]) -> dict[str, Any]:
         if not self.lease.mine:
             raise ValueError("this station does not hold the lease")
-        self._apply(self.lease.release(self.clock.now_ns(), "released from the page"))
-        self._publish_lease()
+        self.lease.release("released from the page")
         return {"detail": "released", "holder": ""}
 
     async def page_camera(self, args: dict[str, Any]) -> dict[str, Any]:
@@ -456,13 +372,12 @@ class Teleop:
         bus.subscribe(ARM_STATE, lambda m: hud.on_arm(m, time.monotonic()), latest=True)
         bus.subscribe(SEQUENCER_STATE, lambda m: hud.on_mission(m, time.monotonic()))
         bus.subscribe(STATUSTEXT, hud.on_statustext)
-        bus.subscribe(LEASE, self.on_lease_state)
         bus.subscribe(STATUS, self._on_station)
         bus.subscribe(LOG, self._on_log, with_key=True)
         bus.subscribe(HEALTH, self._on_health)
         for name in self.config.cameras:
             bus.subscribe(IMAGE, self._on_image, latest=True, with_key=True, camera=name)
-        bus.serve(LEASE_CMD, self.on_lease_request, station=self.station)
+        self.lease.serve()
 
     def _on_station(self, msg: TeleopStatus) -> None:
         if msg.station != self.station:
@@ -496,10 +411,17 @@ async def run(config: Config, bus: Bus, clock: Clock, health: HealthReport) -> N
             config.http_host,
             config.http_port,
         )
-        await t.page.start()
+        try:
+            await t.page.start()
+        except OSError as exc:
+            t.input.close()
+            where = f"{config.http_host}:{config.http_port}"
+            raise RuntimeError(
+                f"cannot serve the surface page on {where}: {exc.strerror or exc}"
+            ) from None
         log.warning("surface page: %s (station %s)", t.page.url, t.station)
     health.ok()
-    tasks = [asyncio.create_task(t.control()), asyncio.create_task(t.lease_loop())]
+    tasks = [asyncio.create_task(t.control()), asyncio.create_task(t.status_loop())]
     try:
         done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
         for task in done:
@@ -510,8 +432,7 @@ async def run(config: Config, bus: Bus, clock: Clock, health: HealthReport) -> N
         if t.lease.mine:
             with contextlib.suppress(Exception):  # leaving: neutral, and say the lease is free
                 bus.publish(MANUAL, ManualInput(stamp_ns=clock.now_ns(), source=t.station))
-                t._apply(t.lease.release(clock.now_ns(), f"{t.station} stopped"))
-                t._publish_lease()
+                t.lease.release(f"{t.station} stopped")
         if t.page is not None:
             await t.page.close()
         t.input.close()

@@ -55,23 +55,31 @@ def focal_length_px(width: int, hfov_rad: float) -> float:
     if width <= 0:
         raise ValueError(f"image width must be > 0 px, got {width}")
     if not 0.0 < hfov_rad < math.pi:
-        raise ValueError(f"horizontal field of view must be in (0, 180) deg, got {math.degrees(hfov_rad):.1f}")
+        raise ValueError(
+            f"horizontal field of view must be in (0, 180) deg, got {math.degrees(hfov_rad):.1f}"
+        )
     return (width / 2.0) / math.tan(hfov_rad / 2.0)
 
 
-def pinhole_calibration(width: int, height: int, hfov_rad: float, frame_id: str,
-                        stamp_ns: int = 0) -> CameraCalibration:
+def pinhole_calibration(
+    width: int, height: int, hfov_rad: float, frame_id: str, stamp_ns: int = 0
+) -> CameraCalibration:
     """The ideal pinhole camera (no distortion) of this size and horizontal field of view."""
     if height <= 0:
         raise ValueError(f"image height must be > 0 px, got {height}")
     f = focal_length_px(width, hfov_rad)
     cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
     return CameraCalibration(
-        timestamp=Time.from_ns(stamp_ns), frame_id=frame_id, width=width, height=height,
-        distortion_model="plumb_bob", D=[0.0] * 5,
+        timestamp=Time.from_ns(stamp_ns),
+        frame_id=frame_id,
+        width=width,
+        height=height,
+        distortion_model="plumb_bob",
+        D=[0.0] * 5,
         K=[f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0],
         R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        P=[f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0])
+        P=[f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+    )
 
 
 def intrinsics(calibration: CameraCalibration) -> np.ndarray:

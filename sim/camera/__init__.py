@@ -35,5 +35,9 @@ PARAMS = Params((
     *WORLD_PARAMS.items,
 ))  # fmt: skip
 
-COMPONENT = Component("sim.camera", PARAMS, "sim.camera.service:run",
-                      "a simulated camera: renders the seeded seabed world")
+COMPONENT = Component(
+    "sim.camera",
+    PARAMS,
+    "sim.camera.service:run",
+    "a simulated camera: renders the seeded seabed world",
+)

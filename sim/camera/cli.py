@@ -24,16 +24,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", default="frame.jpg", help="image file (.jpg or .png)")
     parser.add_argument("--width", type=int, default=640, help="pixels (default 640)")
     parser.add_argument("--height", type=int, default=480, help="pixels (default 480)")
-    parser.add_argument("--hfov", type=float, default=0.0, help="horizontal field of view, deg (default: the camera's)")
-    parser.add_argument("--animal", type=int, help="frame this animal (default: the one nearest the dive start)")
+    parser.add_argument(
+        "--hfov",
+        type=float,
+        default=0.0,
+        help="horizontal field of view, deg (default: the camera's)",
+    )
+    parser.add_argument(
+        "--animal", type=int, help="frame this animal (default: the one nearest the dive start)"
+    )
     parser.add_argument("--north", type=float, help="frame this seabed point instead (m, NED)")
     parser.add_argument("--east", type=float, help="frame this seabed point instead (m, NED)")
-    parser.add_argument("--altitude", type=float, default=0.5, help="base_link above the seabed, m (default 0.5)")
+    parser.add_argument(
+        "--altitude", type=float, default=0.5, help="base_link above the seabed, m (default 0.5)"
+    )
     parser.add_argument("--yaw", type=float, default=0.0, help="heading, deg (default 0: north)")
     parser.add_argument("--no-arm", action="store_true", help="leave the arm out")
     parser.add_argument("--quality", type=int, default=90, help="JPEG quality (default 90)")
-    parser.add_argument("--world", action="append", default=[], metavar="KEY=VALUE",
-                        help="a world parameter (sim/world/params.py), e.g. turbidity=2")
+    parser.add_argument(
+        "--world",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a world parameter (sim/world/params.py), e.g. turbidity=2",
+    )
     parser.add_argument("--truth", action="store_true", help="print the visible animals as JSON")
     parser.set_defaults(func=run)
 
@@ -69,10 +83,22 @@ def run(args: argparse.Namespace) -> int:
         values = _world_values(args.world, args.seed)
         unknown = sorted(set(values) - set(WORLD_PARAMS.by_name))
         if unknown:
-            raise ConfigError("--world", unknown[0], f"unknown world parameter (known: {', '.join(sorted(WORLD_PARAMS.by_name))})")
+            raise ConfigError(
+                "--world",
+                unknown[0],
+                f"unknown world parameter (known: {', '.join(sorted(WORLD_PARAMS.by_name))})",
+            )
         # the image options are sim.camera's own params: the same bounds as in a launch file
-        cam = PARAMS.load({"name": args.camera, "width": args.width, "height": args.height,
-                           "hfov_deg": float(args.hfov), "jpeg_quality": args.quality}, "options")
+        cam = PARAMS.load(
+            {
+                "name": args.camera,
+                "width": args.width,
+                "height": args.height,
+                "hfov_deg": float(args.hfov),
+                "jpeg_quality": args.quality,
+            },
+            "options",
+        )
         world = generate(values)
         hfov = math.radians(cam.hfov_deg or DEFAULT_HFOV_DEG[args.camera])
         rig = CameraRig.of(args.camera, args.width, args.height, hfov)
@@ -88,10 +114,19 @@ def run(args: argparse.Namespace) -> int:
         north, east = 0.0, 0.0
     else:
         if args.animal is not None and not 0 <= args.animal < len(world.animals):
-            print(f"{prog}: world {args.seed} has animals 0..{len(world.animals) - 1}, not {args.animal}", file=sys.stderr)
+            print(
+                f"{prog}: world {args.seed} has animals 0..{len(world.animals) - 1}, not {args.animal}",
+                file=sys.stderr,
+            )
             return 2
-        k = args.animal if args.animal is not None else min(
-            range(len(world.animals)), key=lambda i: math.hypot(world.animals[i].north_m, world.animals[i].east_m))
+        k = (
+            args.animal
+            if args.animal is not None
+            else min(
+                range(len(world.animals)),
+                key=lambda i: math.hypot(world.animals[i].north_m, world.animals[i].east_m),
+            )
+        )
         north, east = world.animals[k].north_m, world.animals[k].east_m
     if not 0.05 <= args.altitude <= 50.0:
         print(f"{prog}: --altitude must be within 0.05..50 m", file=sys.stderr)
@@ -112,14 +147,36 @@ def run(args: argparse.Namespace) -> int:
         return 1
     seen = visible_animals(world, rig, pose, min_size_px=4)
     if args.truth:
-        print(json.dumps({"camera": args.camera, "seed": args.seed, "width": rig.width, "height": rig.height,
-                          "pose": {"north_m": pose.north_m, "east_m": pose.east_m, "depth_m": pose.depth_m,
-                                   "yaw_rad": pose.yaw_rad},
-                          "K": rig.calibration.K,
-                          "animals": [{"id": v.id, "species": v.species, "bbox_px": list(v.bbox_px),
-                                       "range_m": round(v.range_m, 3), "truncated": v.truncated}
-                                      for v in seen]}))
+        print(
+            json.dumps(
+                {
+                    "camera": args.camera,
+                    "seed": args.seed,
+                    "width": rig.width,
+                    "height": rig.height,
+                    "pose": {
+                        "north_m": pose.north_m,
+                        "east_m": pose.east_m,
+                        "depth_m": pose.depth_m,
+                        "yaw_rad": pose.yaw_rad,
+                    },
+                    "K": rig.calibration.K,
+                    "animals": [
+                        {
+                            "id": v.id,
+                            "species": v.species,
+                            "bbox_px": list(v.bbox_px),
+                            "range_m": round(v.range_m, 3),
+                            "truncated": v.truncated,
+                        }
+                        for v in seen
+                    ],
+                }
+            )
+        )
     else:
-        print(f"{out}: {args.camera} camera, world {args.seed}, {rig.width}x{rig.height}, "
-              f"{len(seen)} animal(s) in view, rendered in {render_ms:.1f} ms")
+        print(
+            f"{out}: {args.camera} camera, world {args.seed}, {rig.width}x{rig.height}, "
+            f"{len(seen)} animal(s) in view, rendered in {render_ms:.1f} ms"
+        )
     return 0

@@ -36,8 +36,9 @@ class CameraRig:
         object.__setattr__(self, "R_body_cam", optical_to_body(self.pitch_rad))
 
     @classmethod
-    def of(cls, name: str, width: int, height: int, hfov_rad: float,
-           mounts: Mounts = DEFAULT_MOUNTS) -> CameraRig:
+    def of(
+        cls, name: str, width: int, height: int, hfov_rad: float, mounts: Mounts = DEFAULT_MOUNTS
+    ) -> CameraRig:
         """The ``top`` or ``side`` camera of shared/frames.py with an ideal pinhole lens."""
         if name not in CAMERAS:
             raise ValueError(f"unknown camera {name!r}: expected one of {', '.join(CAMERAS)}")
@@ -74,8 +75,14 @@ class CameraRig:
         u = np.arange(0, self.width + step_px, step_px, dtype=float)
         v = np.arange(0, self.height + step_px, step_px, dtype=float)
         uu, vv = np.meshgrid(u, v)
-        d = np.stack([(uu - self.K[0, 2]) / self.K[0, 0], (vv - self.K[1, 2]) / self.K[1, 1],
-                      np.ones_like(uu)], -1)
+        d = np.stack(
+            [
+                (uu - self.K[0, 2]) / self.K[0, 0],
+                (vv - self.K[1, 2]) / self.K[1, 1],
+                np.ones_like(uu),
+            ],
+            -1,
+        )
         return d / np.linalg.norm(d, axis=-1, keepdims=True), uu, vv
 
 
@@ -93,7 +100,14 @@ class VehiclePose:
     seabed_depth_m: float | None = None
 
     def check(self) -> None:
-        values = (self.north_m, self.east_m, self.depth_m, self.roll_rad, self.pitch_rad, self.yaw_rad)
+        values = (
+            self.north_m,
+            self.east_m,
+            self.depth_m,
+            self.roll_rad,
+            self.pitch_rad,
+            self.yaw_rad,
+        )
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"vehicle pose has a non-finite value: {values}")
 
@@ -107,14 +121,18 @@ class View:
         r_nb = rot_zyx(pose.roll_rad, pose.pitch_rad, pose.yaw_rad)
         self.R_ned_cam = r_nb @ rig.R_body_cam
         self.R_ned_body = r_nb
-        self.position_ned = np.array([pose.north_m, pose.east_m, pose.depth_m]) + r_nb @ np.asarray(rig.mount_m)
+        self.position_ned = np.array([pose.north_m, pose.east_m, pose.depth_m]) + r_nb @ np.asarray(
+            rig.mount_m
+        )
 
     def ned_to_camera(self, points_ned: np.ndarray) -> np.ndarray:
         return (np.asarray(points_ned, float) - self.position_ned) @ self.R_ned_cam
 
     def body_to_ned(self, points_body: np.ndarray) -> np.ndarray:
         pose = self.pose
-        return np.asarray(points_body, float) @ self.R_ned_body.T + np.array([pose.north_m, pose.east_m, pose.depth_m])
+        return np.asarray(points_body, float) @ self.R_ned_body.T + np.array(
+            [pose.north_m, pose.east_m, pose.depth_m]
+        )
 
     def plane_homography(self, depth_m: float) -> np.ndarray:
         """H (3 x 3): (north, east, 1) on the horizontal plane at ``depth_m`` -> pixel (homog.)."""
@@ -156,17 +174,22 @@ def object_plane_depth(seabed_depth_m: float, height_m: float) -> float:
     return seabed_depth_m - 0.5 * height_m
 
 
-def sprite_to_plane(a_m: float, b_m: float, yaw_rad: float, m_per_px: float,
-                    size_px: tuple[int, int]) -> np.ndarray:
+def sprite_to_plane(
+    a_m: float, b_m: float, yaw_rad: float, m_per_px: float, size_px: tuple[int, int]
+) -> np.ndarray:
     """A (3 x 3): sprite pixel (col, row, 1) -> plane coordinates (a, b, 1) of an object at
     (a_m, b_m) whose x axis points at ``yaw_rad`` from the plane's a axis (north)."""
     h, w = size_px
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     ox, oy = (w - 1) / 2, (h - 1) / 2
     g = m_per_px
-    return np.array([[g * c, -g * s, a_m - g * (c * ox - s * oy)],
-                     [g * s, g * c, b_m - g * (s * ox + c * oy)],
-                     [0.0, 0.0, 1.0]])
+    return np.array(
+        [
+            [g * c, -g * s, a_m - g * (c * ox - s * oy)],
+            [g * s, g * c, b_m - g * (s * ox + c * oy)],
+            [0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def apply_homography(h: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -177,8 +200,14 @@ def apply_homography(h: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.
         return p[:, :2] / w[:, None], w
 
 
-def pose_framing(rig: CameraRig, north_m: float, east_m: float, seabed_depth_m: float,
-                 altitude_m: float = 0.5, yaw_rad: float = 0.0) -> VehiclePose:
+def pose_framing(
+    rig: CameraRig,
+    north_m: float,
+    east_m: float,
+    seabed_depth_m: float,
+    altitude_m: float = 0.5,
+    yaw_rad: float = 0.0,
+) -> VehiclePose:
     """The level vehicle pose (base_link ``altitude_m`` above the seabed, heading ``yaw_rad``)
     whose camera's optical axis meets the seabed at (north_m, east_m)."""
     depth = seabed_depth_m - altitude_m
@@ -186,9 +215,16 @@ def pose_framing(rig: CameraRig, north_m: float, east_m: float, seabed_depth_m: 
     axis = rig.R_body_cam[:, 2]  # the view direction in base_link
     height = altitude_m - mount[2]  # camera above the seabed (body z is down)
     if axis[2] <= 1e-6:
-        raise ValueError(f"the {rig.name} camera does not look down: it cannot frame a seabed point")
+        raise ValueError(
+            f"the {rig.name} camera does not look down: it cannot frame a seabed point"
+        )
     ahead = mount[:2] + axis[:2] * height / axis[2]  # where the axis meets the seabed, body x/y
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     dn, de = c * ahead[0] - s * ahead[1], s * ahead[0] + c * ahead[1]
-    return VehiclePose(north_m=float(north_m - dn), east_m=float(east_m - de), depth_m=float(depth),
-                       yaw_rad=float(yaw_rad), seabed_depth_m=float(seabed_depth_m))
+    return VehiclePose(
+        north_m=float(north_m - dn),
+        east_m=float(east_m - de),
+        depth_m=float(depth),
+        yaw_rad=float(yaw_rad),
+        seabed_depth_m=float(seabed_depth_m),
+    )

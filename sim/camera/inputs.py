@@ -19,16 +19,30 @@ START_POSE = VehiclePose(north_m=0.0, east_m=0.0, depth_m=0.15)
 
 def vehicle_pose(msg: SimVehicleTruth) -> VehiclePose:
     if len(msg.position_ned_m) != 3:
-        raise ValueError(f"sim/vehicle/truth position_ned_m needs 3 values, got {len(msg.position_ned_m)}")
+        raise ValueError(
+            f"sim/vehicle/truth position_ned_m needs 3 values, got {len(msg.position_ned_m)}"
+        )
     n, e, d = (float(v) for v in msg.position_ned_m)
-    values = {"position_ned_m": (n, e, d), "roll_rad": msg.roll_rad, "pitch_rad": msg.pitch_rad,
-              "yaw_rad": msg.yaw_rad, "seabed_depth_m": msg.seabed_depth_m}
+    values = {
+        "position_ned_m": (n, e, d),
+        "roll_rad": msg.roll_rad,
+        "pitch_rad": msg.pitch_rad,
+        "yaw_rad": msg.yaw_rad,
+        "seabed_depth_m": msg.seabed_depth_m,
+    }
     for name, v in values.items():
         if not all(math.isfinite(x) for x in np.atleast_1d(v)):
             raise ValueError(f"sim/vehicle/truth {name} is not finite: {v}")
     seabed = float(msg.seabed_depth_m) if msg.seabed_depth_m > 0 else None
-    return VehiclePose(north_m=n, east_m=e, depth_m=d, roll_rad=float(msg.roll_rad),
-                       pitch_rad=float(msg.pitch_rad), yaw_rad=float(msg.yaw_rad), seabed_depth_m=seabed)
+    return VehiclePose(
+        north_m=n,
+        east_m=e,
+        depth_m=d,
+        roll_rad=float(msg.roll_rad),
+        pitch_rad=float(msg.pitch_rad),
+        yaw_rad=float(msg.yaw_rad),
+        seabed_depth_m=seabed,
+    )
 
 
 def arm_view(msg: ArmTruth) -> ArmView | None:

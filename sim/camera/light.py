@@ -60,7 +60,9 @@ class Lighting:
         with np.errstate(invalid="ignore"):
             return np.where(np.isfinite(r), np.exp(-c * np.minimum(r, 1e4)), 0.0).astype(np.float32)
 
-    def surface(self, range_m: np.ndarray, off_axis_cos: np.ndarray, incidence_cos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def surface(
+        self, range_m: np.ndarray, off_axis_cos: np.ndarray, incidence_cos: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(gain, veil) (..., 3) BGR for surfaces at these ranges: I = gain * J + veil."""
         w = self.water
         t = self.transmission(range_m)
@@ -71,17 +73,35 @@ class Lighting:
         veil = self.exposure * np.array(w.veil_rgb[::-1], np.float32) * (1 - t)
         return gain, veil
 
-    def colour(self, rgb: tuple[float, float, float], range_m: float, off_axis_cos: float = 1.0,
-               incidence_cos: float = 1.0) -> tuple[float, float, float]:
+    def colour(
+        self,
+        rgb: tuple[float, float, float],
+        range_m: float,
+        off_axis_cos: float = 1.0,
+        incidence_cos: float = 1.0,
+    ) -> tuple[float, float, float]:
         """The BGR colour (0..255) of a surface of colour ``rgb`` (0..1) at this range (the
         scalar twin of ``surface``, for drawing parts)."""
         w = self.water
         r = max(range_m, PART_LAMP_RANGE_M)
-        lamp = w.lamp * min(max(off_axis_cos, 0.0), 1.0) ** BEAM_EXPONENT * min(max(incidence_cos, 0.1), 1.0) / (r * r)
+        lamp = (
+            w.lamp
+            * min(max(off_axis_cos, 0.0), 1.0) ** BEAM_EXPONENT
+            * min(max(incidence_cos, 0.1), 1.0)
+            / (r * r)
+        )
         out = []
         for c, j, v in zip(w.attenuation_rgb_per_m[::-1], rgb[::-1], w.veil_rgb[::-1], strict=True):
             t = math.exp(-c * range_m)
-            out.append(min(max(self.exposure * (j * (w.ambient * t + lamp * t * t) + v * (1 - t)) * 255, 0.0), 255.0))
+            out.append(
+                min(
+                    max(
+                        self.exposure * (j * (w.ambient * t + lamp * t * t) + v * (1 - t)) * 255,
+                        0.0,
+                    ),
+                    255.0,
+                )
+            )
         return out[0], out[1], out[2]
 
 
@@ -92,9 +112,14 @@ class LightMaps:
         self.rays = view_rays  # (gh, gw, 3) unit optical rays on the grid
         self.size = (width, height)
 
-    def maps(self, lighting: Lighting, ranges_m: np.ndarray, down: np.ndarray,
-             patches: np.ndarray | None = None,
-             auto_exposure: bool = True) -> tuple[np.ndarray, np.ndarray, Lighting]:
+    def maps(
+        self,
+        lighting: Lighting,
+        ranges_m: np.ndarray,
+        down: np.ndarray,
+        patches: np.ndarray | None = None,
+        auto_exposure: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray, Lighting]:
         """(gain8, veil8, lighting): uint8 (h, w, 3) images from the grid rays' ranges to the
         seabed and their NED down components (View.plane_ranges), and the lighting with this
         frame's exposure; ``patches`` (grid-sized, 128 = 1) scales the seabed's brightness."""
@@ -103,7 +128,13 @@ class LightMaps:
         veil = veil * (1.0 + 0.8 * up)
         if auto_exposure:
             level = float(np.mean(gain[..., 1]) * SEABED_ALBEDO + np.mean(veil[..., 1]))
-            scale = float(np.clip(AUTO_EXPOSURE_LEVEL / max(level, 1e-6), 1 / AUTO_EXPOSURE_RANGE, AUTO_EXPOSURE_RANGE))
+            scale = float(
+                np.clip(
+                    AUTO_EXPOSURE_LEVEL / max(level, 1e-6),
+                    1 / AUTO_EXPOSURE_RANGE,
+                    AUTO_EXPOSURE_RANGE,
+                )
+            )
             gain, veil = gain * scale, veil * scale
             lighting = lighting.with_exposure(lighting.exposure * scale)
         if patches is not None:

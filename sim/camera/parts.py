@@ -38,8 +38,9 @@ class ArmView:
     gripper_open: float = 1.0
 
     @classmethod
-    def from_arm_frame(cls, points_arm_m: np.ndarray, gripper_open: float = 1.0,
-                       mount_m=DEFAULT_MOUNTS.arm_mount_m) -> ArmView:
+    def from_arm_frame(
+        cls, points_arm_m: np.ndarray, gripper_open: float = 1.0, mount_m=DEFAULT_MOUNTS.arm_mount_m
+    ) -> ArmView:
         pts = np.asarray(points_arm_m, float).reshape(-1, 3)
         if len(pts) < 3 or not np.all(np.isfinite(pts)):
             raise ValueError(f"arm backbone needs >= 3 finite points, got {pts.shape[0]}")
@@ -71,8 +72,15 @@ def _px(rig: CameraRig, p: np.ndarray) -> np.ndarray:
     return np.clip(uv, -_LIMIT << SHIFT, _LIMIT << SHIFT).astype(np.int64)
 
 
-def tubes(img: np.ndarray, rig: CameraRig, lighting: Lighting, a: np.ndarray, b: np.ndarray,
-          diameter_m: float, rgb: tuple[float, float, float]) -> None:
+def tubes(
+    img: np.ndarray,
+    rig: CameraRig,
+    lighting: Lighting,
+    a: np.ndarray,
+    b: np.ndarray,
+    diameter_m: float,
+    rgb: tuple[float, float, float],
+) -> None:
     """Lit cylinders between camera-frame points a[i] and b[i] (drawn in order): a dark body
     and a lighter core."""
     a, b, keep = _clip(np.atleast_2d(a), np.atleast_2d(b))
@@ -81,7 +89,9 @@ def tubes(img: np.ndarray, rig: CameraRig, lighting: Lighting, a: np.ndarray, b:
     a, b = a[keep], b[keep]
     mid = (a + b) / 2
     rng = np.linalg.norm(mid, axis=1)
-    widths = np.clip(diameter_m * rig.focal_px / np.maximum(mid[:, 2], NEAR_M), 1, 4 * rig.width).astype(int)
+    widths = np.clip(
+        diameter_m * rig.focal_px / np.maximum(mid[:, 2], NEAR_M), 1, 4 * rig.width
+    ).astype(int)
     pa, pb = _px(rig, a), _px(rig, b)
     dark_rgb = tuple(v * 0.55 for v in rgb)
     for i in range(len(a)):
@@ -89,16 +99,27 @@ def tubes(img: np.ndarray, rig: CameraRig, lighting: Lighting, a: np.ndarray, b:
         p0, p1 = (int(pa[i, 0]), int(pa[i, 1])), (int(pb[i, 0]), int(pb[i, 1]))
         cv2.line(img, p0, p1, lighting.colour(dark_rgb, r, off), width, cv2.LINE_AA, SHIFT)
         if width >= 3:  # the core's edges lie inside the body: no antialiasing needed
-            cv2.line(img, p0, p1, lighting.colour(rgb, r, off), max(width // 2, 1), cv2.LINE_8, SHIFT)
+            cv2.line(
+                img, p0, p1, lighting.colour(rgb, r, off), max(width // 2, 1), cv2.LINE_8, SHIFT
+            )
 
 
-def draw_arm(img: np.ndarray, rig: CameraRig, lighting: Lighting, arm: ArmView,
-             held: Sprite | None = None) -> None:
+def draw_arm(
+    img: np.ndarray, rig: CameraRig, lighting: Lighting, arm: ArmView, held: Sprite | None = None
+) -> None:
     """Arm (far to near), then the gripper's fingers with the held animal between them."""
     pts = rig.body_to_camera(arm.backbone_body_m)
     body, grip_end = pts[:-1], pts[-1]
     order = np.argsort(-(body[:-1, 2] + body[1:, 2]))
-    tubes(img, rig, lighting, body[:-1][order], body[1:][order], DEFAULT_GEOMETRY.diameter_m, SILICONE_RGB)
+    tubes(
+        img,
+        rig,
+        lighting,
+        body[:-1][order],
+        body[1:][order],
+        DEFAULT_GEOMETRY.diameter_m,
+        SILICONE_RGB,
+    )
     base = body[-1]
     axis = grip_end - base
     length = float(np.linalg.norm(axis))
@@ -120,11 +141,20 @@ def draw_arm(img: np.ndarray, rig: CameraRig, lighting: Lighting, arm: ArmView,
     if held is not None:
         billboard(img, rig, lighting, held, base + axis * 0.7 * FINGER_LENGTH_M)
     tips.sort(key=lambda p: -p[2])
-    tubes(img, rig, lighting, np.array([base] * len(tips)), np.array(tips), FINGER_WIDTH_M, GRIPPER_RGB)
+    tubes(
+        img,
+        rig,
+        lighting,
+        np.array([base] * len(tips)),
+        np.array(tips),
+        FINGER_WIDTH_M,
+        GRIPPER_RGB,
+    )
 
 
-def billboard(img: np.ndarray, rig: CameraRig, lighting: Lighting, sprite: Sprite,
-              centre_cam: np.ndarray) -> None:
+def billboard(
+    img: np.ndarray, rig: CameraRig, lighting: Lighting, sprite: Sprite, centre_cam: np.ndarray
+) -> None:
     """A sprite facing the camera at this camera-frame point (an animal in the gripper)."""
     z = float(centre_cam[2])
     if z < NEAR_M:
@@ -136,13 +166,24 @@ def billboard(img: np.ndarray, rig: CameraRig, lighting: Lighting, sprite: Sprit
     h, w = level.shape[:2]
     m = np.array([[scale, 0.0, u - scale * (w - 1) / 2], [0.0, scale, v - scale * (h - 1) / 2]])
     x0, y0 = max(int(u - scale * w / 2) - 1, 0), max(int(v - scale * h / 2) - 1, 0)
-    x1, y1 = min(int(u + scale * w / 2) + 2, img.shape[1]), min(int(v + scale * h / 2) + 2, img.shape[0])
+    x1, y1 = (
+        min(int(u + scale * w / 2) + 2, img.shape[1]),
+        min(int(v + scale * h / 2) + 2, img.shape[0]),
+    )
     if x0 >= x1 or y0 >= y1:
         return
     m[:, 2] -= (x0, y0)
-    warped = cv2.warpAffine(level, m, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    gain, veil = lighting.surface(np.array(float(np.linalg.norm(centre_cam))), np.array(1.0), np.array(1.0))
+    warped = cv2.warpAffine(
+        level,
+        m,
+        (x1 - x0, y1 - y0),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
+    gain, veil = lighting.surface(
+        np.array(float(np.linalg.norm(centre_cam))), np.array(1.0), np.array(1.0)
+    )
     blend_lit(img[y0:y1, x0:x1], warped, gain, veil)
 
 
@@ -177,13 +218,19 @@ class BasketLayer:
             self.inverse_alpha = cv2.cvtColor(inv, cv2.COLOR_GRAY2BGR)
             # what it holds shows only within its outline
             front = corners[corners[:, 2] > NEAR_M]
-            hull = cv2.convexHull(_px(rig, front).astype(np.int32) >> SHIFT) if len(front) >= 3 else None
+            hull = (
+                cv2.convexHull(_px(rig, front).astype(np.int32) >> SHIFT)
+                if len(front) >= 3
+                else None
+            )
             inside = np.zeros((rig.height, rig.width), np.uint8)
             if hull is not None:
                 cv2.fillConvexPoly(inside, hull, 1)
             self.inside = inside[y0:y1, x0:x1].astype(bool)
 
-    def draw(self, img: np.ndarray, contents: list[Sprite], lighting: Lighting | None = None) -> None:
+    def draw(
+        self, img: np.ndarray, contents: list[Sprite], lighting: Lighting | None = None
+    ) -> None:
         """What the basket holds (on its floor), then the basket over it; ``lighting`` is
         this frame's (its exposure scales the cached picture)."""
         if self.roi is None:
@@ -220,7 +267,9 @@ def _draw_basket(img: np.ndarray, rig: CameraRig, lighting: Lighting, corners: n
     tubes(img, rig, lighting, corners[:4], np.roll(corners[:4], -1, axis=0), 0.012, RIM_RGB)
 
 
-def _net(img: np.ndarray, rig: CameraRig, lighting: Lighting, quad: np.ndarray, mesh_m: float = 0.025) -> None:
+def _net(
+    img: np.ndarray, rig: CameraRig, lighting: Lighting, quad: np.ndarray, mesh_m: float = 0.025
+) -> None:
     """A net face: mesh lines across the quad (camera-frame corners a, b, c, d, in front)."""
     colour = lighting.colour(NET_RGB, float(np.linalg.norm(quad.mean(axis=0))))
     a, b, c, d = quad

@@ -41,8 +41,9 @@ async def run(config, bus, clock, health) -> None:
     rig = CameraRig.of(name, config.width, config.height, hfov)
     loop = asyncio.get_running_loop()
     pool = ThreadPoolExecutor(1, thread_name_prefix=f"render-{name}")
-    renderer = await loop.run_in_executor(pool, lambda: Renderer(world, rig, noise=config.noise,
-                                                                  snow=config.marine_snow))
+    renderer = await loop.run_in_executor(
+        pool, lambda: Renderer(world, rig, noise=config.noise, snow=config.marine_snow)
+    )
     scene = Scene(world)
     health.figures.update(animals=len(world.animals), width=rig.width, height=rig.height)
 
@@ -53,6 +54,7 @@ async def run(config, bus, clock, health) -> None:
             except ValueError as exc:
                 health.count(f"bad_{what}")
                 log.warning("ignored %s: %s", what, exc)
+
         return handler
 
     def on_vehicle(msg: SimVehicleTruth) -> None:
@@ -91,23 +93,40 @@ async def run(config, bus, clock, health) -> None:
             stamp = clock.now_ns()
             pose, arm, state = scene.pose, scene.arm, scene.state
             jpeg, render_ms, encode_ms = await loop.run_in_executor(
-                pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality)
-            bus.publish(FRAME, CompressedImage(timestamp=Time.from_ns(stamp), frame_id=f"camera_{name}",
-                                               data=jpeg, format="jpeg", sequence=seq), camera=name)
+                pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality
+            )
+            bus.publish(
+                FRAME,
+                CompressedImage(
+                    timestamp=Time.from_ns(stamp),
+                    frame_id=f"camera_{name}",
+                    data=jpeg,
+                    format="jpeg",
+                    sequence=seq,
+                ),
+                camera=name,
+            )
             seq += 1
             health.count("frames")
-            health.figures.update(render_ms=round(render_ms, 2), encode_ms=round(encode_ms, 2),
-                                  jpeg_kb=round(len(jpeg) / 1024, 1))
+            health.figures.update(
+                render_ms=round(render_ms, 2),
+                encode_ms=round(encode_ms, 2),
+                jpeg_kb=round(len(jpeg) / 1024, 1),
+            )
             window = [t for t in window if now_wall - t < 2.0] + [now_wall]
             if len(window) > 1:
-                health.figures["fps_wall"] = round((len(window) - 1) / max(window[-1] - window[0], 1e-6), 2)
+                health.figures["fps_wall"] = round(
+                    (len(window) - 1) / max(window[-1] - window[0], 1e-6), 2
+                )
             _check_inputs(scene, clock, config, health)
     finally:
         cal_task.cancel()
         pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _render_frame(renderer: Renderer, pose, state, arm, seq: int, quality: int) -> tuple[bytes, float, float]:
+def _render_frame(
+    renderer: Renderer, pose, state, arm, seq: int, quality: int
+) -> tuple[bytes, float, float]:
     t0 = time.perf_counter()
     img = renderer.render(pose, state, arm, seq)
     t1 = time.perf_counter()

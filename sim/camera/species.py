@@ -65,7 +65,14 @@ def paint_sea_cucumber(a: Animal, buried: bool = True) -> Sprite:
     warts = np.zeros(c.shape, np.float32)
     lateral = np.zeros(c.shape, np.float32)
     n = max(int(a.length_m / (a.width_m * 0.28)), 6)
-    for row, size in ((-0.55, 0.13), (0.55, 0.13), (-0.2, 0.1), (0.2, 0.1), (-1.0, 0.17), (1.0, 0.17)):
+    for row, size in (
+        (-0.55, 0.13),
+        (0.55, 0.13),
+        (-0.2, 0.1),
+        (0.2, 0.1),
+        (-1.0, 0.17),
+        (1.0, 0.17),
+    ):
         for k in range(n):
             xu = -0.92 + 1.84 * (k + float(rng.uniform(0.1, 0.9))) / n
             hp = math.sqrt(max(1 - abs(xu) ** 2.6, 0.0)) * (0.93 + 0.07 * xu)
@@ -108,12 +115,23 @@ def paint_urchin(a: Animal, buried: bool = True) -> Sprite:
         ang = float(rng.uniform(-np.pi, np.pi))
         r0 = test * float(rng.uniform(0.15, 0.9))
         r1 = test + (radius - test) * float(rng.uniform(0.45, 1.0))
-        p0, p1 = c.to_px(r0 * math.cos(ang), r0 * math.sin(ang)), c.to_px(r1 * math.cos(ang), r1 * math.sin(ang))
+        p0, p1 = (
+            c.to_px(r0 * math.cos(ang), r0 * math.sin(ang)),
+            c.to_px(r1 * math.cos(ang), r1 * math.sin(ang)),
+        )
         shade = float(rng.uniform(0.7, 1.3))
         pts = tuple(int(v * 16) for v in p0), tuple(int(v * 16) for v in p1)
         width = 2 if rng.uniform() < 0.4 else 1
         cv2.line(spines, pts[0], pts[1], 1.0, width, cv2.LINE_AA, 4)
-        cv2.line(colour, pts[0], pts[1], tuple(float(v) * shade for v in spine_rgb), width, cv2.LINE_AA, 4)
+        cv2.line(
+            colour,
+            pts[0],
+            pts[1],
+            tuple(float(v) * shade for v in spine_rgb),
+            width,
+            cv2.LINE_AA,
+            4,
+        )
     spines = np.clip(spines, 0, 1)
     spine_col = colour / np.maximum(spines, 1e-3)[..., None]
     over_test = spines * (1.0 - 0.5 * test_cov)  # the test shows between the spines
@@ -131,8 +149,10 @@ def paint_scallop(a: Animal, buried: bool = True) -> Sprite:
     cx, radius = 0.04 * a.length_m, 0.47 * a.length_m
     disc = radius * np.minimum(1.0, half_w / radius) - np.hypot((c.x - cx), (c.y) * radius / half_w)
     umbo_x = -0.42 * a.length_m
-    ear = np.minimum(np.minimum(c.x - (-0.5 * a.length_m), (-0.36 * a.length_m) - c.x),
-                     0.26 * a.length_m - np.abs(c.y) - 0.9 * (c.x + 0.5 * a.length_m).clip(0))
+    ear = np.minimum(
+        np.minimum(c.x - (-0.5 * a.length_m), (-0.36 * a.length_m) - c.x),
+        0.26 * a.length_m - np.abs(c.y) - 0.9 * (c.x + 0.5 * a.length_m).clip(0),
+    )
     shell = _smooth_edge(disc, 1.5 * c.m_per_px)
     ears = _smooth_edge(ear, 1.5 * c.m_per_px)
     c.body[:] = np.maximum(shell, ears)
@@ -141,7 +161,9 @@ def paint_scallop(a: Animal, buried: bool = True) -> Sprite:
     ribs = int(rng.integers(16, 24))
     rib = np.cos(phi * ribs * 2 * np.pi / np.radians(170))
     dome = np.clip(1 - (np.hypot(c.x - cx, c.y) / radius) ** 2, 0, 1)
-    c.height[:] = a.height_m * ((np.sqrt(dome) + 0.12 * rib * dome) * shell + 0.15 * ears * (1 - shell))
+    c.height[:] = a.height_m * (
+        (np.sqrt(dome) + 0.12 * rib * dome) * shell + 0.15 * ears * (1 - shell)
+    )
     t = 0.5 + 0.5 * a.tint
     base = _lerp((0.86, 0.77, 0.62), (0.90, 0.62, 0.50), t)
     rings = 1.0 - 0.06 * (np.cos(2 * np.pi * d / float(rng.uniform(0.003, 0.005))) > 0.6)
@@ -158,12 +180,16 @@ def paint_stone(s: Stone) -> Sprite:
     theta = np.arctan2(c.y, c.x)
     bound = np.ones_like(theta)
     for k in range(2, 7):
-        bound += float(rng.uniform(0, 0.18)) / k * np.cos(k * theta + float(rng.uniform(0, 2 * np.pi)))
+        bound += (
+            float(rng.uniform(0, 0.18)) / k * np.cos(k * theta + float(rng.uniform(0, 2 * np.pi)))
+        )
     squash = float(rng.uniform(0.65, 1.0))
     r = np.hypot(c.x, c.y / squash)
     edge = s.radius_m * bound
     c.body[:] = _smooth_edge(edge - r, 1.5 * c.m_per_px)
-    c.height[:] = s.height_m * np.clip(1 - (r / edge) ** 2, 0, 1) ** 0.6 * (1 + 0.08 * c.noise(0.01))
+    c.height[:] = (
+        s.height_m * np.clip(1 - (r / edge) ** 2, 0, 1) ** 0.6 * (1 + 0.08 * c.noise(0.01))
+    )
     grey = 0.42 * (1 + 0.25 * s.shade)
     warm = float(rng.uniform(-0.04, 0.06))
     base = np.array([grey + warm, grey + warm * 0.5, grey - warm * 0.3], np.float32)
@@ -191,7 +217,11 @@ def stone_sprite(s: Stone) -> Sprite:
 
 
 # Average colours (RGB 0..1) for objects too far or small to draw as sprites.
-DOT_RGB = {"sea_cucumber": (0.16, 0.13, 0.10), "urchin": (0.20, 0.08, 0.22), "scallop": (0.80, 0.66, 0.52)}
+DOT_RGB = {
+    "sea_cucumber": (0.16, 0.13, 0.10),
+    "urchin": (0.20, 0.08, 0.22),
+    "scallop": (0.80, 0.66, 0.52),
+}
 
 
 def stone_rgb(s: Stone) -> tuple[float, float, float]:

@@ -33,16 +33,24 @@ class Canvas:
     rng: np.random.Generator
 
     @classmethod
-    def make(cls, half_x_m: float, half_y_m: float, margin_m: float, m_per_px: float,
-             seed: int) -> Canvas:
+    def make(
+        cls, half_x_m: float, half_y_m: float, margin_m: float, m_per_px: float, seed: int
+    ) -> Canvas:
         w = int(math.ceil(2 * (half_x_m + margin_m) / m_per_px)) | 1
         h = int(math.ceil(2 * (half_y_m + margin_m) / m_per_px)) | 1
         xs = (np.arange(w, dtype=np.float32) - (w - 1) / 2) * m_per_px
         ys = (np.arange(h, dtype=np.float32) - (h - 1) / 2) * m_per_px
         x, y = np.meshgrid(xs, ys)
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, 23])))
-        return cls(m_per_px, x, y, np.zeros((h, w), np.float32), np.zeros((h, w, 3), np.float32),
-                   np.zeros((h, w), np.float32), rng)
+        return cls(
+            m_per_px,
+            x,
+            y,
+            np.zeros((h, w), np.float32),
+            np.zeros((h, w, 3), np.float32),
+            np.zeros((h, w), np.float32),
+            rng,
+        )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -116,16 +124,23 @@ def finish(canvas: Canvas, burial: float, shadow: float = 0.5) -> Sprite:
         levels.append(cv2.pyrDown(levels[-1]))
     visible = body_a > 0.5
     total = float((canvas.body > 0.5).sum())
-    return Sprite(canvas.m_per_px, levels, _outline_m(canvas, visible),
-                  float(visible.sum()) / total if total else 0.0)
+    return Sprite(
+        canvas.m_per_px,
+        levels,
+        _outline_m(canvas, visible),
+        float(visible.sum()) / total if total else 0.0,
+    )
 
 
 def _outline_m(canvas: Canvas, mask: np.ndarray) -> np.ndarray:
     if not mask.any():
         return np.zeros((0, 2))
-    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    contours, _ = cv2.findContours(
+        mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
+    )
     pts = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(np.float32)
     hull = cv2.convexHull(pts).reshape(-1, 2).astype(float)
     h, w = canvas.shape
-    return np.column_stack([(hull[:, 0] - (w - 1) / 2) * canvas.m_per_px,
-                            (hull[:, 1] - (h - 1) / 2) * canvas.m_per_px])
+    return np.column_stack(
+        [(hull[:, 0] - (w - 1) / 2) * canvas.m_per_px, (hull[:, 1] - (h - 1) / 2) * canvas.m_per_px]
+    )

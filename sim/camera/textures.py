@@ -65,16 +65,21 @@ class SandTexture:
         mid = periodic_noise(rng, size, 8, 40)
         grain = periodic_noise(rng, size, 1, 3)
         warp = 1.5 * periodic_noise(rng, size, 80, 500)
-        ripple = _wave(size, sand.ripple_wavelength_m / TILE_M_PER_PX, sand.ripple_heading_rad, warp)
+        ripple = _wave(
+            size, sand.ripple_wavelength_m / TILE_M_PER_PX, sand.ripple_heading_rad, warp
+        )
         # ripples: sharp crests, wide troughs; shaded as if lit from the lamp's side
         ripple = np.sign(ripple) * np.abs(ripple) ** 0.7
-        shade = (1.0 + 0.04 * coarse + 0.05 * mid + 0.08 * grain
-                 + 0.22 * sand.ripple_strength * ripple)
+        shade = (
+            1.0 + 0.04 * coarse + 0.05 * mid + 0.08 * grain + 0.22 * sand.ripple_strength * ripple
+        )
         # a sprinkle of darker and lighter grains (shell grit, dark minerals)
         speck = rng.uniform(size=(size, size)).astype(np.float32)
         shade = shade - 0.25 * (speck > 0.996) + 0.18 * (speck < 0.003)
         bgr = np.array(sand.colour_rgb[::-1], np.float32)
-        tint = 1.0 + 0.03 * periodic_noise(rng, size, 30, 200)[..., None] * np.array([0.6, -0.2, -0.6], np.float32)
+        tint = 1.0 + 0.03 * periodic_noise(rng, size, 30, 200)[..., None] * np.array(
+            [0.6, -0.2, -0.6], np.float32
+        )
         img = np.clip(shade[..., None] * bgr * tint * 255.0, 0, 255).astype(np.uint8)
         levels = [img]
         while levels[-1].shape[0] > 64:

@@ -34,8 +34,14 @@ class VisibleAnimal:
         return (x1 - x0) * (y1 - y0)
 
 
-def visible_animals(world: World, rig: CameraRig, pose: VehiclePose,
-                    state: DynamicState | None = None, *, min_size_px: int = 1) -> list[VisibleAnimal]:
+def visible_animals(
+    world: World,
+    rig: CameraRig,
+    pose: VehiclePose,
+    state: DynamicState | None = None,
+    *,
+    min_size_px: int = 1,
+) -> list[VisibleAnimal]:
     """Animals on the seabed whose visible outline falls in the image, nearest first.
 
     ``min_size_px``: drop boxes narrower or shorter than this. Animals held or in the basket
@@ -48,7 +54,9 @@ def visible_animals(world: World, rig: CameraRig, pose: VehiclePose,
     out: list[VisibleAnimal] = []
     for aid, north, east, yaw in state.seabed_poses():
         a = world.animals[int(aid)]
-        centre_cam = view.ned_to_camera(np.array([north, east, object_plane_depth(seabed, a.height_m)]))
+        centre_cam = view.ned_to_camera(
+            np.array([north, east, object_plane_depth(seabed, a.height_m)])
+        )
         if centre_cam[2] <= NEAR_M - a.length_m or np.linalg.norm(centre_cam) > 50.0:
             continue
         sprite = animal_sprite(a, buried=not state.moved(a.id))
@@ -56,9 +64,13 @@ def visible_animals(world: World, rig: CameraRig, pose: VehiclePose,
         if not len(hull):
             continue
         c, s = math.cos(yaw), math.sin(yaw)
-        pts = np.column_stack([north + c * hull[:, 0] - s * hull[:, 1],
-                               east + s * hull[:, 0] + c * hull[:, 1],
-                               np.full(len(hull), object_plane_depth(seabed, a.height_m))])
+        pts = np.column_stack(
+            [
+                north + c * hull[:, 0] - s * hull[:, 1],
+                east + s * hull[:, 0] + c * hull[:, 1],
+                np.full(len(hull), object_plane_depth(seabed, a.height_m)),
+            ]
+        )
         cam = view.ned_to_camera(pts)
         if np.any(cam[:, 2] <= NEAR_M):
             continue
@@ -71,11 +83,18 @@ def visible_animals(world: World, rig: CameraRig, pose: VehiclePose,
             continue
         u, v = rig.project(centre_cam)
         rng = float(np.linalg.norm(centre_cam))
-        out.append(VisibleAnimal(
-            id=a.id, species=a.species, bbox_px=(int(cx0), int(cy0), int(cx1), int(cy1)),
-            centre_px=(float(u), float(v)), range_m=rng, contrast=math.exp(-green * rng),
-            truncated=bool((cx0, cy0, cx1, cy1) != (x0, y0, x1, y1)),
-            visible_fraction=sprite.visible_fraction))
+        out.append(
+            VisibleAnimal(
+                id=a.id,
+                species=a.species,
+                bbox_px=(int(cx0), int(cy0), int(cx1), int(cy1)),
+                centre_px=(float(u), float(v)),
+                range_m=rng,
+                contrast=math.exp(-green * rng),
+                truncated=bool((cx0, cy0, cx1, cy1) != (x0, y0, x1, y1)),
+                visible_fraction=sprite.visible_fraction,
+            )
+        )
     out.sort(key=lambda v: v.range_m)
     return out
 

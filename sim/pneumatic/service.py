@@ -45,6 +45,8 @@ class PtyPort:
     def plug(self) -> None:
         if self.plugged:
             return
+        if os.path.lexists(self.link) and not os.path.islink(self.link):
+            raise FileExistsError(f"{self.link} exists and is not a symlink: not replacing it")
         master, slave = os.openpty()
         tty.setraw(slave)  # no echo, no line discipline until the host configures it
         os.set_blocking(master, False)
@@ -114,7 +116,7 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
         watchdog_s=config.watchdog_s, readback_hz=config.readback_hz, seed=config.seed,
     )  # fmt: skip
     fw = DriverFirmware(params, clock.now())
-    link = config.port.format(vehicle=bus.vehicle)
+    link = config.port.replace("{vehicle}", bus.vehicle)
     loop = asyncio.get_running_loop()
 
     def on_data(data: bytes) -> None:
@@ -134,7 +136,10 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
         else:
             if port.plugged:
                 raise Reject("already plugged in")
-            port.plug()
+            try:
+                port.plug()
+            except OSError as exc:
+                raise Reject(f"cannot create the pty at {link}: {exc}") from None
         health.count(req.action)
         return Accepted(stamp_ns=clock.now_ns(), detail=f"{req.action}ged {link}")
 

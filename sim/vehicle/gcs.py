@@ -163,7 +163,9 @@ class Gcs:
                 try:
                     handler(ch, ap, msg)
                 except Exception as exc:  # odd field values must not take the link down
-                    self.warn("rx_invalid", f"{ch.name}: {kind} ignored: {type(exc).__name__}: {exc}")
+                    self.warn(
+                        "rx_invalid", f"{ch.name}: {kind} ignored: {type(exc).__name__}: {exc}"
+                    )
         self.flush()
 
     def _for_us(self, target_system: int) -> bool:

@@ -137,11 +137,8 @@ class SimVehicle:
     def advance(self) -> None:
         """Simulate up to the clock's time and send what is due."""
         now = self.clock.now()
-        behind = now - self.sim.t
-        if behind > MAX_CATCH_UP_S:
-            skip = behind - self.sim.dt
-            self.sim.steps += int(skip / self.sim.dt)
-            self.skipped_s += skip
+        if now - self.sim.t > MAX_CATCH_UP_S:
+            self.skipped_s += self.sim.skip_to(now - self.sim.dt)
         self.sim.step_to(now)
         self._follow_reboot()
         self.gcs.tick()

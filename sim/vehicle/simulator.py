@@ -122,6 +122,12 @@ class VehicleSim:
             self.step()
         return n
 
+    def skip_to(self, t: float) -> float:
+        """Jump the clock to ``t`` without simulating (a stalled process); returns the skip."""
+        n = max(int((t - self.t) / self.dt), 0)
+        self.steps += n
+        return n * self.dt
+
     # -- injections --------------------------------------------------------------------------
     def reboot(self, offline_s: float) -> None:
         """The autopilot stops (motors off, no MAVLink) for ``offline_s``, then boots afresh."""

@@ -31,13 +31,18 @@ class CurrentField:
         e = np.asarray(east_m, float)
         d = np.asarray(depth_m, float)
         height = np.asarray(seabed_depth_m, float) - d
-        profile = np.clip(np.maximum(height, MIN_HEIGHT_M) / REFERENCE_HEIGHT_M, 0.0, None) ** (1 / 7)
+        profile = np.clip(np.maximum(height, MIN_HEIGHT_M) / REFERENCE_HEIGHT_M, 0.0, None) ** (
+            1 / 7
+        )
         profile = np.where(height > 0, np.minimum(profile, MAX_PROFILE), 0.0)
         heading = self.heading_rad + self.swing_rad * math.sin(
-            2 * math.pi * t_s / self.swing_period_s + self.swing_phase_rad)
+            2 * math.pi * t_s / self.swing_period_s + self.swing_phase_rad
+        )
         along = n * math.cos(self.heading_rad) + e * math.sin(self.heading_rad)
         gust = 1.0 + self.gust_fraction * np.sin(
-            2 * math.pi * (t_s / self.gust_period_s - along / self.gust_wavelength_m) + self.phase_rad)
+            2 * math.pi * (t_s / self.gust_period_s - along / self.gust_wavelength_m)
+            + self.phase_rad
+        )
         speed = self.mean_mps * profile * gust
         out = np.zeros(np.broadcast(n, e, d, height).shape + (3,))
         out[..., 0] = speed * math.cos(heading)

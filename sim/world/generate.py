@@ -44,9 +44,16 @@ def generate(params: Mapping[str, Any] | None = None, **overrides: Any) -> World
     animals = _animals(cfg, _rng(seed, _ANIMALS), _rng(seed, _LOOKS))
     stones = _stones(cfg, animals, _rng(seed, _STONES))
     sand, water, current = _environment(cfg, _rng(seed, _ENVIRONMENT))
-    return World(seed=seed, depth_m=cfg.depth_m, patch_size_m=cfg.patch_size_m,
-                 animals=tuple(animals), stones=tuple(stones), sand=sand, water=water,
-                 current=current)
+    return World(
+        seed=seed,
+        depth_m=cfg.depth_m,
+        patch_size_m=cfg.patch_size_m,
+        animals=tuple(animals),
+        stones=tuple(stones),
+        sand=sand,
+        water=water,
+        current=current,
+    )
 
 
 def _animals(cfg: Any, rng: np.random.Generator, looks: np.random.Generator) -> list[Animal]:
@@ -68,18 +75,33 @@ def _animals(cfg: Any, rng: np.random.Generator, looks: np.random.Generator) -> 
         placed.append((north, east, radius))
         height = width * t.height_ratio
         lo, hi = t.stiffness_pa
-        out.append(Animal(
-            id=i, species=sp, north_m=north, east_m=east, yaw_rad=float(rng.uniform(-math.pi, math.pi)),
-            length_m=length, width_m=width, height_m=height,
-            stiffness_pa=float(math.exp(rng.uniform(math.log(lo), math.log(hi)))),
-            mass_kg=ellipsoid_mass_kg(length, width, height, t.density_kg_m3),
-            burial=float(t.max_burial * cfg.max_burial * rng.beta(1.3, 2.5)),
-            look_seed=int(looks.integers(0, 2**31 - 1)), tint=float(looks.uniform(-1.0, 1.0))))
+        out.append(
+            Animal(
+                id=i,
+                species=sp,
+                north_m=north,
+                east_m=east,
+                yaw_rad=float(rng.uniform(-math.pi, math.pi)),
+                length_m=length,
+                width_m=width,
+                height_m=height,
+                stiffness_pa=float(math.exp(rng.uniform(math.log(lo), math.log(hi)))),
+                mass_kg=ellipsoid_mass_kg(length, width, height, t.density_kg_m3),
+                burial=float(t.max_burial * cfg.max_burial * rng.beta(1.3, 2.5)),
+                look_seed=int(looks.integers(0, 2**31 - 1)),
+                tint=float(looks.uniform(-1.0, 1.0)),
+            )
+        )
     return out
 
 
-def _place(rng: np.random.Generator, placed: list[tuple[float, float, float]], radius: float,
-           limit: float, in_disc: bool) -> tuple[float, float]:
+def _place(
+    rng: np.random.Generator,
+    placed: list[tuple[float, float, float]],
+    radius: float,
+    limit: float,
+    in_disc: bool,
+) -> tuple[float, float]:
     """A spot at least a few cm clear of every placed animal; the gap shrinks if crowded."""
     for attempt in range(_PLACE_TRIES):
         if in_disc:
@@ -105,28 +127,55 @@ def _stones(cfg: Any, animals: list[Animal], rng: np.random.Generator) -> list[S
         radius = float(1.0 / (1.0 / lo - u * (1.0 / lo - 1.0 / hi)))
         north, east = (float(v) for v in rng.uniform(-half, half, 2))
         yaw, squash = float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(0.35, 0.7))
-        burial, seed, shade = float(rng.beta(1.5, 3.0) * 0.6), int(rng.integers(0, 2**31 - 1)), float(rng.uniform(-1, 1))
-        if len(an) and np.any(np.hypot(an[:, 0] - north, an[:, 1] - east) < an[:, 2] + radius + 0.02):
+        burial, seed, shade = (
+            float(rng.beta(1.5, 3.0) * 0.6),
+            int(rng.integers(0, 2**31 - 1)),
+            float(rng.uniform(-1, 1)),
+        )
+        if len(an) and np.any(
+            np.hypot(an[:, 0] - north, an[:, 1] - east) < an[:, 2] + radius + 0.02
+        ):
             continue  # never on top of an animal (draws stay the same either way)
-        out.append(Stone(id=len(out), north_m=north, east_m=east, yaw_rad=yaw, radius_m=radius,
-                         height_m=radius * squash, burial=burial, look_seed=seed, shade=shade))
+        out.append(
+            Stone(
+                id=len(out),
+                north_m=north,
+                east_m=east,
+                yaw_rad=yaw,
+                radius_m=radius,
+                height_m=radius * squash,
+                burial=burial,
+                look_seed=seed,
+                shade=shade,
+            )
+        )
     return out
 
 
 def _environment(cfg: Any, rng: np.random.Generator) -> tuple[Sand, Water, CurrentField]:
     base = np.array([0.64, 0.60, 0.50]) * rng.uniform(0.9, 1.08) + rng.uniform(-0.03, 0.03, 3)
-    sand = Sand(colour_rgb=tuple(float(v) for v in np.clip(base, 0.2, 0.9)),
-                ripple_wavelength_m=float(rng.uniform(0.06, 0.12)),
-                ripple_heading_rad=cfg.current_heading_deg * math.pi / 180.0,
-                ripple_strength=float(rng.uniform(0.3, 0.7)),
-                texture_seed=int(rng.integers(0, 2**31 - 1)))
+    sand = Sand(
+        colour_rgb=tuple(float(v) for v in np.clip(base, 0.2, 0.9)),
+        ripple_wavelength_m=float(rng.uniform(0.06, 0.12)),
+        ripple_heading_rad=cfg.current_heading_deg * math.pi / 180.0,
+        ripple_strength=float(rng.uniform(0.3, 0.7)),
+        texture_seed=int(rng.integers(0, 2**31 - 1)),
+    )
     turb = cfg.turbidity
     att = tuple(p + turb * t for p, t in zip(PURE_WATER_PER_M, TURBID_PER_M, strict=True))
     ambient = 0.9 * math.exp(-0.08 * cfg.depth_m)  # daylight fades with depth
     veil = (0.10 + 0.02 * turb, 0.31, 0.27 - 0.02 * min(turb, 3.0))
-    water = Water(attenuation_rgb_per_m=att, veil_rgb=tuple(v * (0.4 + ambient) for v in veil),
-                  ambient=ambient, lamp=1.0, snow_per_frame=int(round(10 * turb)))
-    current = CurrentField(mean_mps=cfg.current_mps, heading_rad=cfg.current_heading_deg * math.pi / 180.0,
-                           phase_rad=float(rng.uniform(0, 2 * math.pi)),
-                           swing_phase_rad=float(rng.uniform(0, 2 * math.pi)))
+    water = Water(
+        attenuation_rgb_per_m=att,
+        veil_rgb=tuple(v * (0.4 + ambient) for v in veil),
+        ambient=ambient,
+        lamp=1.0,
+        snow_per_frame=int(round(10 * turb)),
+    )
+    current = CurrentField(
+        mean_mps=cfg.current_mps,
+        heading_rad=cfg.current_heading_deg * math.pi / 180.0,
+        phase_rad=float(rng.uniform(0, 2 * math.pi)),
+        swing_phase_rad=float(rng.uniform(0, 2 * math.pi)),
+    )
     return sand, water, current

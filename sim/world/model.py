@@ -139,7 +139,9 @@ class World:
 
     def animal(self, animal_id: int) -> Animal:
         if not 0 <= animal_id < len(self.animals):
-            raise KeyError(f"world {self.seed} has no animal {animal_id} (it has {len(self.animals)})")
+            raise KeyError(
+                f"world {self.seed} has no animal {animal_id} (it has {len(self.animals)})"
+            )
         return self.animals[animal_id]
 
     def count(self, species: Species) -> int:

@@ -26,8 +26,10 @@ class DynamicState:
     def __init__(self, world: World, animals: list[AnimalState] | None = None) -> None:
         self.world = world
         if animals is None:
-            animals = [AnimalState(id=a.id, north_m=a.north_m, east_m=a.east_m, yaw_rad=a.yaw_rad)
-                       for a in world.animals]
+            animals = [
+                AnimalState(id=a.id, north_m=a.north_m, east_m=a.east_m, yaw_rad=a.yaw_rad)
+                for a in world.animals
+            ]
         self._animals = animals
 
     # -- messages -----------------------------------------------------------------------
@@ -35,29 +37,40 @@ class DynamicState:
     def from_message(cls, world: World, msg: WorldState) -> DynamicState:
         """Check a received state against the world; animals it leaves out stay as generated."""
         if msg.seed != world.seed:
-            raise WorldStateError(f"world state is for seed {msg.seed}, this world is seed {world.seed}")
+            raise WorldStateError(
+                f"world state is for seed {msg.seed}, this world is seed {world.seed}"
+            )
         state = cls(world)
         seen: set[int] = set()
         for a in msg.animals:
             if a.id >= len(world.animals):
-                raise WorldStateError(f"world state names animal {a.id}; world {world.seed} has {len(world.animals)}")
+                raise WorldStateError(
+                    f"world state names animal {a.id}; world {world.seed} has {len(world.animals)}"
+                )
             if a.id in seen:
                 raise WorldStateError(f"world state lists animal {a.id} twice")
             if not all(math.isfinite(v) for v in (a.north_m, a.east_m, a.yaw_rad)):
                 raise WorldStateError(f"animal {a.id} has a non-finite position")
             seen.add(a.id)
-            state._animals[a.id] = AnimalState(id=a.id, place=a.place, north_m=a.north_m,
-                                               east_m=a.east_m, yaw_rad=a.yaw_rad)
+            state._animals[a.id] = AnimalState(
+                id=a.id, place=a.place, north_m=a.north_m, east_m=a.east_m, yaw_rad=a.yaw_rad
+            )
         held = state.held_all()
         if len(held) > 1:
             raise WorldStateError(f"world state has {len(held)} animals in the gripper ({held})")
         return state
 
     def to_message(self, stamp_ns: int = 0) -> WorldState:
-        return WorldState(stamp_ns=stamp_ns, seed=self.world.seed,
-                          animals=[AnimalState(id=a.id, place=a.place, north_m=a.north_m,
-                                               east_m=a.east_m, yaw_rad=a.yaw_rad)
-                                   for a in self._animals])
+        return WorldState(
+            stamp_ns=stamp_ns,
+            seed=self.world.seed,
+            animals=[
+                AnimalState(
+                    id=a.id, place=a.place, north_m=a.north_m, east_m=a.east_m, yaw_rad=a.yaw_rad
+                )
+                for a in self._animals
+            ],
+        )
 
     # -- queries ------------------------------------------------------------------------
     def animal(self, animal_id: int) -> AnimalState:
@@ -84,11 +97,16 @@ class DynamicState:
     def moved(self, animal_id: int) -> bool:
         """True when the animal no longer lies where it was generated (it lies on the sand)."""
         a, g = self.animal(animal_id), self.world.animals[animal_id]
-        return a.place != "seabed" or math.hypot(a.north_m - g.north_m, a.east_m - g.east_m) > MOVED_TOLERANCE_M
+        return (
+            a.place != "seabed"
+            or math.hypot(a.north_m - g.north_m, a.east_m - g.east_m) > MOVED_TOLERANCE_M
+        )
 
     def seabed_poses(self) -> np.ndarray:
         """(n, 4) rows ``id, north, east, yaw`` of the animals on the seabed."""
-        rows = [(a.id, a.north_m, a.east_m, a.yaw_rad) for a in self._animals if a.place == "seabed"]
+        rows = [
+            (a.id, a.north_m, a.east_m, a.yaw_rad) for a in self._animals if a.place == "seabed"
+        ]
         return np.array(rows, float).reshape(-1, 4)
 
     def nearest_on_seabed(self, north_m: float, east_m: float, max_distance_m: float) -> int | None:
@@ -109,7 +127,9 @@ class DynamicState:
         a = self.animal(animal_id)
         held = self.held()
         if held is not None:
-            raise WorldStateError(f"cannot grasp animal {animal_id}: the gripper holds animal {held}")
+            raise WorldStateError(
+                f"cannot grasp animal {animal_id}: the gripper holds animal {held}"
+            )
         if a.place != "seabed":
             raise WorldStateError(f"cannot grasp animal {animal_id}: it is in the {a.place}")
         a.place = "gripper"

@@ -55,26 +55,63 @@ NS = 1_000_000_000
 CAMERAS = ("top", "side")
 FPS = 30.0
 # (key under seapick/rov1/, rate Hz, message) for "all telemetry"
-TELEMETRY_HZ = {"vehicle/telemetry": 20.0, "vehicle/tf": 20.0, "vehicle/mavlink": 120.0,
-                "manipulator/state": 25.0, "sequencer/state": 2.0, "sim/clock": 100.0,
-                "camera/top/calibration": 1.0, "camera/side/calibration": 1.0}
+TELEMETRY_HZ = {
+    "vehicle/telemetry": 20.0,
+    "vehicle/tf": 20.0,
+    "vehicle/mavlink": 120.0,
+    "manipulator/state": 25.0,
+    "sequencer/state": 2.0,
+    "sim/clock": 100.0,
+    "camera/top/calibration": 1.0,
+    "camera/side/calibration": 1.0,
+}
 HEALTH_SERVICES = ("vehicle", "manipulator", "camera-top", "camera-side", "sequencer", "teleop")
 
 
 def _telemetry_payload(key: str, now_ns: int, n: int) -> tuple[bytes, str]:
     t = Time.from_ns(now_ns)
     if key == "vehicle/telemetry":
-        m = VehicleTelemetry(stamp_ns=now_ns, link="connected", armed=True, mode="ALT_HOLD", depth_m=3.2,
-                             heading_rad=1.0, position_ned_m=(1.0, 2.0, 3.2), battery_voltage_v=15.9)
+        m = VehicleTelemetry(
+            stamp_ns=now_ns,
+            link="connected",
+            armed=True,
+            mode="ALT_HOLD",
+            depth_m=3.2,
+            heading_rad=1.0,
+            position_ned_m=(1.0, 2.0, 3.2),
+            battery_voltage_v=15.9,
+        )
     elif key == "vehicle/tf":
-        m = FrameTransforms(transforms=[FrameTransform(timestamp=t, parent_frame_id="ned", child_frame_id="base_link",
-                                                       translation=Vector3(1, 2, 3), rotation=Quaternion(0, 0, 0, 1))])
+        m = FrameTransforms(
+            transforms=[
+                FrameTransform(
+                    timestamp=t,
+                    parent_frame_id="ned",
+                    child_frame_id="base_link",
+                    translation=Vector3(1, 2, 3),
+                    rotation=Quaternion(0, 0, 0, 1),
+                )
+            ]
+        )
     elif key == "vehicle/mavlink":
-        m = MavlinkPacket(stamp_ns=now_ns, direction="rx", data=bytes(40), msgid=30, name="ATTITUDE", sysid=1, compid=1)
+        m = MavlinkPacket(
+            stamp_ns=now_ns,
+            direction="rx",
+            data=bytes(40),
+            msgid=30,
+            name="ATTITUDE",
+            sysid=1,
+            compid=1,
+        )
     elif key == "manipulator/state":
-        m = ArmState(stamp_ns=now_ns, target_m=[0.0, 0.0, -0.2], tip_estimate_m=[0.0, 0.0, -0.2],
-                     backbone_m=[[0.0, 0.0, -0.02 * i] for i in range(9)], setpoints_pa=[2e4] * 10,
-                     measured_pa=[2e4] * 10)
+        m = ArmState(
+            stamp_ns=now_ns,
+            target_m=[0.0, 0.0, -0.2],
+            tip_estimate_m=[0.0, 0.0, -0.2],
+            backbone_m=[[0.0, 0.0, -0.02 * i] for i in range(9)],
+            setpoints_pa=[2e4] * 10,
+            measured_pa=[2e4] * 10,
+        )
     elif key == "sequencer/state":
         m = SequencerState(stamp_ns=now_ns, state="search", mission="bench.py", elapsed_s=n / 2)
     elif key == "sim/clock":
@@ -96,14 +133,22 @@ def publish(endpoint: str, load: float, seconds: float, frames_dir: str) -> None
     pubs, streams = {}, []
     for cam in CAMERAS:
         key = f"seapick/rov1/camera/{cam}/image"
-        pubs[key] = session.declare_publisher(key, encoding=zenoh.Encoding("application/json;foxglove.CompressedImage"),
-                                              congestion_control=video.congestion_control, priority=video.priority)
+        pubs[key] = session.declare_publisher(
+            key,
+            encoding=zenoh.Encoding("application/json;foxglove.CompressedImage"),
+            congestion_control=video.congestion_control,
+            priority=video.priority,
+        )
         streams.append((key, FPS * load, "image", cam))
     for rel, hz in TELEMETRY_HZ.items():
         key = f"seapick/rov1/{rel}"
         _p, enc = _telemetry_payload(rel, time.time_ns(), 0)
-        pubs[key] = session.declare_publisher(key, encoding=zenoh.Encoding(enc),
-                                              congestion_control=telem.congestion_control, priority=telem.priority)
+        pubs[key] = session.declare_publisher(
+            key,
+            encoding=zenoh.Encoding(enc),
+            congestion_control=telem.congestion_control,
+            priority=telem.priority,
+        )
         streams.append((key, hz * load, "telemetry", rel))
     for svc in HEALTH_SERVICES:
         key = f"seapick/rov1/{svc}/health"
@@ -126,11 +171,18 @@ def publish(endpoint: str, load: float, seconds: float, frames_dir: str) -> None
             n = counts[key]
             now_ns = time.time_ns()
             if kind == "image":
-                payload = b"".join((b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"camera_%s","data":"'
-                                    % (now_ns // NS, now_ns % NS, arg.encode()), frames[n % len(frames)],
-                                    b'","format":"jpeg","sequence":%d}' % n))
+                payload = b"".join(
+                    (
+                        b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"camera_%s","data":"'
+                        % (now_ns // NS, now_ns % NS, arg.encode()),
+                        frames[n % len(frames)],
+                        b'","format":"jpeg","sequence":%d}' % n,
+                    )
+                )
             elif kind == "health":
-                payload = encode(Health(stamp_ns=now_ns, service=arg, state="ok", counters={"n": n}))
+                payload = encode(
+                    Health(stamp_ns=now_ns, service=arg, state="ok", counters={"n": n})
+                )
             else:
                 payload = _telemetry_payload(arg, now_ns, n)[0]
             pubs[key].put(payload)
@@ -165,9 +217,24 @@ def run_level(env, endpoint, bus, logger_pid, load, seconds, frames_dir, status)
     reply = bus.request(dive, DiveRequest(action="start", note=f"bench x{load:g}"), timeout=10)
     status.clear()
     cpu0, t0 = cpu_seconds(logger_pid), time.monotonic()
-    pub = subprocess.run([sys.executable, __file__, "--publish", endpoint, "--load", str(load),
-                          "--seconds", str(seconds), "--frames", frames_dir],
-                         capture_output=True, text=True, env=env, timeout=seconds + 120)
+    pub = subprocess.run(
+        [
+            sys.executable,
+            __file__,
+            "--publish",
+            endpoint,
+            "--load",
+            str(load),
+            "--seconds",
+            str(seconds),
+            "--frames",
+            frames_dir,
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=seconds + 120,
+    )
     time.sleep(1.0)  # the tail of the queue reaches the disk
     cpu = (cpu_seconds(logger_pid) - cpu0) / (time.monotonic() - t0)
     bus.request(dive, DiveRequest(action="stop"), timeout=60)
@@ -184,10 +251,19 @@ def run_level(env, endpoint, bus, logger_pid, load, seconds, frames_dir, status)
     size = sum(p.stat().st_size for p in folder.glob("*.mcap"))
     shutil.rmtree(folder)
     sent = sum(published.values())
-    return {"load": load, "published": sent, "target": int(report["target"]), "recorded": sum(rec.get(k, 0) for k in published),
-            "missing": missing, "dropped": last.get("dropped", 0), "frames_missed": last.get("frames_missed", 0),
-            "cpu_cores": cpu, "queue_fill_max": fill, "mib_s": size / 2**20 / report["elapsed_s"],
-            "reached": sent / max(report["target"], 1)}
+    return {
+        "load": load,
+        "published": sent,
+        "target": int(report["target"]),
+        "recorded": sum(rec.get(k, 0) for k in published),
+        "missing": missing,
+        "dropped": last.get("dropped", 0),
+        "frames_missed": last.get("frames_missed", 0),
+        "cpu_cores": cpu,
+        "queue_fill_max": fill,
+        "mib_s": size / 2**20 / report["elapsed_s"],
+        "reached": sent / max(report["target"], 1),
+    }
 
 
 def bench_logging(args) -> list[dict]:
@@ -204,26 +280,40 @@ def bench_logging(args) -> list[dict]:
     env = dict(os.environ, SEAPICK_ZENOH_CONNECT=endpoint, PYTHONPATH=str(REPO))
     from tests.foundation.stack import spawn_component, stop
 
-    logger = spawn_component("services.logger", "logger", endpoint, env,
-                             {"directory": str(tmp / "logs"), "trigger": "command", "pre_roll_s": 0.0})
+    logger = spawn_component(
+        "services.logger",
+        "logger",
+        endpoint,
+        env,
+        {"directory": str(tmp / "logs"), "trigger": "command", "pre_roll_s": 0.0},
+    )
     bus = Bus.open("rov1", "bench", ZenohSettings(connect=(endpoint,)))
     status: list[Health] = []
     bus.subscribe(topic("{service}/health"), status.append)
     results = []
-    print(f"frames: 1280x720 JPEG, {frame_kb:.0f} kB each ({frame_kb * 4 / 3:.0f} kB as base64 JSON); "
-          f"load x1 = 2 cameras at {FPS:g} fps + {sum(TELEMETRY_HZ.values()) + len(HEALTH_SERVICES):.0f} "
-          f"telemetry msg/s; {args.seconds:g} s per level; {os.cpu_count()} cores")
-    print(f"{'load':>5} {'published':>10} {'reached':>8} {'recorded':>9} {'dropped':>8} {'cpu':>6} "
-          f"{'queue':>6} {'MiB/s':>7}")
+    print(
+        f"frames: 1280x720 JPEG, {frame_kb:.0f} kB each ({frame_kb * 4 / 3:.0f} kB as base64 JSON); "
+        f"load x1 = 2 cameras at {FPS:g} fps + {sum(TELEMETRY_HZ.values()) + len(HEALTH_SERVICES):.0f} "
+        f"telemetry msg/s; {args.seconds:g} s per level; {os.cpu_count()} cores"
+    )
+    print(
+        f"{'load':>5} {'published':>10} {'reached':>8} {'recorded':>9} {'dropped':>8} {'cpu':>6} "
+        f"{'queue':>6} {'MiB/s':>7}"
+    )
     try:
         time.sleep(2.0)
         for load in [x for x in (1, 2, 5, 10, 15, 20, 30, 40) if x <= args.max_load]:
-            r = run_level(env, endpoint, bus, logger.pid, load, args.seconds, str(frames_dir), status)
+            r = run_level(
+                env, endpoint, bus, logger.pid, load, args.seconds, str(frames_dir), status
+            )
             lost = r["missing"] + r["dropped"] + r["frames_missed"]
             r["lost"] = lost
             results.append(r)
-            print(f"{load:>4}x {r['published']:>10} {r['reached']:>7.0%} {r['recorded']:>9} {lost:>8} "
-                  f"{r['cpu_cores']:>6.2f} {r['queue_fill_max']:>6.1%} {r['mib_s']:>7.1f}", flush=True)
+            print(
+                f"{load:>4}x {r['published']:>10} {r['reached']:>7.0%} {r['recorded']:>9} {lost:>8} "
+                f"{r['cpu_cores']:>6.2f} {r['queue_fill_max']:>6.1%} {r['mib_s']:>7.1f}",
+                flush=True,
+            )
             if lost or r["reached"] < 0.95:
                 break
     except Exception as exc:  # report what was measured so far
@@ -252,12 +342,31 @@ def bench_replay(seconds: float) -> dict:
     blob = os.urandom(50_000)
     for i in range(int(seconds * 100)):
         t = t0 + i * 10_000_000
-        w.write(Sample("seapick/rov1/vehicle/telemetry", encoding_of(VehicleTelemetry),
-                       encode(VehicleTelemetry(stamp_ns=t, depth_m=float(i))), t))
+        w.write(
+            Sample(
+                "seapick/rov1/vehicle/telemetry",
+                encoding_of(VehicleTelemetry),
+                encode(VehicleTelemetry(stamp_ns=t, depth_m=float(i))),
+                t,
+            )
+        )
         if i % 10 == 0:
-            w.write(Sample("seapick/rov1/camera/top/image", encoding_of(CompressedImage),
-                           encode(CompressedImage(timestamp=Time.from_ns(t), frame_id="c", data=blob,
-                                                  format="jpeg", sequence=i)), t + 3_000_000))
+            w.write(
+                Sample(
+                    "seapick/rov1/camera/top/image",
+                    encoding_of(CompressedImage),
+                    encode(
+                        CompressedImage(
+                            timestamp=Time.from_ns(t),
+                            frame_id="c",
+                            data=blob,
+                            format="jpeg",
+                            sequence=i,
+                        )
+                    ),
+                    t + 3_000_000,
+                )
+            )
     w.close()
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = zenoh.open(ZenohSettings(mode="router", listen=(endpoint,)).to_config())
@@ -273,9 +382,26 @@ def bench_replay(seconds: float) -> dict:
     sub = sub_session.declare_subscriber("seapick/rov1/vehicle/telemetry", on_sample)
     env = dict(os.environ, PYTHONPATH=str(REPO))
     stats = tmp / "stats.json"
-    out = subprocess.run([sys.executable, "-m", "shared.cli", "replay", str(path), "--connect", endpoint,
-                          "--no-keys", "--no-progress", "--stats", str(stats)], env=env, cwd=REPO,
-                         capture_output=True, text=True, timeout=seconds * 2 + 60)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "shared.cli",
+            "replay",
+            str(path),
+            "--connect",
+            endpoint,
+            "--no-keys",
+            "--no-progress",
+            "--stats",
+            str(stats),
+        ],
+        env=env,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=seconds * 2 + 60,
+    )
     time.sleep(0.3)
     sub.undeclare()
     sub_session.close()
@@ -289,16 +415,23 @@ def bench_replay(seconds: float) -> dict:
     n = max(1, len(err) // 10)
     late = json.loads(stats.read_text())["lateness_ms"]
     shutil.rmtree(tmp, ignore_errors=True)
-    return {"seconds": seconds, "messages": len(got), "drift_ms": float(np.median(err[-n:])),
-            "abs_err_median_ms": float(np.median(np.abs(err))), "abs_err_p99_ms": float(np.percentile(np.abs(err), 99)),
-            "lateness": late}
+    return {
+        "seconds": seconds,
+        "messages": len(got),
+        "drift_ms": float(np.median(err[-n:])),
+        "abs_err_median_ms": float(np.median(np.abs(err))),
+        "abs_err_p99_ms": float(np.percentile(np.abs(err), 99)),
+        "lateness": late,
+    }
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=8.0, help="seconds per load level")
     ap.add_argument("--max-load", type=float, default=20.0, help="highest multiple to try")
-    ap.add_argument("--replay-s", type=float, default=30.0, help="length of the replay drift test (0: skip)")
+    ap.add_argument(
+        "--replay-s", type=float, default=30.0, help="length of the replay drift test (0: skip)"
+    )
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--publish", help=argparse.SUPPRESS)
     ap.add_argument("--load", type=float, help=argparse.SUPPRESS)
@@ -309,18 +442,26 @@ def main() -> int:
         return 0
     results = bench_logging(args)
     base = results[0] if results else None
-    sustained = max((r["load"] for r in results if not r["lost"] and r["reached"] >= 0.95), default=0)
+    sustained = max(
+        (r["load"] for r in results if not r["lost"] and r["reached"] >= 0.95), default=0
+    )
     if base:
-        print(f"\nx1: dropped {base['lost']} (target 0), logger CPU {base['cpu_cores']:.2f} cores "
-              f"(target <= 1), {base['mib_s']:.1f} MiB/s to disk")
-        print(f"highest load sustained with no drop: x{sustained:g} (target >= 10x); "
-              f"ratio to target {sustained / 10:.2f}")
+        print(
+            f"\nx1: dropped {base['lost']} (target 0), logger CPU {base['cpu_cores']:.2f} cores "
+            f"(target <= 1), {base['mib_s']:.1f} MiB/s to disk"
+        )
+        print(
+            f"highest load sustained with no drop: x{sustained:g} (target >= 10x); "
+            f"ratio to target {sustained / 10:.2f}"
+        )
     if args.replay_s > 0:
         r = bench_replay(args.replay_s)
-        print(f"\nreplay of {r['seconds']:g} s at rate 1 ({r['messages']} telemetry messages at a subscriber): "
-              f"drift {r['drift_ms']:+.3f} ms (target |drift| <= 1 ms), |error| median "
-              f"{r['abs_err_median_ms']:.3f} ms, p99 {r['abs_err_p99_ms']:.3f} ms; replayer lateness "
-              f"median {r['lateness']['median']:.3f} ms, p99 {r['lateness']['p99']:.3f} ms")
+        print(
+            f"\nreplay of {r['seconds']:g} s at rate 1 ({r['messages']} telemetry messages at a subscriber): "
+            f"drift {r['drift_ms']:+.3f} ms (target |drift| <= 1 ms), |error| median "
+            f"{r['abs_err_median_ms']:.3f} ms, p99 {r['abs_err_p99_ms']:.3f} ms; replayer lateness "
+            f"median {r['lateness']['median']:.3f} ms, p99 {r['lateness']['p99']:.3f} ms"
+        )
     return 0
 
 

@@ -54,7 +54,9 @@ def physics_rtf(sim_seconds: float = 300.0, rate_hz: float = 50.0) -> float:
 
 
 def _diving_sim(rate_hz: float) -> VehicleSim:
-    sim = VehicleSim(0.0, SimSettings(physics_rate_hz=rate_hz), uniform_environment((0.2, 0.1, 0.0), 10.0))
+    sim = VehicleSim(
+        0.0, SimSettings(physics_rate_hz=rate_hz), uniform_environment((0.2, 0.1, 0.0), 10.0)
+    )
     sim.params.set("FS_GCS_ENABLE", 0)
     sim.params.set("RC_OVERRIDE_TIME", 0)  # the stick input below never times out
     sim.step_to(1.5)
@@ -78,7 +80,9 @@ def simulator_rtf(sim_seconds: float = 300.0, rate_hz: float = 50.0) -> float:
     return _best_of(3, once)
 
 
-def simulator_with_telemetry_rtf(sim_seconds: float = 120.0, rate_hz: float = 50.0, tick_s: float = 0.02) -> float:
+def simulator_with_telemetry_rtf(
+    sim_seconds: float = 120.0, rate_hz: float = 50.0, tick_s: float = 0.02
+) -> float:
     """As simulator_rtf, plus one MAVLink channel at the default stream rates, packed every
     ``tick_s`` of sim time (as SimVehicle does): the cost of speaking MAVLink."""
 

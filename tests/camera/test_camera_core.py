@@ -25,7 +25,9 @@ def jpeg_of(w: int, h: int, progressive: bool = False) -> bytes:
     return cv2.imencode(".jpg", img, params)[1].tobytes()
 
 
-@pytest.mark.parametrize("w, h, progressive", [(640, 480, False), (33, 17, True), (1280, 720, False)])
+@pytest.mark.parametrize(
+    "w, h, progressive", [(640, 480, False), (33, 17, True), (1280, 720, False)]
+)
 def test_jpeg_size_reads_the_frame_header(w, h, progressive):
     assert jpeg.jpeg_size(jpeg_of(w, h, progressive)) == (w, h)
 
@@ -51,22 +53,39 @@ def test_truncated_and_foreign_bytes_are_refused():
         jpeg.decode(b"not an image")
 
 
-@pytest.mark.parametrize("asked, src, out", [
-    ((0, 0), (640, 480), (640, 480)), ((320, 0), (640, 480), (320, 240)),
-    ((0, 120), (640, 480), (160, 120)), ((100, 100), (640, 480), (100, 100)),
-])
+@pytest.mark.parametrize(
+    "asked, src, out",
+    [
+        ((0, 0), (640, 480), (640, 480)),
+        ((320, 0), (640, 480), (320, 240)),
+        ((0, 120), (640, 480), (160, 120)),
+        ((100, 100), (640, 480), (100, 100)),
+    ],
+)
 def test_output_size(asked, src, out):
     assert jpeg.target_size(*asked, *src) == out
     assert jpeg.fit(np.zeros((src[1], src[0], 3), np.uint8), *asked).shape[:2] == (out[1], out[0])
 
 
-@pytest.mark.parametrize("text, kind, target", [
-    ("sim", "sim", ""), ("0", "device", "0"), ("/dev/video2", "device", "/dev/video2"),
-    ("device:1", "device", "1"), ("rtsp://192.168.2.2:8554/video_stream__dev_video2", "stream",
-                                  "rtsp://192.168.2.2:8554/video_stream__dev_video2"),
-    ("udp://0.0.0.0:5600", "stream", "udp://0.0.0.0:5600"), ("gst:videotestsrc ! appsink", "stream", "gst:videotestsrc ! appsink"),
-    ("dive.mp4", "file", "dive.mp4"), ("file:later.bin", "file", "later.bin"), ("folder:frames", "folder", "frames"),
-])
+@pytest.mark.parametrize(
+    "text, kind, target",
+    [
+        ("sim", "sim", ""),
+        ("0", "device", "0"),
+        ("/dev/video2", "device", "/dev/video2"),
+        ("device:1", "device", "1"),
+        (
+            "rtsp://192.168.2.2:8554/video_stream__dev_video2",
+            "stream",
+            "rtsp://192.168.2.2:8554/video_stream__dev_video2",
+        ),
+        ("udp://0.0.0.0:5600", "stream", "udp://0.0.0.0:5600"),
+        ("gst:videotestsrc ! appsink", "stream", "gst:videotestsrc ! appsink"),
+        ("dive.mp4", "file", "dive.mp4"),
+        ("file:later.bin", "file", "later.bin"),
+        ("folder:frames", "folder", "frames"),
+    ],
+)
 def test_sources_are_recognised(text, kind, target):
     spec = parse_source(text)
     assert (spec.kind, spec.target) == (kind, target)
@@ -76,10 +95,16 @@ def test_an_existing_folder_is_an_image_folder(tmp_path):
     assert parse_source(str(tmp_path)).kind == "folder"
 
 
-@pytest.mark.parametrize("text, words", [
-    ("", "empty"), ("ftp://host/x", "unknown URL scheme"), ("device:camera", r"index \(0\) or a node"),
-    ("no/such/thing", "no such file or folder"), ("file:", "nothing after"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("", "empty"),
+        ("ftp://host/x", "unknown URL scheme"),
+        ("device:camera", r"index \(0\) or a node"),
+        ("no/such/thing", "no such file or folder"),
+        ("file:", "nothing after"),
+    ],
+)
 def test_sources_that_name_nothing_are_refused(text, words):
     with pytest.raises(SourceError, match=words):
         parse_source(text)
@@ -116,7 +141,7 @@ def test_latest_slot_keeps_only_the_newest():
 def test_calibration_scales_with_the_output_size():
     full = pinhole_calibration(640, 480, math.radians(80), "camera_top")
     half = calib.scaled(full, 320, 240)
-    assert half.K == pytest.approx(pinhole_calibration(320, 240, math.radians(80), "camera_top").K)
+    assert pytest.approx(pinhole_calibration(320, 240, math.radians(80), "camera_top").K) == half.K
     assert half.P[0] == pytest.approx(full.P[0] / 2) and (half.width, half.height) == (320, 240)
 
 
@@ -134,12 +159,17 @@ def test_calibration_file_from_opencv(tmp_path):
     assert out.K[0] == pytest.approx(450.0) and out.frame_id == "camera_top"
 
 
-@pytest.mark.parametrize("content, words", [
-    (None, "no such file"),
-    ("%YAML:1.0\nimage_width: 10\n", "camera_matrix must be a 3x3"),
-    ("%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [1,0,0,0,1,0,0,0,1]\n",
-     "image_width and image_height"),
-])
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        (None, "no such file"),
+        ("%YAML:1.0\nimage_width: 10\n", "camera_matrix must be a 3x3"),
+        (
+            "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [1,0,0,0,1,0,0,0,1]\n",
+            "image_width and image_height",
+        ),
+    ],
+)
 def test_bad_calibration_files_are_refused_clearly(tmp_path, content, words):
     path = tmp_path / "bad.yaml"
     if content is not None:

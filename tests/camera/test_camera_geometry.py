@@ -15,7 +15,7 @@ from sim.camera.geometry import CameraRig, VehiclePose, View, pose_framing
 def test_pinhole_calibration_is_centred_and_has_the_asked_field_of_view():
     cal = pinhole_calibration(640, 480, math.radians(80), "camera_top")
     f = cal.K[0]
-    assert cal.K == [f, 0.0, 319.5, 0.0, f, 239.5, 0.0, 0.0, 1.0]
+    assert [f, 0.0, 319.5, 0.0, f, 239.5, 0.0, 0.0, 1.0] == cal.K
     assert 2 * math.degrees(math.atan(320 / f)) == pytest.approx(80.0)
     assert cal.P[:3] == [f, 0.0, 319.5] and cal.D == [0.0] * 5 and cal.frame_id == "camera_top"
 
@@ -41,7 +41,9 @@ def test_the_side_camera_looks_forward_and_thirty_degrees_down():
 
 def test_a_seabed_point_projects_the_same_through_the_homography_and_directly():
     rig = CameraRig.of("side", 640, 480, math.radians(95))
-    pose = VehiclePose(north_m=1.0, east_m=-2.0, depth_m=9.3, roll_rad=0.05, pitch_rad=-0.04, yaw_rad=2.0)
+    pose = VehiclePose(
+        north_m=1.0, east_m=-2.0, depth_m=9.3, roll_rad=0.05, pitch_rad=-0.04, yaw_rad=2.0
+    )
     v = View(rig, pose)
     rng = np.random.default_rng(0)
     for _ in range(20):

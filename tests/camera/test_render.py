@@ -27,9 +27,19 @@ SIDE = CameraRig.of("side", W, H, math.radians(95))
 def lone(species: str, seed: int = 5, **extra):
     """A world with one animal of this species near the start, no stones."""
     counts = {"sea_cucumbers": 0, "urchins": 0, "scallops": 0}
-    counts[{"sea_cucumber": "sea_cucumbers", "urchin": "urchins", "scallop": "scallops"}[species]] = 1
-    return generate({"world_seed": seed, "stones_per_m2": 0.0, "near_start": 1, "max_burial": 0.0,
-                     **counts, **extra})
+    counts[
+        {"sea_cucumber": "sea_cucumbers", "urchin": "urchins", "scallop": "scallops"}[species]
+    ] = 1
+    return generate(
+        {
+            "world_seed": seed,
+            "stones_per_m2": 0.0,
+            "near_start": 1,
+            "max_burial": 0.0,
+            **counts,
+            **extra,
+        }
+    )
 
 
 def away(world) -> DynamicState:
@@ -85,10 +95,16 @@ def test_the_published_calibration_places_the_animal(busy):
     """Perception's way: K of the calibration, the mount of shared/frames.py, the true pose."""
     world, _top, _ = busy
     a = world.animals[2]
-    pose = VehiclePose(north_m=a.north_m - 0.25, east_m=a.east_m + 0.1, depth_m=world.depth_m - 0.45, yaw_rad=0.3)
+    pose = VehiclePose(
+        north_m=a.north_m - 0.25, east_m=a.east_m + 0.1, depth_m=world.depth_m - 0.45, yaw_rad=0.3
+    )
     k = np.array(TOP.calibration.K).reshape(3, 3)
-    cam_ned = body_to_ned(np.array(DEFAULT_MOUNTS.camera_top_m), (pose.north_m, pose.east_m, pose.depth_m), 0, 0, 0.3)
-    r_ned_cam = body_to_ned(optical_to_body(DEFAULT_MOUNTS.camera_top_pitch_rad).T, (0, 0, 0), 0, 0, 0.3).T
+    cam_ned = body_to_ned(
+        np.array(DEFAULT_MOUNTS.camera_top_m), (pose.north_m, pose.east_m, pose.depth_m), 0, 0, 0.3
+    )
+    r_ned_cam = body_to_ned(
+        optical_to_body(DEFAULT_MOUNTS.camera_top_pitch_rad).T, (0, 0, 0), 0, 0, 0.3
+    ).T
     centre = np.array([a.north_m, a.east_m, world.depth_m - a.height_m / 2])
     x = k @ (r_ned_cam.T @ (centre - cam_ned))
     truth = {v.id: v for v in visible_animals(world, TOP, pose)}
@@ -105,11 +121,22 @@ def test_species_look_apart():
         img = r.render(pose, DynamicState(world)).astype(float)
         mask = body_mask(r, pose, world)
         inner = cv2.erode(mask.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
-        sand = img[~cv2.dilate(mask.astype(np.uint8), np.ones((31, 31), np.uint8)).astype(bool)].mean(axis=0)
+        sand = img[
+            ~cv2.dilate(mask.astype(np.uint8), np.ones((31, 31), np.uint8)).astype(bool)
+        ].mean(axis=0)
         body = img[inner].mean(axis=0)
         (w, h) = cv2.minAreaRect(np.column_stack(np.nonzero(inner))[:, ::-1].astype(np.float32))[1]
-        texture = float(cv2.Laplacian(cv2.cvtColor(img.astype(np.uint8), cv2.COLOR_BGR2GRAY), cv2.CV_64F)[inner].std())
-        looks[species] = {"body": body, "sand": sand, "aspect": max(w, h) / min(w, h), "texture": texture}
+        texture = float(
+            cv2.Laplacian(cv2.cvtColor(img.astype(np.uint8), cv2.COLOR_BGR2GRAY), cv2.CV_64F)[
+                inner
+            ].std()
+        )
+        looks[species] = {
+            "body": body,
+            "sand": sand,
+            "aspect": max(w, h) / min(w, h),
+            "texture": texture,
+        }
     cu, ur, sc = looks["sea_cucumber"], looks["urchin"], looks["scallop"]
     assert cu["body"].mean() < 0.55 * cu["sand"].mean()  # dark
     assert cu["aspect"] > 2.0  # elongated
@@ -123,8 +150,15 @@ def test_species_look_apart():
 
 
 def test_lamps_light_the_middle_and_turbidity_hides_the_far(busy):
-    world = generate({"world_seed": 2, "sea_cucumbers": 0, "urchins": 0, "scallops": 0, "stones_per_m2": 0})
-    img = clean(world, TOP).render(VehiclePose(depth_m=world.depth_m - 0.5)).astype(float).mean(axis=2)
+    world = generate(
+        {"world_seed": 2, "sea_cucumbers": 0, "urchins": 0, "scallops": 0, "stones_per_m2": 0}
+    )
+    img = (
+        clean(world, TOP)
+        .render(VehiclePose(depth_m=world.depth_m - 0.5))
+        .astype(float)
+        .mean(axis=2)
+    )
     centre, corner = img[200:280, 280:360].mean(), img[:60, :80].mean()
     assert centre > 1.4 * corner
 
@@ -135,7 +169,7 @@ def test_lamps_light_the_middle_and_turbidity_hides_the_far(busy):
         pose = pose_framing(SIDE, a.north_m, a.east_m, w.depth_m, 1.2, 0.0)
         x0, y0, x1, y1 = visible_animals(w, SIDE, pose)[0].bbox_px
         img = clean(w, SIDE).render(pose, DynamicState(w)).astype(float).mean(axis=2)
-        ring = img[y0 - 8:y1 + 8, x0 - 8:x1 + 8].copy()
+        ring = img[y0 - 8 : y1 + 8, x0 - 8 : x1 + 8].copy()
         ring[8:-8, 8:-8] = np.nan
         return abs(float(img[y0:y1, x0:x1].mean() - np.nanmean(ring)))
 
@@ -159,10 +193,14 @@ def test_the_arm_hangs_where_the_kinematics_put_it():
     with_arm = r.render(pose, None, arm).astype(int)
     without = r.render(pose, None, None).astype(int)
     changed = np.abs(with_arm - without).sum(axis=2) > 30
-    grip_end = TOP.project(TOP.body_to_camera(arm_to_body(backbone(lengths, points_per_segment=8)[-1])))
+    grip_end = TOP.project(
+        TOP.body_to_camera(arm_to_body(backbone(lengths, points_per_segment=8)[-1]))
+    )
     u, v = (int(round(c)) for c in grip_end)
-    assert changed[v - 3:v + 4, u - 3:u + 4].any()
-    assert changed[H // 2:].sum() > 20 * changed[: H // 4].sum()  # it hangs below the mount, bottom half
+    assert changed[v - 3 : v + 4, u - 3 : u + 4].any()
+    assert (
+        changed[H // 2 :].sum() > 20 * changed[: H // 4].sum()
+    )  # it hangs below the mount, bottom half
 
 
 def test_a_held_animal_shows_at_the_gripper_and_collected_ones_in_the_basket():
@@ -173,14 +211,19 @@ def test_a_held_animal_shows_at_the_gripper_and_collected_ones_in_the_basket():
     held = DynamicState(world)
     held.grasp(0)
     empty = away(world)
-    diff = np.abs(r.render(pose, held, arm).astype(int) - r.render(pose, empty, arm)).sum(axis=2) > 30
+    diff = (
+        np.abs(r.render(pose, held, arm).astype(int) - r.render(pose, empty, arm)).sum(axis=2) > 30
+    )
     ys, xs = np.nonzero(diff)
     grip = TOP.project(TOP.body_to_camera(arm.backbone_body_m[-2]))
     assert len(xs) > 200 and abs(xs.mean() - grip[0]) < 40 and abs(ys.mean() - grip[1]) < 60
     basket = DynamicState(world)
     basket.grasp(0)
     basket.drop_in_basket()
-    diff = np.abs(r.render(pose, basket, None).astype(int) - r.render(pose, empty, None)).sum(axis=2) > 30
+    diff = (
+        np.abs(r.render(pose, basket, None).astype(int) - r.render(pose, empty, None)).sum(axis=2)
+        > 30
+    )
     x0, y0, x1, y1 = r.basket.roi
     assert diff.sum() > 100 and diff[y0:y1, x0:x1].sum() == diff.sum()
 

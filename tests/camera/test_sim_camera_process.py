@@ -36,18 +36,29 @@ STATE = topic("sim/world/state")
 
 
 def truth_of(pose) -> SimVehicleTruth:
-    return SimVehicleTruth(position_ned_m=(pose.north_m, pose.east_m, pose.depth_m),
-                           velocity_ned_m_s=(0.0, 0.0, 0.0), yaw_rad=pose.yaw_rad,
-                           depth_m=pose.depth_m, seabed_depth_m=pose.seabed_depth_m,
-                           altitude_m=pose.seabed_depth_m - pose.depth_m)
+    return SimVehicleTruth(
+        position_ned_m=(pose.north_m, pose.east_m, pose.depth_m),
+        velocity_ned_m_s=(0.0, 0.0, 0.0),
+        yaw_rad=pose.yaw_rad,
+        depth_m=pose.depth_m,
+        seabed_depth_m=pose.seabed_depth_m,
+        altitude_m=pose.seabed_depth_m - pose.depth_m,
+    )
 
 
 @pytest.fixture
 def sim_camera(router, child_env, bus_factory):
     obs = bus_factory("observer")
     clock = spawn_component("sim.clock", "sim.clock", router, child_env, {"rate_hz": 100}, speed=10)
-    cam = spawn_component("sim.camera", "sim.camera_top", router, child_env,
-                          {"name": "top", "world_seed": SEED, "fps": 5.0}, sim_time=True, speed=10)
+    cam = spawn_component(
+        "sim.camera",
+        "sim.camera_top",
+        router,
+        child_env,
+        {"name": "top", "world_seed": SEED, "fps": 5.0},
+        sim_time=True,
+        speed=10,
+    )
     stopping = threading.Event()
     pose = {"truth": None}
 
@@ -128,10 +139,15 @@ def test_world_state_and_bad_input(sim_camera):
     # garbage, a state of another world, a truth that is not finite: counted, never fatal
     obs.session.put(obs.key(TRUTH), b'{"position_ned_m": "x"}')
     obs.publish(STATE, WorldState(seed=SEED + 1))
-    wait_for(lambda: "sim.camera_top" in health
-             and health["sim.camera_top"].counters.get("bus.dropped", 0) >= 1
-             and health["sim.camera_top"].counters.get("bad_world state", 0) >= 1, 20,
-             what="bad input counted in health")
+    wait_for(
+        lambda: (
+            "sim.camera_top" in health
+            and health["sim.camera_top"].counters.get("bus.dropped", 0) >= 1
+            and health["sim.camera_top"].counters.get("bad_world state", 0) >= 1
+        ),
+        20,
+        what="bad input counted in health",
+    )
     n = len(frames)
     wait_for(lambda: len(frames) > n + 3, 20, what="frames after bad input")
     assert cam.poll() is None

@@ -41,15 +41,19 @@ class StatusWatch:
             self.seen.append(msg)
 
     def wait(self, predicate, timeout: float = 15.0, what: str = "logger status") -> LoggerStatus:
-        return wait_for(lambda: self.latest if self.latest and predicate(self.latest) else None,
-                        timeout, what=what)
+        return wait_for(
+            lambda: self.latest if self.latest and predicate(self.latest) else None,
+            timeout,
+            what=what,
+        )
 
 
 class LoggerProc:
     def __init__(self, router: str, env: dict, directory: Path, **config) -> None:
         self.directory = directory
-        self.proc = spawn_component("services.logger", "logger", router, env,
-                                    {"directory": str(directory), **config})
+        self.proc = spawn_component(
+            "services.logger", "logger", router, env, {"directory": str(directory), **config}
+        )
         self.output = ""
 
     def stop(self) -> str:
@@ -76,9 +80,12 @@ def logger_factory(router, child_env, tmp_path):
             lp.stop()
 
 
-def seapick(*args: str, env: dict | None = None, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run([*SEAPICK, *args], capture_output=True, text=True, env=env, cwd=REPO,
-                          timeout=timeout)
+def seapick(
+    *args: str, env: dict | None = None, timeout: float = 120.0
+) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*SEAPICK, *args], capture_output=True, text=True, env=env, cwd=REPO, timeout=timeout
+    )
 
 
 def log_info(*paths: Path | str, validate: bool = False) -> dict:
@@ -115,13 +122,16 @@ def logged_dive(tmp_path_factory):
     healths: list[Health] = []
     bus.subscribe(HEALTH, healths.append, service="logger")
     watch = StatusWatch(bus)
-    logger = LoggerProc(endpoint, env, tmp / "logs", launch_file=str(launch), attach=[str(notes)],
-                        pre_roll_s=0.0)
+    logger = LoggerProc(
+        endpoint, env, tmp / "logs", launch_file=str(launch), attach=[str(notes)], pre_roll_s=0.0
+    )
     pinger = None
     try:
         watch.wait(lambda s: s.recording, what="the logger recording")
         time.sleep(0.3)
-        pinger = spawn_component("tests.components.pinger", "pinger", endpoint, env, {"timer_hz": 50.0})
+        pinger = spawn_component(
+            "tests.components.pinger", "pinger", endpoint, env, {"timer_hz": 50.0}
+        )
         publisher = DivePublisher(bus)
         counts = publisher.run(DIVE_S)
         time.sleep(0.8)  # the last samples reach the logger
@@ -138,6 +148,15 @@ def logged_dive(tmp_path_factory):
         router.close()
     folders = dive_folders(tmp / "logs")
     assert len(folders) == 1, folders
-    return {"folder": folders[0], "counts": counts, "events": publisher.events, "status": status_before_stop, "watch": watch,
-            "healths": healths, "launch": launch, "notes": notes, "pinger_out": pinger_out,
-            "logger_out": logger_out}
+    return {
+        "folder": folders[0],
+        "counts": counts,
+        "events": publisher.events,
+        "status": status_before_stop,
+        "watch": watch,
+        "healths": healths,
+        "launch": launch,
+        "notes": notes,
+        "pinger_out": pinger_out,
+        "logger_out": logger_out,
+    }

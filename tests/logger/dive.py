@@ -69,8 +69,13 @@ def jpeg(width: int, height: int, n: int, quality: int = 80) -> bytes:
     img[..., 1] = (y * 255 // max(height - 1, 1)).astype(np.uint8)
     img[..., 2] = 90
     img = cv2.add(img, rng.integers(0, 40, img.shape, dtype=np.uint8))
-    cv2.circle(img, (int(width * (0.2 + 0.6 * ((n % 30) / 30))), height // 2), height // 8,
-               (20, 200, 240), -1)
+    cv2.circle(
+        img,
+        (int(width * (0.2 + 0.6 * ((n % 30) / 30))), height // 2),
+        height // 8,
+        (20, 200, 240),
+        -1,
+    )
     ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, quality])
     assert ok
     return buf.tobytes()
@@ -86,11 +91,13 @@ class MavFrames:
         if n % 4 == 0:
             msg = mavlink2.MAVLink_heartbeat_message(12, 3, 81, 19, 4, 3)
         elif n % 4 == 1:
-            msg = mavlink2.MAVLink_attitude_message(int(t_s * 1000) & 0xFFFFFFFF, 0.01, -0.02,
-                                                     math.sin(t_s), 0.0, 0.0, 0.1)
+            msg = mavlink2.MAVLink_attitude_message(
+                int(t_s * 1000) & 0xFFFFFFFF, 0.01, -0.02, math.sin(t_s), 0.0, 0.0, 0.1
+            )
         elif n % 4 == 2:
-            msg = mavlink2.MAVLink_scaled_pressure2_message(int(t_s * 1000) & 0xFFFFFFFF,
-                                                             1013.0 + 10 * t_s, 0.0, 1500, 0)
+            msg = mavlink2.MAVLink_scaled_pressure2_message(
+                int(t_s * 1000) & 0xFFFFFFFF, 1013.0 + 10 * t_s, 0.0, 1500, 0
+            )
         else:
             msg = mavlink2.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0)
         data = msg.pack(self.mav)
@@ -118,8 +125,10 @@ class DivePublisher:
         self.rates = rates or Rates()
         self.counts: Counter[str] = Counter()
         self.mav = MavFrames()
-        self.frames = {c: [jpeg(self.rates.width, self.rates.height, i) for i in range(8)]
-                       for c in self.rates.cameras}
+        self.frames = {
+            c: [jpeg(self.rates.width, self.rates.height, i) for i in range(8)]
+            for c in self.rates.cameras
+        }
         self._seq: Counter[str] = Counter()
         self._next: dict[str, float] = {}
         self.events: list[str] = []
@@ -139,72 +148,183 @@ class DivePublisher:
         r = self.rates
         depth = 2.0 + 3.0 * math.sin(t_s / 4.0) ** 2
         if self._due("telemetry", r.telemetry_hz, t_s):
-            self._pub(TELEMETRY, VehicleTelemetry(
-                stamp_ns=stamp_ns, link="connected", armed=True, mode="ALT_HOLD", depth_m=depth,
-                depth_target_m=3.0, heading_rad=(0.3 * t_s) % (2 * math.pi), yaw_rad=0.1,
-                position_ned_m=(0.5 * t_s, 0.2 * t_s, depth), altitude_m=1.5, altitude_valid=True,
-                local_position_valid=True, battery_voltage_v=15.8))
-            self._pub(VEHICLE_TF, FrameTransforms(transforms=[FrameTransform(
-                timestamp=Time.from_ns(stamp_ns), parent_frame_id="ned", child_frame_id="base_link",
-                translation=Vector3(0.5 * t_s, 0.2 * t_s, depth), rotation=Quaternion(0.0, 0.0, 0.0, 1.0))]))
+            self._pub(
+                TELEMETRY,
+                VehicleTelemetry(
+                    stamp_ns=stamp_ns,
+                    link="connected",
+                    armed=True,
+                    mode="ALT_HOLD",
+                    depth_m=depth,
+                    depth_target_m=3.0,
+                    heading_rad=(0.3 * t_s) % (2 * math.pi),
+                    yaw_rad=0.1,
+                    position_ned_m=(0.5 * t_s, 0.2 * t_s, depth),
+                    altitude_m=1.5,
+                    altitude_valid=True,
+                    local_position_valid=True,
+                    battery_voltage_v=15.8,
+                ),
+            )
+            self._pub(
+                VEHICLE_TF,
+                FrameTransforms(
+                    transforms=[
+                        FrameTransform(
+                            timestamp=Time.from_ns(stamp_ns),
+                            parent_frame_id="ned",
+                            child_frame_id="base_link",
+                            translation=Vector3(0.5 * t_s, 0.2 * t_s, depth),
+                            rotation=Quaternion(0.0, 0.0, 0.0, 1.0),
+                        )
+                    ]
+                ),
+            )
         if self._due("mavlink", r.mavlink_hz, t_s):
             n = self._seq["mavlink"]
             self._seq["mavlink"] += 1
             data, name, msgid = self.mav.frame(n, t_s)
-            self._pub(MAVLINK, MavlinkPacket(stamp_ns=stamp_ns, direction="rx" if n % 4 != 3 else "tx",
-                                             data=data, msgid=msgid, name=name, sysid=1, compid=1))
+            self._pub(
+                MAVLINK,
+                MavlinkPacket(
+                    stamp_ns=stamp_ns,
+                    direction="rx" if n % 4 != 3 else "tx",
+                    data=data,
+                    msgid=msgid,
+                    name=name,
+                    sysid=1,
+                    compid=1,
+                ),
+            )
         for cam in r.cameras:
             if self._due(f"camera.{cam}", r.camera_hz, t_s):
                 seq = self._seq[cam]
                 self._seq[cam] += 1
                 frames = self.frames[cam]
-                self._pub(IMAGE, CompressedImage(timestamp=Time.from_ns(stamp_ns), frame_id=f"camera_{cam}",
-                                                 data=frames[seq % len(frames)], format="jpeg", sequence=seq),
-                          camera=cam)
+                self._pub(
+                    IMAGE,
+                    CompressedImage(
+                        timestamp=Time.from_ns(stamp_ns),
+                        frame_id=f"camera_{cam}",
+                        data=frames[seq % len(frames)],
+                        format="jpeg",
+                        sequence=seq,
+                    ),
+                    camera=cam,
+                )
             if self._due(f"calibration.{cam}", 1.0, t_s):
                 f = r.width / 2.0
-                self._pub(CALIBRATION, CameraCalibration(
-                    timestamp=Time.from_ns(stamp_ns), frame_id=f"camera_{cam}", width=r.width,
-                    height=r.height, distortion_model="plumb_bob", D=[0.0] * 5,
-                    K=[f, 0, r.width / 2, 0, f, r.height / 2, 0, 0, 1], R=[1, 0, 0, 0, 1, 0, 0, 0, 1],
-                    P=[f, 0, r.width / 2, 0, 0, f, r.height / 2, 0, 0, 0, 1, 0]), camera=cam)
+                self._pub(
+                    CALIBRATION,
+                    CameraCalibration(
+                        timestamp=Time.from_ns(stamp_ns),
+                        frame_id=f"camera_{cam}",
+                        width=r.width,
+                        height=r.height,
+                        distortion_model="plumb_bob",
+                        D=[0.0] * 5,
+                        K=[f, 0, r.width / 2, 0, f, r.height / 2, 0, 0, 1],
+                        R=[1, 0, 0, 0, 1, 0, 0, 0, 1],
+                        P=[f, 0, r.width / 2, 0, 0, f, r.height / 2, 0, 0, 0, 1, 0],
+                    ),
+                    camera=cam,
+                )
         if self._due("arm", r.arm_hz, t_s):
             tip = [0.01 * math.sin(t_s), 0.0, -0.2 - 0.01 * math.cos(t_s)]
-            self._pub(ARM, ArmState(stamp_ns=stamp_ns, motion="moving", target_m=[0.01, 0.0, -0.21],
-                                    setpoint_m=tip, tip_estimate_m=[v + 0.001 for v in tip],
-                                    backbone_m=[[0.0, 0.0, 0.0], tip], setpoints_pa=[20000.0 + 100 * t_s] * 5 + [0.0] * 5,
-                                    measured_pa=[19500.0 + 100 * t_s] * 5 + [0.0] * 5,
-                                    differential_pa=[1.0] * 5, link="connected", depth_m=depth,
-                                    depth_age_s=0.05, motion_allowed=True))
+            self._pub(
+                ARM,
+                ArmState(
+                    stamp_ns=stamp_ns,
+                    motion="moving",
+                    target_m=[0.01, 0.0, -0.21],
+                    setpoint_m=tip,
+                    tip_estimate_m=[v + 0.001 for v in tip],
+                    backbone_m=[[0.0, 0.0, 0.0], tip],
+                    setpoints_pa=[20000.0 + 100 * t_s] * 5 + [0.0] * 5,
+                    measured_pa=[19500.0 + 100 * t_s] * 5 + [0.0] * 5,
+                    differential_pa=[1.0] * 5,
+                    link="connected",
+                    depth_m=depth,
+                    depth_age_s=0.05,
+                    motion_allowed=True,
+                ),
+            )
         if self._due("scene", r.scene_hz, t_s):
             pose = identity_pose()
-            self._pub(SCENE, SceneUpdate(entities=[SceneEntity(
-                timestamp=Time.from_ns(stamp_ns), frame_id="arm_mount", id="manipulator",
-                lifetime=Duration(0, 500_000_000), frame_locked=True,
-                lines=[LinePrimitive(type=0, pose=pose, thickness=0.01, scale_invariant=False,
-                                     points=[Point3(0, 0, 0), Point3(0.0, 0.0, -0.2)],
-                                     color=Color(0.1, 0.1, 0.1, 0.9))],
-                spheres=[SpherePrimitive(pose=pose, size=Vector3(0.02, 0.02, 0.02),
-                                         color=Color(0.9, 0.1, 0.1, 1.0))])]))
+            self._pub(
+                SCENE,
+                SceneUpdate(
+                    entities=[
+                        SceneEntity(
+                            timestamp=Time.from_ns(stamp_ns),
+                            frame_id="arm_mount",
+                            id="manipulator",
+                            lifetime=Duration(0, 500_000_000),
+                            frame_locked=True,
+                            lines=[
+                                LinePrimitive(
+                                    type=0,
+                                    pose=pose,
+                                    thickness=0.01,
+                                    scale_invariant=False,
+                                    points=[Point3(0, 0, 0), Point3(0.0, 0.0, -0.2)],
+                                    color=Color(0.1, 0.1, 0.1, 0.9),
+                                )
+                            ],
+                            spheres=[
+                                SpherePrimitive(
+                                    pose=pose,
+                                    size=Vector3(0.02, 0.02, 0.02),
+                                    color=Color(0.9, 0.1, 0.1, 1.0),
+                                )
+                            ],
+                        )
+                    ]
+                ),
+            )
         if self._due("state", r.state_hz, t_s):
             state = ("descend", "search", "approach", "pick", "place")[int(t_s) % 5]
-            self._pub(STATE, SequencerState(stamp_ns=stamp_ns, state=state, mission="test.py",
-                                            elapsed_s=t_s))
+            self._pub(
+                STATE,
+                SequencerState(stamp_ns=stamp_ns, state=state, mission="test.py", elapsed_s=t_s),
+            )
             kind = {"pick": "pick_attempt", "place": "place"}.get(state, "state")
-            self._pub(EVENT, MissionEvent(stamp_ns=stamp_ns, kind=kind, state=state,
-                                          detail=f"at {t_s:.1f} s", ok=True if kind == "place" else None,
-                                          position_ned_m=(0.5 * t_s, 0.2 * t_s, depth)))
+            self._pub(
+                EVENT,
+                MissionEvent(
+                    stamp_ns=stamp_ns,
+                    kind=kind,
+                    state=state,
+                    detail=f"at {t_s:.1f} s",
+                    ok=True if kind == "place" else None,
+                    position_ned_m=(0.5 * t_s, 0.2 * t_s, depth),
+                ),
+            )
             self.events.append(kind)
-            self._pub(LOG, Log(timestamp=Time.from_ns(stamp_ns), level=2, message=f"step {t_s:.1f}",
-                               name="test"), service="testpub")
+            self._pub(
+                LOG,
+                Log(
+                    timestamp=Time.from_ns(stamp_ns),
+                    level=2,
+                    message=f"step {t_s:.1f}",
+                    name="test",
+                ),
+                service="testpub",
+            )
             # what a foreign publisher may send: recorded, flagged, never dropped
             key = f"seapick/{self.bus.vehicle}/{UNKNOWN_KEY}"
-            self.bus.session.put(key, f'{{"stamp_ns": {stamp_ns}, "x": 1}}'.encode(),
-                                 encoding=zenoh.Encoding("application/json;other.Thing"))
+            self.bus.session.put(
+                key,
+                f'{{"stamp_ns": {stamp_ns}, "x": 1}}'.encode(),
+                encoding=zenoh.Encoding("application/json;other.Thing"),
+            )
             self.counts[key] += 1
             key = f"seapick/{self.bus.vehicle}/{RAW_KEY}"
-            self.bus.session.put(key, bytes(range(16)),
-                                 encoding=zenoh.Encoding("application/cdr;foxglove.CompressedVideo"))
+            self.bus.session.put(
+                key,
+                bytes(range(16)),
+                encoding=zenoh.Encoding("application/cdr;foxglove.CompressedVideo"),
+            )
             self.counts[key] += 1
 
     def run(self, duration_s: float, tick_s: float = 0.005) -> Counter[str]:

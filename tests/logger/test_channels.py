@@ -55,7 +55,10 @@ def foxglove_parse(schema: dict, path: str = "") -> None:
             item = field["items"]
             if item.get("type") == "object":
                 foxglove_parse(item, where + "[]")
-            elif item.get("type") not in ("boolean", "string", "number", "integer") or "contentEncoding" in item:
+            elif (
+                item.get("type") not in ("boolean", "string", "number", "integer")
+                or "contentEncoding" in item
+            ):
                 raise ValueError(f"{where}: array items {item}")
         else:
             raise ValueError(f"{where}: unsupported type {kind!r}")
@@ -91,8 +94,18 @@ class Odd(Message):
 
 GOOD = [
     Odd(vec=(1.0, 2.0, 3.0)),
-    Odd(vec=(0.0, 0.0, 0.0), pair=(3, "x"), maybe=2.5, either="s", table={"k": 3},
-        grid=[[1.0], [2.0, 3.0]], blobs=[b"\x00\x01"], blob=b"\xff", mode="b", level=3),
+    Odd(
+        vec=(0.0, 0.0, 0.0),
+        pair=(3, "x"),
+        maybe=2.5,
+        either="s",
+        table={"k": 3},
+        grid=[[1.0], [2.0, 3.0]],
+        blobs=[b"\x00\x01"],
+        blob=b"\xff",
+        mode="b",
+        level=3,
+    ),
 ]
 BAD = [
     {"vec": [1.0, 2.0]},  # tuple too short
@@ -121,7 +134,12 @@ def test_foxglove_schema_validates_exactly_what_the_type_schema_validates():
         assert not original.is_valid(doc), doc
         assert not readable.is_valid(doc), doc
     props = readable.schema["properties"]
-    assert props["vec"] == {"type": "array", "minItems": 3, "maxItems": 3, "items": {"type": "number"}}
+    assert props["vec"] == {
+        "type": "array",
+        "minItems": 3,
+        "maxItems": 3,
+        "items": {"type": "number"},
+    }
     assert props["mode"]["type"] == "string" and props["level"]["type"] == "integer"
     assert props["blob"]["contentEncoding"] == "base64" and props["table"]["properties"] == {}
     hidden = readable.schema["allOf"][-1]["properties"]
@@ -140,10 +158,16 @@ def test_recursive_types_are_refused_with_a_reason():
 def test_catalog_specs_for_known_unknown_and_non_json_samples():
     cat = ChannelCatalog()
     known = cat.spec("seapick/rov1/vehicle/telemetry", "application/json;seapick.VehicleTelemetry")
-    assert (known.message_encoding, known.schema_encoding, known.status) == ("json", "jsonschema", "known")
+    assert (known.message_encoding, known.schema_encoding, known.status) == (
+        "json",
+        "jsonschema",
+        "known",
+    )
     assert known.schema_data == schema_bytes(VehicleTelemetry)
     unknown = cat.spec("seapick/rov1/x", "application/json;blue.Thing")
-    assert unknown.status == "unknown_schema" and json.loads(unknown.schema_data)["type"] == "object"
+    assert (
+        unknown.status == "unknown_schema" and json.loads(unknown.schema_data)["type"] == "object"
+    )
     bare = cat.spec("seapick/rov1/y", "application/json")
     assert bare.schema_name == "json" and bare.status == "unknown_schema"
     cdr = cat.spec("seapick/rov1/v", "application/cdr;foxglove.CompressedVideo")
@@ -156,15 +180,32 @@ def test_catalog_specs_for_known_unknown_and_non_json_samples():
 def test_stamps_of_seapick_and_foxglove_messages():
     t = Time.from_ns(1_700_000_000_123_456_789)
     assert probe_stamp(encode(VehicleTelemetry(stamp_ns=42)), 7).publish_time_ns == 42
-    img = probe_stamp(encode(CompressedImage(timestamp=t, frame_id="c", data=b"x" * 1000, format="jpeg",
-                                             sequence=9)), 7)
+    img = probe_stamp(
+        encode(
+            CompressedImage(timestamp=t, frame_id="c", data=b"x" * 1000, format="jpeg", sequence=9)
+        ),
+        7,
+    )
     assert (img.publish_time_ns, img.sequence) == (t.to_ns(), 9)
-    tf = FrameTransforms(transforms=[FrameTransform(timestamp=t, parent_frame_id="a", child_frame_id="b",
-                                                    translation=Vector3(0, 0, 0),
-                                                    rotation=Quaternion(0, 0, 0, 1))])
+    tf = FrameTransforms(
+        transforms=[
+            FrameTransform(
+                timestamp=t,
+                parent_frame_id="a",
+                child_frame_id="b",
+                translation=Vector3(0, 0, 0),
+                rotation=Quaternion(0, 0, 0, 1),
+            )
+        ]
+    )
     assert probe_stamp(encode(tf), 7).publish_time_ns == t.to_ns()
-    scene = SceneUpdate(entities=[SceneEntity(timestamp=t, frame_id="a", id="e", lifetime=Duration(0, 0),
-                                              frame_locked=False)])
+    scene = SceneUpdate(
+        entities=[
+            SceneEntity(
+                timestamp=t, frame_id="a", id="e", lifetime=Duration(0, 0), frame_locked=False
+            )
+        ]
+    )
     assert probe_stamp(encode(scene), 7).publish_time_ns == t.to_ns()
     for payload in (b"not json", b"[1, 2]", b'{"stamp_ns": "x"}', b"{}", b'{"stamp_ns": 0}'):
         assert probe_stamp(payload, 7).publish_time_ns == 7, payload

@@ -24,20 +24,26 @@ from tests.logger.conftest import SEAPICK, StatusWatch, dive_folders, log_info, 
 NS = 1_000_000_000
 
 
-def _publish_numbered(bus: Bus, sent: dict[int, int], stop: threading.Event, hz: float = 200.0) -> None:
+def _publish_numbered(
+    bus: Bus, sent: dict[int, int], stop: threading.Event, hz: float = 200.0
+) -> None:
     n = 0
     next_t = time.monotonic()
     while not stop.is_set():
         n += 1
         sent[n] = time.time_ns()
-        bus.publish(HEALTH, Health(stamp_ns=sent[n], service="crash", state="ok", counters={"n": n}),
-                    service="crash")
+        bus.publish(
+            HEALTH,
+            Health(stamp_ns=sent[n], service="crash", state="ok", counters={"n": n}),
+            service="crash",
+        )
         next_t += 1.0 / hz
         time.sleep(max(0.0, next_t - time.monotonic()))
 
 
 def test_kill_9_loses_at_most_the_last_second_and_recover_keeps_every_message(
-        bus_factory, logger_factory, tmp_path):
+    bus_factory, logger_factory, tmp_path
+):
     bus = bus_factory("crash")
     watch = StatusWatch(bus)
     logger = logger_factory(pre_roll_s=0.0)
@@ -63,15 +69,23 @@ def test_kill_9_loses_at_most_the_last_second_and_recover_keeps_every_message(
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None and summary.chunk_indexes  # valid and indexed
-        got = {decode(m.data, Health).counters["n"] for _s, ch, m in reader.iter_messages()
-               if ch.topic.endswith("crash/health")}
+        got = {
+            decode(m.data, Health).counters["n"]
+            for _s, ch, m in reader.iter_messages()
+            if ch.topic.endswith("crash/health")
+        }
         assert any(m.name == "seapick.recovered" for m in reader.iter_metadata())
     must = {n for n, t in sent.items() if t < killed_ns - NS}
     assert must and must <= got, f"lost {len(must - got)} messages older than 1 s before the kill"
     # the scan of the cut file and the recovered file agree message for message
-    scanned = [m.data for m in DiveLog([part]).messages() if m.channel.topic.endswith("crash/health")]
-    recovered = [m.data for m in DiveLog([tmp_path / "fixed.mcap"]).messages()
-                 if m.channel.topic.endswith("crash/health")]
+    scanned = [
+        m.data for m in DiveLog([part]).messages() if m.channel.topic.endswith("crash/health")
+    ]
+    recovered = [
+        m.data
+        for m in DiveLog([tmp_path / "fixed.mcap"]).messages()
+        if m.channel.topic.endswith("crash/health")
+    ]
     assert scanned == recovered
 
 
@@ -94,8 +108,14 @@ timer_hz = 20
 """)
     env = dict(os.environ, PYTHONPATH=str(REPO))
     env.pop("SEAPICK_ZENOH_CONNECT", None)
-    launcher = subprocess.Popen([*SEAPICK, "launch", str(launch), "--no-table"], env=env, cwd=REPO,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    launcher = subprocess.Popen(
+        [*SEAPICK, "launch", str(launch), "--no-table"],
+        env=env,
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     bus = None
     try:
         bus = Bus.open("rovc", "test", ZenohSettings(connect=(endpoint,)))
@@ -106,7 +126,9 @@ timer_hz = 20
         first = watch.latest
         pid = wait_for(lambda: pids.get("pid.logger"), 10, what="the logger's pid")
         os.kill(pid, signal.SIGKILL)
-        watch.wait(lambda s: s.part == 2 and s.messages > 10, timeout=30, what="the restarted logger")
+        watch.wait(
+            lambda s: s.part == 2 and s.messages > 10, timeout=30, what="the restarted logger"
+        )
         second = watch.latest
     finally:
         launcher.send_signal(signal.SIGINT)
@@ -127,7 +149,9 @@ timer_hz = 20
     with open(parts[1], "rb") as f:
         meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
     assert meta["seapick.dive"]["resumed"] == "true" and meta["seapick.dive"]["part"] == "2"
-    ticks = [decode(m.data, Tick).n for m in DiveLog([folder]).messages({"seapick/rovc/pinger/ticks"})]
+    ticks = [
+        decode(m.data, Tick).n for m in DiveLog([folder]).messages({"seapick/rovc/pinger/ticks"})
+    ]
     # the pinger ran on (20 Hz): ticks only go forward, and the restart cost no more than the gap
     jumps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
     assert min(jumps) == 1 and max(jumps) <= 20 * (info["part_gaps"][0]["length_s"] + 1.5)

@@ -14,7 +14,9 @@ from tests.logger.dive import TELEMETRY
 DIVE = topic("logger/dive")
 
 
-def test_armed_trigger_makes_one_file_set_per_dive_with_pre_roll(bus_factory, logger_factory, tmp_path):
+def test_armed_trigger_makes_one_file_set_per_dive_with_pre_roll(
+    bus_factory, logger_factory, tmp_path
+):
     bus = bus_factory("vehicle")
     watch = StatusWatch(bus)
     logger = logger_factory(trigger="armed", stop_delay_s=0.3, pre_roll_s=0.3)
@@ -41,13 +43,16 @@ def test_armed_trigger_makes_one_file_set_per_dive_with_pre_roll(bus_factory, lo
     folders = dive_folders(tmp_path / "logs")
     assert len(folders) == 2
     for folder in folders:
-        msgs = [json.loads(m.data) for m in DiveLog([folder]).messages({"seapick/rov1/vehicle/telemetry"})]
+        msgs = [
+            json.loads(m.data)
+            for m in DiveLog([folder]).messages({"seapick/rov1/vehicle/telemetry"})
+        ]
         armed = [m["armed"] for m in msgs]
         first_armed = armed.index(True)
         assert 3 <= first_armed <= 8  # ~0.3 s of pre-roll at 20 Hz before the arming
         last_armed = len(armed) - 1 - armed[::-1].index(True)
         assert 3 <= len(armed) - 1 - last_armed <= 10  # the dive ends ~0.3 s after disarming
-        assert not any(not a for a in armed[first_armed:last_armed + 1])
+        assert not any(not a for a in armed[first_armed : last_armed + 1])
         record = json.loads((folder / "dive.json").read_text())
         assert record["trigger"] == "armed" and not record["open"]
 
@@ -62,7 +67,7 @@ def test_dive_command_starts_splits_and_stops(bus_factory, logger_factory, tmp_p
     time.sleep(0.5)
     reply2 = bus.request(DIVE, DiveRequest(action="split"), timeout=5)
     assert reply2.dive_id == reply.dive_id and reply2.part == 2
-    time.sleep(0.5)
+    time.sleep(1.2)  # an empty part would be dropped: let health and status land in it
     stopped = bus.request(DIVE, DiveRequest(action="stop"), timeout=5)
     assert not stopped.recording
     # what a foreign client may send: refused with the reason, nothing starts
@@ -74,8 +79,11 @@ def test_dive_command_starts_splits_and_stops(bus_factory, logger_factory, tmp_p
     (folder,) = dive_folders(tmp_path / "logs")
     info = log_info(folder)
     assert [f["indexed"] for f in info["files"]] == [True, True]
-    dive = next(d for _f, n, d in ((m["file"], m["name"], m["data"]) for m in info["metadata"])
-                if n == "seapick.dive")
+    dive = next(
+        d
+        for _f, n, d in ((m["file"], m["name"], m["data"]) for m in info["metadata"])
+        if n == "seapick.dive"
+    )
     assert dive["note"] == "survey A"
     assert json.loads((folder / "dive.json").read_text())["notes"] == ["survey A"]
 

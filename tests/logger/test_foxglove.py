@@ -22,7 +22,10 @@ from tests.logger.conftest import SEAPICK, seapick
 from tests.logger.dive import IMAGE, TELEMETRY, jpeg
 from tests.logger.wsclient import WebSocket
 
-PANEL_SCHEMAS = {"Image": "foxglove.CompressedImage", "3D": ("foxglove.SceneUpdate", "foxglove.FrameTransforms")}
+PANEL_SCHEMAS = {
+    "Image": "foxglove.CompressedImage",
+    "3D": ("foxglove.SceneUpdate", "foxglove.FrameTransforms"),
+}
 _PATH = re.compile(r"^(?P<topic>[A-Za-z0-9_/-]+?)(?P<fields>(\.[A-Za-z0-9_]+(\[\d+\])?)+)$")
 
 
@@ -57,8 +60,13 @@ def test_the_deployed_layout_is_the_generated_one_and_every_panel_resolves():
     for pid, cfg in config.items():
         kind = pid.split("!")[0]
         if kind == "Image":
-            assert topic_type(cfg["imageMode"]["imageTopic"]).__schema__ == "foxglove.CompressedImage"
-            assert topic_type(cfg["imageMode"]["calibrationTopic"]).__schema__ == "foxglove.CameraCalibration"
+            assert (
+                topic_type(cfg["imageMode"]["imageTopic"]).__schema__ == "foxglove.CompressedImage"
+            )
+            assert (
+                topic_type(cfg["imageMode"]["calibrationTopic"]).__schema__
+                == "foxglove.CameraCalibration"
+            )
         elif kind == "3D":
             for key in cfg["topics"]:
                 assert topic_type(key).__schema__ in PANEL_SCHEMAS["3D"], key
@@ -84,9 +92,14 @@ def test_write_layout_for_another_vehicle(tmp_path):
 def test_live_bridge_serves_the_topics_with_the_logs_schemas(router, bus_factory):
     port = free_port()
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([*SEAPICK, "foxglove", "--port", str(port), "--connect", router,
-                             "--duration", "60"], env=env, cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [*SEAPICK, "foxglove", "--port", str(port), "--connect", router, "--duration", "60"],
+        env=env,
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     bus = bus_factory("pub")
     stop = threading.Event()
     frame = jpeg(64, 48, 1)
@@ -98,14 +111,21 @@ def test_live_bridge_serves_the_topics_with_the_logs_schemas(router, bus_factory
             n += 1
             t = VehicleTelemetry(stamp_ns=time.time_ns(), depth_m=1.0 + n, armed=True)
             bus.publish(TELEMETRY, t)
-            img = CompressedImage(timestamp=Time.from_ns(time.time_ns()), frame_id="c", data=frame,
-                                  format="jpeg", sequence=n)
+            img = CompressedImage(
+                timestamp=Time.from_ns(time.time_ns()),
+                frame_id="c",
+                data=frame,
+                format="jpeg",
+                sequence=n,
+            )
             bus.publish(IMAGE, img, camera="top")
             from shared.messages import encode
 
             sent["telemetry"].add(encode(t))
             sent["image"].add(encode(img))
-            bus.session.put("seapick/rov1/test/raw", b"\x00\x01", encoding=zenoh.Encoding("application/cdr;x.Y"))
+            bus.session.put(
+                "seapick/rov1/test/raw", b"\x00\x01", encoding=zenoh.Encoding("application/cdr;x.Y")
+            )
             time.sleep(0.05)
 
     pub = threading.Thread(target=publish, daemon=True)
@@ -124,18 +144,32 @@ def test_live_bridge_serves_the_topics_with_the_logs_schemas(router, bus_factory
                 msg = json.loads(data)
                 if msg.get("op") == "advertise":
                     channels.update({c["topic"]: c for c in msg["channels"]})
-            return {"seapick/rov1/vehicle/telemetry", "seapick/rov1/camera/top/image"} <= set(channels)
+            return {"seapick/rov1/vehicle/telemetry", "seapick/rov1/camera/top/image"} <= set(
+                channels
+            )
 
         wait_for(advertised, 10, interval=0, what="the channels advertised")
         cat = ChannelCatalog()
-        for key, kind in (("seapick/rov1/vehicle/telemetry", VehicleTelemetry),
-                          ("seapick/rov1/camera/top/image", CompressedImage)):
+        for key, kind in (
+            ("seapick/rov1/vehicle/telemetry", VehicleTelemetry),
+            ("seapick/rov1/camera/top/image", CompressedImage),
+        ):
             ch = channels[key]
             assert ch["encoding"] == "json" and ch["schemaEncoding"] == "jsonschema"
             assert ch["schemaName"] == kind.__schema__
-            assert json.loads(ch["schema"]) == json.loads(cat.spec(key, f"application/json;{kind.__schema__}").schema_data)
-        ids = {channels[k]["id"]: k for k in ("seapick/rov1/vehicle/telemetry", "seapick/rov1/camera/top/image")}
-        ws.send_json({"op": "subscribe", "subscriptions": [{"id": i, "channelId": c} for i, c in enumerate(ids, 1)]})
+            assert json.loads(ch["schema"]) == json.loads(
+                cat.spec(key, f"application/json;{kind.__schema__}").schema_data
+            )
+        ids = {
+            channels[k]["id"]: k
+            for k in ("seapick/rov1/vehicle/telemetry", "seapick/rov1/camera/top/image")
+        }
+        ws.send_json(
+            {
+                "op": "subscribe",
+                "subscriptions": [{"id": i, "channelId": c} for i, c in enumerate(ids, 1)],
+            }
+        )
         subs = dict(enumerate(ids.values(), 1))
         got: dict[str, list[bytes]] = {"telemetry": [], "image": []}
 
@@ -143,7 +177,9 @@ def test_live_bridge_serves_the_topics_with_the_logs_schemas(router, bus_factory
             op, data = ws.recv()
             if op == 2 and data[0] == 0x01:
                 sub_id, _t = struct.unpack_from("<IQ", data, 1)
-                got["telemetry" if subs[sub_id].endswith("telemetry") else "image"].append(data[13:])
+                got["telemetry" if subs[sub_id].endswith("telemetry") else "image"].append(
+                    data[13:]
+                )
             return len(got["telemetry"]) >= 5 and len(got["image"]) >= 5
 
         wait_for(received, 15, interval=0, what="messages over the WebSocket")

@@ -51,12 +51,19 @@ def test_every_message_validates_against_its_channel_schema_and_foxglove_schemas
         name = m.channel.schema_name
         if not name.startswith("foxglove.") or m.channel.message_encoding != "json":
             continue
-        v = validators.get(name) or validators.setdefault(name, jsonschema.Draft7Validator(foxglove_schema(name)))
+        v = validators.get(name) or validators.setdefault(
+            name, jsonschema.Draft7Validator(foxglove_schema(name))
+        )
         errors = list(v.iter_errors(json.loads(m.data)))
         assert not errors, (m.channel.topic, errors[0].message)
         checked[name] += 1
-    assert set(checked) == {"foxglove.CompressedImage", "foxglove.CameraCalibration",
-                            "foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.Log"}
+    assert set(checked) == {
+        "foxglove.CompressedImage",
+        "foxglove.CameraCalibration",
+        "foxglove.FrameTransforms",
+        "foxglove.SceneUpdate",
+        "foxglove.Log",
+    }
 
 
 def test_channels_schemas_times_sequences_and_chunks(logged_dive):
@@ -80,7 +87,10 @@ def test_channels_schemas_times_sequences_and_chunks(logged_dive):
             body = json.loads(schema.data)
             assert body["type"] == "object" and "$ref" not in schema.data.decode()
         assert schemas[channels[f"seapick/rov1/{UNKNOWN_KEY}"].schema_id].name == "other.Thing"
-        assert schemas[channels["seapick/rov1/vehicle/mavlink"].schema_id].name == "seapick.MavlinkPacket"
+        assert (
+            schemas[channels["seapick/rov1/vehicle/mavlink"].schema_id].name
+            == "seapick.MavlinkPacket"
+        )
         sequences: dict[str, list[int]] = defaultdict(list)
         for _schema, ch, msg in reader.iter_messages(log_time_order=False):
             sequences[ch.topic].append(msg.sequence)
@@ -89,7 +99,9 @@ def test_channels_schemas_times_sequences_and_chunks(logged_dive):
                 assert msg.publish_time == doc["stamp_ns"]  # publish_time = the message stamp
                 assert 0 <= msg.log_time - msg.publish_time < 2_000_000_000  # log_time = received
             if ch.topic.endswith("camera/top/image"):
-                assert msg.publish_time == doc["timestamp"]["sec"] * 10**9 + doc["timestamp"]["nsec"]
+                assert (
+                    msg.publish_time == doc["timestamp"]["sec"] * 10**9 + doc["timestamp"]["nsec"]
+                )
         for topic, seqs in sequences.items():
             assert sorted(seqs) == list(range(1, len(seqs) + 1)), topic
 

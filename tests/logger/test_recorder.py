@@ -23,19 +23,36 @@ ENC = encoding_of(CompressedImage)
 
 
 def image(n: int, size: int = 10_000) -> bytes:
-    return encode(CompressedImage(timestamp=Time.from_ns(time.time_ns()), frame_id="c",
-                                  data=os.urandom(size), format="jpeg", sequence=n))
+    return encode(
+        CompressedImage(
+            timestamp=Time.from_ns(time.time_ns()),
+            frame_id="c",
+            data=os.urandom(size),
+            format="jpeg",
+            sequence=n,
+        )
+    )
 
 
 def settings(tmp_path: Path, **kw) -> RecorderSettings:
-    base = dict(directory=tmp_path / "logs", vehicle="rov1", flush_interval_s=0.05, pre_roll_s=0.0,
-                resume_window_s=60.0)
+    base = dict(
+        directory=tmp_path / "logs",
+        vehicle="rov1",
+        flush_interval_s=0.05,
+        pre_roll_s=0.0,
+        resume_window_s=60.0,
+    )
     base.update(kw)
     return RecorderSettings(**base)
 
 
-def run_recorder(s: RecorderSettings, samples: int, period_s: float = 0.0, size: int = 10_000,
-                 end_dive: bool = True) -> Recorder:
+def run_recorder(
+    s: RecorderSettings,
+    samples: int,
+    period_s: float = 0.0,
+    size: int = 10_000,
+    end_dive: bool = True,
+) -> Recorder:
     r = Recorder(s)
     r.start()
     for n in range(samples):
@@ -138,7 +155,9 @@ def test_pre_roll_keeps_the_seconds_before_a_start(tmp_path):
     assert seqs == list(range(10, 16))
     with open(parts(tmp_path)[0], "rb") as f:
         meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
-    assert meta["seapick.dive"]["note"] == "by hand" and meta["seapick.dive"]["trigger"] == "command"
+    assert (
+        meta["seapick.dive"]["note"] == "by hand" and meta["seapick.dive"]["trigger"] == "command"
+    )
 
 
 def test_a_restarted_recorder_resumes_the_open_dive_in_a_new_part(tmp_path):
@@ -179,3 +198,17 @@ def test_payloads_are_written_byte_for_byte(tmp_path):
     r.stop()
     got = [m.data for m in DiveLog(parts(tmp_path)).messages()]
     assert sorted(got) == sorted([*payloads, h])
+
+
+def test_a_split_with_nothing_after_it_leaves_no_empty_part(tmp_path):
+    r = Recorder(settings(tmp_path))
+    r.start()
+    for n in range(3):
+        r.on_sample(KEY, ENC, image(n, 100))
+    wait_for(lambda: r.status().messages == 3, 5, what="written")
+    assert r.request("split").part == 2
+    r.stop()
+    files = parts(tmp_path)
+    assert [f.name[-9:] for f in files] == ["_001.mcap"]
+    record = json.loads((files[0].parent / "dive.json").read_text())
+    assert [p["part"] for p in record["parts"]] == [1]

@@ -16,10 +16,10 @@ import pytest
 from services.logger.channels import ChannelCatalog
 from services.logger.divefiles import PartSettings, PartWriter
 from services.logger.logfile import DiveLog
+from services.logger.replay import qos_class
 from services.logger.samplequeue import Sample
 from shared.bus.qos import QOS
 from shared.messages import Clock, Health, decode, encode, encoding_of
-from services.logger.replay import qos_class
 from tests.foundation.stack import REPO, wait_for
 from tests.logger.conftest import SEAPICK, seapick
 
@@ -45,11 +45,22 @@ class Capture:
 
 def replay(router: str, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    return seapick("replay", *args, "--connect", router, "--no-keys", "--delay", "0.5", env=env,
-                   timeout=timeout)
+    return seapick(
+        "replay",
+        *args,
+        "--connect",
+        router,
+        "--no-keys",
+        "--delay",
+        "0.5",
+        env=env,
+        timeout=timeout,
+    )
 
 
-def test_replay_reproduces_the_messages_in_order_with_their_timing(logged_dive, router, bus_factory, tmp_path):
+def test_replay_reproduces_the_messages_in_order_with_their_timing(
+    logged_dive, router, bus_factory, tmp_path
+):
     folder = logged_dive["folder"]
     cap = Capture(bus_factory("sub"))
     stats = tmp_path / "stats.json"
@@ -66,6 +77,7 @@ def test_replay_reproduces_the_messages_in_order_with_their_timing(logged_dive, 
     for _t, k, e, p in got:
         per_key_got[k].append((e, p))
     assert per_key_got == per_key_rec
+
     # one order overall among messages of one priority (Zenoh queues priorities separately)
     def priority(key: str) -> str:
         return str(QOS[qos_class(key)].priority)
@@ -91,15 +103,35 @@ def test_topics_window_rate_and_remap(logged_dive, router, bus_factory):
     folder = logged_dive["folder"]
     cap = Capture(bus_factory("sub"))
     t0 = time.monotonic()
-    out = replay(router, str(folder), "--topics", "vehicle/*", "--exclude", "vehicle/mavlink",
-                 "--start", "1", "--end", "3", "--rate", "2", "--remap", "seapick/rov1=seapick/rep")
+    out = replay(
+        router,
+        str(folder),
+        "--topics",
+        "vehicle/*",
+        "--exclude",
+        "vehicle/mavlink",
+        "--start",
+        "1",
+        "--end",
+        "3",
+        "--rate",
+        "2",
+        "--remap",
+        "seapick/rov1=seapick/rep",
+    )
     elapsed = time.monotonic() - t0
     assert out.returncode == 0, out.stderr
     time.sleep(0.2)
     log = DiveLog([folder])
     start = log.time_range()[0]
-    want = [m for m in log.messages({"seapick/rov1/vehicle/telemetry", "seapick/rov1/vehicle/tf"},
-                                    start + NS, start + 3 * NS)]
+    want = [
+        m
+        for m in log.messages(
+            {"seapick/rov1/vehicle/telemetry", "seapick/rov1/vehicle/tf"},
+            start + NS,
+            start + 3 * NS,
+        )
+    ]
     assert cap.keys() == {"seapick/rep/vehicle/telemetry", "seapick/rep/vehicle/tf"}
     assert sorted(p for *_x, p in cap.got) == sorted(m.data for m in want)
     span = (cap.got[-1][0] - cap.got[0][0]) / NS
@@ -121,19 +153,35 @@ def test_clock_follows_the_recorded_sim_clock(router, bus_factory, tmp_path):
     samples = []
     for i in range(101):  # 1 s of log, clock at 100 Hz, health at 10 Hz
         t = log0 + i * NS // 100
-        samples.append(Sample("seapick/rov1/sim/clock", encoding_of(Clock),
-                              encode(Clock(stamp_ns=sim0 + 10 * (t - log0), speed=10.0)), t))
+        samples.append(
+            Sample(
+                "seapick/rov1/sim/clock",
+                encoding_of(Clock),
+                encode(Clock(stamp_ns=sim0 + 10 * (t - log0), speed=10.0)),
+                t,
+            )
+        )
         if i % 10 == 0:
-            samples.append(Sample("seapick/rov1/x/health", encoding_of(Health),
-                                  encode(Health(stamp_ns=sim0 + 10 * (t - log0), service="x", state="ok")), t))
+            samples.append(
+                Sample(
+                    "seapick/rov1/x/health",
+                    encoding_of(Health),
+                    encode(Health(stamp_ns=sim0 + 10 * (t - log0), service="x", state="ok")),
+                    t,
+                )
+            )
     write_log(tmp_path / "sim.mcap", samples)
     bus = bus_factory("sub")
     clocks: list[tuple[int, Clock]] = []
     healths: list[tuple[int, Health]] = []
-    bus.session.declare_subscriber("seapick/rov1/sim/clock", lambda s: clocks.append(
-        (time.monotonic_ns(), decode(s.payload.to_bytes(), Clock))))
-    bus.session.declare_subscriber("seapick/rov1/x/health", lambda s: healths.append(
-        (time.monotonic_ns(), decode(s.payload.to_bytes(), Health))))
+    bus.session.declare_subscriber(
+        "seapick/rov1/sim/clock",
+        lambda s: clocks.append((time.monotonic_ns(), decode(s.payload.to_bytes(), Clock))),
+    )
+    bus.session.declare_subscriber(
+        "seapick/rov1/x/health",
+        lambda s: healths.append((time.monotonic_ns(), decode(s.payload.to_bytes(), Health))),
+    )
     out = replay(router, str(tmp_path / "sim.mcap"), "--clock", "--clock-hz", "200")
     assert out.returncode == 0, out.stderr
     assert len(healths) == 11 and len(clocks) > 100
@@ -149,16 +197,39 @@ def test_clock_follows_the_recorded_sim_clock(router, bus_factory, tmp_path):
 
 def test_loop_and_bad_arguments(router, bus_factory, tmp_path):
     t = time.time_ns()
-    write_log(tmp_path / "short.mcap", [
-        Sample("seapick/rov1/x/health", encoding_of(Health),
-               encode(Health(stamp_ns=t + i, service="x", state="ok", counters={"i": i})), t + i * NS // 20)
-        for i in range(5)])
+    write_log(
+        tmp_path / "short.mcap",
+        [
+            Sample(
+                "seapick/rov1/x/health",
+                encoding_of(Health),
+                encode(Health(stamp_ns=t + i, service="x", state="ok", counters={"i": i})),
+                t + i * NS // 20,
+            )
+            for i in range(5)
+        ],
+    )
     bus = bus_factory("sub")
     cap = Capture(bus)
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([*SEAPICK, "replay", str(tmp_path / "short.mcap"), "--loop", "--no-keys",
-                             "--connect", router, "--delay", "0.3"], env=env, cwd=REPO,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            *SEAPICK,
+            "replay",
+            str(tmp_path / "short.mcap"),
+            "--loop",
+            "--no-keys",
+            "--connect",
+            router,
+            "--delay",
+            "0.3",
+        ],
+        env=env,
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         wait_for(lambda: len(cap.got) >= 15, 15, what="three passes")
     finally:
@@ -166,10 +237,14 @@ def test_loop_and_bad_arguments(router, bus_factory, tmp_path):
         proc.communicate(timeout=10)
     counters = [decode(p, Health).counters["i"] for *_x, p in cap.got[:15]]
     assert counters == [0, 1, 2, 3, 4] * 3
-    for args, reason in [(["--rate", "0.05"], "outside 0.1..50"), (["--rate", "x"], "not a number"),
-                         (["--remap", "a"], "bad remap"), (["--start", "100"], "outside the log"),
-                         (["--topics", "nothing/*"], "no topic to replay"),
-                         (["--start", "soon"], "bad time")]:
+    for args, reason in [
+        (["--rate", "0.05"], "outside 0.1..50"),
+        (["--rate", "x"], "not a number"),
+        (["--remap", "a"], "bad remap"),
+        (["--start", "100"], "outside the log"),
+        (["--topics", "nothing/*"], "no topic to replay"),
+        (["--start", "soon"], "bad time"),
+    ]:
         out = replay(router, str(tmp_path / "short.mcap"), *args, timeout=30)
         assert out.returncode == 2 and reason in out.stderr, (args, out.stderr)
         assert "Traceback" not in out.stderr
@@ -179,16 +254,39 @@ def test_loop_and_bad_arguments(router, bus_factory, tmp_path):
 
 def test_keys_pause_step_and_resume_on_a_terminal(router, bus_factory, tmp_path):
     t = time.time_ns()
-    write_log(tmp_path / "keys.mcap", [
-        Sample("seapick/rov1/x/health", encoding_of(Health),
-               encode(Health(stamp_ns=t + i, service="x", state="ok", counters={"i": i})), t + i * NS // 10)
-        for i in range(30)])
+    write_log(
+        tmp_path / "keys.mcap",
+        [
+            Sample(
+                "seapick/rov1/x/health",
+                encoding_of(Health),
+                encode(Health(stamp_ns=t + i, service="x", state="ok", counters={"i": i})),
+                t + i * NS // 10,
+            )
+            for i in range(30)
+        ],
+    )
     cap = Capture(bus_factory("sub"))
     env = dict(os.environ, PYTHONPATH=str(REPO))
     master, slave = pty.openpty()
-    proc = subprocess.Popen([*SEAPICK, "replay", str(tmp_path / "keys.mcap"), "--paused",
-                             "--connect", router, "--delay", "0.3", "--no-progress"], env=env,
-                            cwd=REPO, stdin=slave, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [
+            *SEAPICK,
+            "replay",
+            str(tmp_path / "keys.mcap"),
+            "--paused",
+            "--connect",
+            router,
+            "--delay",
+            "0.3",
+            "--no-progress",
+        ],
+        env=env,
+        cwd=REPO,
+        stdin=slave,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     os.close(slave)
     try:
         banner = proc.stderr.readline().decode()

@@ -5,8 +5,13 @@ import pytest
 from services.logger.selection import Remap, matches, parse_time, remap, select, time_window
 
 S = 1_000_000_000
-TOPICS = ["seapick/rov1/vehicle/telemetry", "seapick/rov1/camera/top/image",
-          "seapick/rov1/camera/side/image", "seapick/rov1/sim/clock", "blueos/vehicle/1/mavlink"]
+TOPICS = [
+    "seapick/rov1/vehicle/telemetry",
+    "seapick/rov1/camera/top/image",
+    "seapick/rov1/camera/side/image",
+    "seapick/rov1/sim/clock",
+    "blueos/vehicle/1/mavlink",
+]
 
 
 def test_globs_match_full_or_relative_keys():
@@ -20,7 +25,10 @@ def test_globs_match_full_or_relative_keys():
 
 
 def test_remap_prefixes_on_segment_boundaries():
-    rules = [Remap.parse("seapick/rov1/camera=seapick/replay/cam"), Remap.parse("seapick/rov1=seapick/rov9")]
+    rules = [
+        Remap.parse("seapick/rov1/camera=seapick/replay/cam"),
+        Remap.parse("seapick/rov1=seapick/rov9"),
+    ]
     assert remap("seapick/rov1/camera/top/image", rules) == "seapick/replay/cam/top/image"
     assert remap("seapick/rov1/vehicle/telemetry", rules) == "seapick/rov9/vehicle/telemetry"
     assert remap("seapick/rov10/x", rules) == "seapick/rov10/x"  # not under seapick/rov1/
@@ -35,7 +43,9 @@ def test_times_relative_absolute_and_iso():
     assert parse_time("0", start) == start and parse_time("1.5", start) == start + 1_500_000_000
     assert parse_time("1734000100.25", start) == 1_734_000_100_250_000_000
     assert parse_time("2024-12-12T10:40:00Z", start) == 1_733_999_000 * S + 1_000 * S
-    assert parse_time("2024-12-12T10:40:00", start) == parse_time("2024-12-12T10:40:00+00:00", start)
+    assert parse_time("2024-12-12T10:40:00", start) == parse_time(
+        "2024-12-12T10:40:00+00:00", start
+    )
     for bad in ("soon", "-3", "nan", "inf"):
         with pytest.raises(ValueError, match="bad time"):
             parse_time(bad, start)

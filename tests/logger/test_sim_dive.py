@@ -32,11 +32,13 @@ def private_launch(tmp_path) -> tuple[str, str]:
     """deploy/sim.toml on free ports, its own pty path and a log folder in tmp_path."""
     text = (REPO / "deploy" / "sim.toml").read_text()
     zenoh_ep, udp = f"tcp/127.0.0.1:{free_port()}", free_port()
-    swaps = {'listen = ["tcp/127.0.0.1:7447"]': f'listen = ["{zenoh_ep}"]',
-             "udpout:127.0.0.1:14550": f"udpout:127.0.0.1:{udp}",
-             "udpin:127.0.0.1:14550": f"udpin:127.0.0.1:{udp}",
-             "/tmp/seapick-{vehicle}-pneumatic": str(tmp_path / "pneumatic"),
-             'directory = "logs"': f'directory = "{tmp_path / "logs"}"'}
+    swaps = {
+        'listen = ["tcp/127.0.0.1:7447"]': f'listen = ["{zenoh_ep}"]',
+        "udpout:127.0.0.1:14550": f"udpout:127.0.0.1:{udp}",
+        "udpin:127.0.0.1:14550": f"udpin:127.0.0.1:{udp}",
+        "/tmp/seapick-{vehicle}-pneumatic": str(tmp_path / "pneumatic"),
+        'directory = "logs"': f'directory = "{tmp_path / "logs"}"',
+    }
     for old, new in swaps.items():
         if old not in text:
             pytest.fail(f"deploy/sim.toml changed: {old!r} not found (update this test)")
@@ -61,9 +63,25 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
             got.append((t, str(s.key_expr), s.payload.to_bytes()))
 
     t0 = time.time_ns()
-    proc = subprocess.Popen([*SEAPICK, "launch", launch, "--speed", str(SPEED), "--duration", str(WALL_S),
-                             "--no-table", "--log-dir", str(tmp_path / "out")], env=env, cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [
+            *SEAPICK,
+            "launch",
+            launch,
+            "--speed",
+            str(SPEED),
+            "--duration",
+            str(WALL_S),
+            "--no-table",
+            "--log-dir",
+            str(tmp_path / "out"),
+        ],
+        env=env,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     session = zenoh.open(ZenohSettings(mode="client", connect=(endpoint,), listen=()).to_config())
     sub = session.declare_subscriber("seapick/rov1/**", on_sample)
     try:
@@ -81,46 +99,74 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     assert len(recorded) > 1000
     # an independent subscriber saw the same traffic: every message it got while the logger
     # surely ran is in the log, and every logged one of that time it got too
-    mine = [(t, k, p) for t, k, p in got if "/sim/camera/" not in k and not k.endswith("sim/pneumatic/truth")]
+    mine = [
+        (t, k, p)
+        for t, k, p in got
+        if "/sim/camera/" not in k and not k.endswith("sim/pneumatic/truth")
+    ]
     first, last = recorded[0].log_time_ns, recorded[-1].log_time_ns
     a, b = max(first, mine[0][0]) + NS, min(last, t0 + int(WALL_S * NS)) - NS
     assert b - a > 3 * NS
     rec_all = Counter((m.channel.topic, m.data) for m in recorded)
     mine_all = Counter((k, p) for _t, k, p in mine)
     mine_in = Counter((k, p) for t, k, p in mine if a <= t <= b)
-    rec_in = Counter((m.channel.topic, m.data) for m in recorded if a + NS // 10 <= m.log_time_ns <= b - NS // 10)
-    assert not (mine_in - rec_all), f"{sum((mine_in - rec_all).values())} published messages not logged"
+    rec_in = Counter(
+        (m.channel.topic, m.data) for m in recorded if a + NS // 10 <= m.log_time_ns <= b - NS // 10
+    )
+    assert not (mine_in - rec_all), (
+        f"{sum((mine_in - rec_all).values())} published messages not logged"
+    )
     assert not (rec_in - mine_all)
     per_topic = Counter(k for k, _p in mine_in.elements())
-    for key in ("seapick/rov1/vehicle/telemetry", "seapick/rov1/vehicle/mavlink",
-                "seapick/rov1/camera/top/image", "seapick/rov1/manipulator/state", "seapick/rov1/sim/clock"):
+    for key in (
+        "seapick/rov1/vehicle/telemetry",
+        "seapick/rov1/vehicle/mavlink",
+        "seapick/rov1/camera/top/image",
+        "seapick/rov1/manipulator/state",
+        "seapick/rov1/sim/clock",
+    ):
         assert per_topic[key] > 0, key
     # log info agrees with the file, and everything validates
     info = log_info(folder, validate=True)
-    assert {k: t["count"] for k, t in info["topics"].items()} == dict(Counter(m.channel.topic for m in recorded))
+    assert {k: t["count"] for k, t in info["topics"].items()} == dict(
+        Counter(m.channel.topic for m in recorded)
+    )
     assert not {k: t["first_invalid"] for k, t in info["topics"].items() if t["invalid"]}
     validators = {}
     for m in recorded:
         name = m.channel.schema_name
         if name.startswith("foxglove.") and m.channel.message_encoding == "json":
-            v = validators.get(name) or validators.setdefault(name, jsonschema.Draft7Validator(foxglove_schema(name)))
-            assert v.is_valid(json.loads(m.data)), (m.channel.topic, next(v.iter_errors(json.loads(m.data))).message)
+            v = validators.get(name) or validators.setdefault(
+                name, jsonschema.Draft7Validator(foxglove_schema(name))
+            )
+            assert v.is_valid(json.loads(m.data)), (
+                m.channel.topic,
+                next(v.iter_errors(json.loads(m.data))).message,
+            )
     dive = next(d for d in info["metadata"] if d["name"] == "seapick.dive")["data"]
     assert dive["launch_file"] == launch
     # publish_time is the sim stamp: sim time runs ~SPEED times faster than the receive time
     clock = [m for m in recorded if m.channel.topic.endswith("sim/clock")]
-    ratio = (clock[-1].publish_time_ns - clock[0].publish_time_ns) / (clock[-1].log_time_ns - clock[0].log_time_ns)
+    ratio = (clock[-1].publish_time_ns - clock[0].publish_time_ns) / (
+        clock[-1].log_time_ns - clock[0].log_time_ns
+    )
     assert 0.5 * SPEED < ratio < 1.2 * SPEED
     # the vehicle's real MAVLink traffic as a .tlog, read back by pymavlink
     tlog = tmp_path / "dive.tlog"
     assert seapick("log", "export", str(folder), "--tlog", str(tlog)).returncode == 0
     packets = [json.loads(m.data) for m in log.messages({"seapick/rov1/vehicle/mavlink"})]
     conn = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
-    frames = [bytes(msg.get_msgbuf()) for msg in iter(conn.recv_match, None) if msg.get_type() != "BAD_DATA"]
+    frames = [
+        bytes(msg.get_msgbuf())
+        for msg in iter(conn.recv_match, None)
+        if msg.get_type() != "BAD_DATA"
+    ]
     assert frames == [base64.b64decode(p["data"]) for p in packets]
     assert {"HEARTBEAT"} <= {p["name"] for p in packets}
     # and the plots find the real fields
     out = seapick("log", "plot", str(folder), "-o", str(tmp_path / "report.html"))
     assert out.returncode == 0, out.stderr
     for panel in ("depth", "arm", "pressures", "timeline"):
-        assert panel not in out.stdout.split("no data for")[-1] or "no data" not in out.stdout, out.stdout
+        assert panel not in out.stdout.split("no data for")[-1] or "no data" not in out.stdout, (
+            out.stdout
+        )

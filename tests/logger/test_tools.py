@@ -25,8 +25,16 @@ from tests.logger.conftest import seapick
 
 def test_csv_export_has_one_table_per_topic(logged_dive, tmp_path):
     folder = logged_dive["folder"]
-    out = seapick("log", "export", str(folder), "--topics", "vehicle/telemetry", "camera/*/image",
-                  "--csv", str(tmp_path / "csv"))
+    out = seapick(
+        "log",
+        "export",
+        str(folder),
+        "--topics",
+        "vehicle/telemetry",
+        "camera/*/image",
+        "--csv",
+        str(tmp_path / "csv"),
+    )
     assert out.returncode == 0, out.stderr
     files = sorted(p.name for p in (tmp_path / "csv").iterdir())
     assert files == ["seapick.rov1.camera.top.image.csv", "seapick.rov1.vehicle.telemetry.csv"]
@@ -34,7 +42,14 @@ def test_csv_export_has_one_table_per_topic(logged_dive, tmp_path):
         rows = list(csv.DictReader(f))
     counts = logged_dive["counts"]
     assert len(rows) == counts["seapick/rov1/vehicle/telemetry"]
-    assert {"log_time_ns", "publish_time_ns", "sequence", "depth_m", "position_ned_m.0", "armed"} <= set(rows[0])
+    assert {
+        "log_time_ns",
+        "publish_time_ns",
+        "sequence",
+        "depth_m",
+        "position_ned_m.0",
+        "armed",
+    } <= set(rows[0])
     assert float(rows[0]["depth_m"]) > 0 and rows[0]["armed"] == "True"
     with open(tmp_path / "csv" / "seapick.rov1.camera.top.image.csv") as f:
         images = list(csv.DictReader(f))
@@ -57,25 +72,50 @@ def test_tlog_export_is_read_back_by_pymavlink_and_mavlogdump(logged_dive, tmp_p
     assert [r[2] for r in read] == [base64.b64decode(w["data"]) for w in want]
     assert abs(read[0][1] - want[0]["stamp_ns"] / 1e9) < 1e-5  # times kept (µs)
     rx = tmp_path / "rx.tlog"
-    assert seapick("log", "export", str(folder), "--tlog", str(rx), "--direction", "rx").returncode == 0
+    assert (
+        seapick("log", "export", str(folder), "--tlog", str(rx), "--direction", "rx").returncode
+        == 0
+    )
     conn = mavutil.mavlink_connection(str(rx))
     n_rx = sum(1 for _ in iter(conn.recv_match, None))
     assert n_rx == sum(1 for w in want if w["direction"] == "rx") < len(want)
     dump = shutil.which("mavlogdump.py", path=str(Path(sys.executable).parent))
     assert dump, "MAVProxy's mavlogdump.py is a dev dependency"
-    out = subprocess.run([sys.executable, dump, "--types", "HEARTBEAT", str(tlog)],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, dump, "--types", "HEARTBEAT", str(tlog)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.count("HEARTBEAT") == sum(1 for w in want if w["name"] == "HEARTBEAT") > 0
 
 
 def test_tlog_export_without_mavlink_says_so(tmp_path, logged_dive):
-    out = seapick("log", "export", str(logged_dive["folder"]), "--topics", "vehicle/telemetry",
-                  "--tlog", str(tmp_path / "x.tlog"), "--csv", str(tmp_path / "csv"))
+    out = seapick(
+        "log",
+        "export",
+        str(logged_dive["folder"]),
+        "--topics",
+        "vehicle/telemetry",
+        "--tlog",
+        str(tmp_path / "x.tlog"),
+        "--csv",
+        str(tmp_path / "csv"),
+    )
     assert out.returncode == 0  # with --csv, --topics selects the CSV tables, not MAVLink
-    out = seapick("log", "export", str(logged_dive["folder"]), "--topics", "camera/*/image",
-                  "--tlog", str(tmp_path / "y.tlog"))
-    assert out.returncode == 0 and "0 MAVLink frames" in out.stdout and "were not frames" in out.stdout
+    out = seapick(
+        "log",
+        "export",
+        str(logged_dive["folder"]),
+        "--topics",
+        "camera/*/image",
+        "--tlog",
+        str(tmp_path / "y.tlog"),
+    )
+    assert (
+        out.returncode == 0 and "0 MAVLink frames" in out.stdout and "were not frames" in out.stdout
+    )
     out = seapick("log", "export", str(logged_dive["folder"]))
     assert out.returncode == 2 and "--csv" in out.stderr
 
@@ -95,12 +135,21 @@ def test_frames_as_jpegs_and_mp4(logged_dive, tmp_path):
     frames = int(video.get(cv2.CAP_PROP_FRAME_COUNT))
     assert frames == n and 8 < video.get(cv2.CAP_PROP_FPS) < 12
     out = seapick("log", "frames", str(folder), "--camera", "bow", "-o", str(tmp_path / "x"))
-    assert out.returncode == 2 and "no camera 'bow'" in out.stderr and "camera/top/image" in out.stderr
+    assert (
+        out.returncode == 2 and "no camera 'bow'" in out.stderr and "camera/top/image" in out.stderr
+    )
 
 
 def test_plot_report_draws_every_panel(logged_dive, tmp_path):
-    out = seapick("log", "plot", str(logged_dive["folder"]), "-o", str(tmp_path / "report.html"),
-                  "--png", str(tmp_path / "png"))
+    out = seapick(
+        "log",
+        "plot",
+        str(logged_dive["folder"]),
+        "-o",
+        str(tmp_path / "report.html"),
+        "--png",
+        str(tmp_path / "png"),
+    )
     assert out.returncode == 0, out.stderr
     assert "6 of 6 plots" in out.stdout, out.stdout
     pngs = sorted(p.stem for p in (tmp_path / "png").glob("*.png"))
@@ -111,14 +160,24 @@ def test_plot_report_draws_every_panel(logged_dive, tmp_path):
 
 
 def test_plot_of_a_log_without_those_topics_says_which_are_missing(tmp_path):
-    w = PartWriter(tmp_path / "health.mcap", PartSettings(), ChannelCatalog(), {}, (), time.time_ns(), {})
+    w = PartWriter(
+        tmp_path / "health.mcap", PartSettings(), ChannelCatalog(), {}, (), time.time_ns(), {}
+    )
     for i in range(5):
-        w.write(Sample("seapick/rov1/x/health", encoding_of(Health),
-                       encode(Health(stamp_ns=i + 1, service="x", state="ok")), time.time_ns()))
+        w.write(
+            Sample(
+                "seapick/rov1/x/health",
+                encoding_of(Health),
+                encode(Health(stamp_ns=i + 1, service="x", state="ok")),
+                time.time_ns(),
+            )
+        )
     w.close()
     out = seapick("log", "plot", str(tmp_path / "health.mcap"), "-o", str(tmp_path / "r.html"))
     assert out.returncode == 0, out.stderr
-    assert "0 of 6 plots (no data for depth, heading, track, arm, pressures, timeline)" in out.stdout
+    assert (
+        "0 of 6 plots (no data for depth, heading, track, arm, pressures, timeline)" in out.stdout
+    )
     assert "no data" in (tmp_path / "r.html").read_text()
     out = seapick("log", "plot", str(tmp_path / "nothing.mcap"), "-o", str(tmp_path / "r.html"))
     assert out.returncode == 2 and "no such file" in out.stderr

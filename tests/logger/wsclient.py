@@ -4,6 +4,7 @@ with the ``foxglove.sdk.v1`` subprotocol (foxglove-sdk 0.30), send text frames a
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import socket
@@ -11,13 +12,18 @@ import struct
 
 
 class WebSocket:
-    def __init__(self, host: str, port: int, subprotocol: str = "foxglove.sdk.v1",
-                 timeout: float = 10.0) -> None:
+    def __init__(
+        self, host: str, port: int, subprotocol: str = "foxglove.sdk.v1", timeout: float = 10.0
+    ) -> None:
         self.sock = socket.create_connection((host, port), timeout=timeout)
         key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f"GET / HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
-                           f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-                           f"Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {subprotocol}\r\n\r\n").encode())
+        self.sock.sendall(
+            (
+                f"GET / HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                f"Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {subprotocol}\r\n\r\n"
+            ).encode()
+        )
         head = b""
         while b"\r\n\r\n" not in head:
             chunk = self.sock.recv(1)
@@ -27,8 +33,14 @@ class WebSocket:
         status = head.split(b"\r\n", 1)[0]
         if b" 101 " not in status:
             raise ConnectionError(f"handshake refused: {status!r}")
-        self.protocol = next((line.split(b":", 1)[1].strip().decode() for line in head.split(b"\r\n")
-                              if line.lower().startswith(b"sec-websocket-protocol:")), "")
+        self.protocol = next(
+            (
+                line.split(b":", 1)[1].strip().decode()
+                for line in head.split(b"\r\n")
+                if line.lower().startswith(b"sec-websocket-protocol:")
+            ),
+            "",
+        )
 
     def _exact(self, n: int) -> bytes:
         out = b""
@@ -75,8 +87,6 @@ class WebSocket:
         self._send(0x1, json.dumps(obj).encode())
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(OSError):
             self._send(0x8, b"")
-        except OSError:
-            pass
         self.sock.close()

@@ -225,7 +225,10 @@ def test_a_thousand_random_commands_never_exceed_the_limits():
     kinds = rng.choice(
         ["goto", "line", "gripper", "stop", "vent"], size=1000, p=[0.5, 0.2, 0.15, 0.1, 0.05]
     )
-    point = lambda: (rng.uniform(-0.22, 0.22), rng.uniform(-0.22, 0.22), rng.uniform(-0.36, -0.18))  # noqa: E731
+
+    def point():
+        return rng.uniform(-0.22, 0.22), rng.uniform(-0.22, 0.22), rng.uniform(-0.36, -0.18)
+
     commands = []
     for k in kinds:
         arg = {

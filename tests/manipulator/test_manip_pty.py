@@ -28,9 +28,13 @@ INJECT = topic("sim/pneumatic/inject")
 SETPOINTS = [120e3, 60e3, 0.0, 250e3, 40e3]
 
 
+OPEN: list[serial.Serial] = []
+
+
 class Host:
     def __init__(self, path: str) -> None:
         self.ser = serial.Serial(path, 115200, timeout=0)
+        OPEN.append(self.ser)
         self.parser, self.seq = FrameParser(), 0
 
     def send(self, kind, payload=b"", raw=None):
@@ -71,6 +75,8 @@ def driver(router, tmp_path):
         wait_for(lambda: os.path.exists(path) and truths, 15, "the pty and the driver's truth")
         yield path, bus, truths
     finally:
+        while OPEN:
+            OPEN.pop().close()
         procs.stop_all()
         bus.close()
 

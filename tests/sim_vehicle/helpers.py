@@ -182,7 +182,7 @@ class MavClient:
         while time.monotonic() < deadline:
             with self.lock:
                 items = self.messages[kind][start:]
-            for i, m in enumerate(items):
+            for m in items:
                 if pred(m):
                     return m
             start += len(items)

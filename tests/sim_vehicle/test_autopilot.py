@@ -171,6 +171,21 @@ def test_a_streamed_depth_target_settles_within_20_s_and_holds_in_a_current():
     assert max(abs(c) for c in sim.physics.current_ned[:2]) > 0.1, "there was a current"
 
 
+def test_it_settles_half_a_metre_above_a_10_m_seabed():
+    """The mission's approach: hold depth at seabed depth - altitude, altitude as the echosounder
+    reads it (its mount is 0.15 m under base_link)."""
+    sim = make_sim(world_current_mps=0.3)
+    ready(sim)
+    sim.autopilot.arm()
+    sim.autopilot.set_mode(modes.ALT_HOLD)
+    gcs = _hold(sim, 10.0 - 0.15 - 0.5)
+    fly(sim, 40.0, gcs)
+    ranges = []
+    fly(sim, 30.0, gcs, check=lambda: ranges.append(sim.sensors.readings.range_m))
+    assert all(abs(r - 0.5) <= 0.1 for r in ranges) and not sim.physics.contact
+    assert sim.sensors.readings.range_valid
+
+
 def test_heading_hold_within_3_degrees_in_a_current():
     sim = make_sim(world_current_mps=0.3)
     ready(sim)
@@ -320,16 +335,16 @@ def test_leak_failsafe(action):
         assert ap.mode in (modes.SURFACE, modes.ALT_HOLD) and sim.physics.state.down_m < 0.5
 
 
-def test_pilot_input_failsafe_runs_only_when_enabled():
-    for enabled in (False, True):
-        sim = make_sim(pilot_input_failsafe=enabled)
-        ready(sim)
-        ap = sim.autopilot
-        ap.manual_control(255, 0, 0, 500, 0)
-        ap.arm()
-        fly(sim, 3.5, lambda: ap.heartbeat_from(255))
-        assert ap.armed is not enabled
-        assert ((modes.SEV_CRITICAL, "Lost manual control") in ap.out.texts) is enabled
+@pytest.mark.parametrize("enabled", [False, True])
+def test_pilot_input_failsafe_runs_only_when_enabled(enabled):
+    sim = make_sim(pilot_input_failsafe=enabled)
+    ready(sim)
+    ap = sim.autopilot
+    ap.manual_control(255, 0, 0, 500, 0)
+    ap.arm()
+    fly(sim, 3.5, lambda: ap.heartbeat_from(255))
+    assert ap.armed is not enabled
+    assert ((modes.SEV_CRITICAL, "Lost manual control") in ap.out.texts) is enabled
 
 
 def test_a_depth_sensor_fault_drops_depth_hold_to_manual():
@@ -399,6 +414,19 @@ def test_surftrak_holds_the_range_to_the_seabed():
     assert target == pytest.approx(8.0 - 6.0 - 0.15, abs=0.1)
     fly(sim, 20.0, lambda: ap.manual_control(255, 0, 0, 500, 0))
     assert sim.sensors.readings.range_m == pytest.approx(target, abs=0.1)
+
+
+def test_the_same_seed_flies_the_same_way():
+    tracks = []
+    for _ in range(2):
+        sim = make_sim(world_current_mps=0.3, seed=7)
+        ready(sim)
+        sim.autopilot.arm()
+        sim.autopilot.set_mode(modes.ALT_HOLD)
+        fly(sim, 10.0, _hold(sim, 2.0, x=300))
+        s = sim.physics.state
+        tracks.append((s.north_m, s.east_m, s.down_m, s.yaw_rad, sim.sensors.readings.pressure_pa))
+    assert tracks[0] == tracks[1]
 
 
 def test_a_reboot_stops_the_autopilot_then_it_boots_afresh_keeping_its_parameters():

@@ -30,19 +30,23 @@ def _env() -> dict[str, str]:
 
 
 def seapick(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
-    return subprocess.run([*SEAPICK, *args], capture_output=True, text=True, env=_env(), cwd=REPO,
-                          timeout=timeout)
+    return subprocess.run(
+        [*SEAPICK, *args], capture_output=True, text=True, env=_env(), cwd=REPO, timeout=timeout
+    )
 
 
-@pytest.mark.parametrize(("args", "reason"), [
-    (["--mavlink", "serial:/dev/ttyS0"], "bad MAVLink endpoint"),
-    (["--mavlink", "tcpin:127.0.0.1:99999"], "not 1..65535"),
-    (["--speed", "0"], "--speed must be"),
-    (["--seabed", "-3"], "depth_m: -3.0 is below the minimum"),
-    (["--set", "physics_hz=50"], "physics_hz: unknown key"),
-    (["--set", "start_depth_m=deep"], "start_depth_m: expected a number"),
-    (["--param", "FS_GCS_ENABLED=1"], "FS_GCS_ENABLED = 1: unknown ArduSub parameter"),
-])
+@pytest.mark.parametrize(
+    ("args", "reason"),
+    [
+        (["--mavlink", "serial:/dev/ttyS0"], "bad MAVLink endpoint"),
+        (["--mavlink", "tcpin:127.0.0.1:99999"], "not 1..65535"),
+        (["--speed", "0"], "--speed must be"),
+        (["--seabed", "-3"], "depth_m: -3.0 is below the minimum"),
+        (["--set", "physics_hz=50"], "physics_hz: unknown key"),
+        (["--set", "start_depth_m=deep"], "start_depth_m: expected a number"),
+        (["--param", "FS_GCS_ENABLED=1"], "FS_GCS_ENABLED = 1: unknown ArduSub parameter"),
+    ],
+)
 def test_bad_arguments_are_refused_with_the_reason(args, reason):
     out = seapick("sim", "vehicle", *args)
     assert out.returncode == 2, out.stderr
@@ -67,10 +71,29 @@ def test_help_lists_the_parts_and_the_options():
 @pytest.fixture
 def standalone():
     port = free_port()
-    proc = subprocess.Popen([*SEAPICK, "sim", "vehicle", "--mavlink", f"tcpin:127.0.0.1:{port}",
-                             "--speed", "4", "--seabed", "12", "--current", "0.3", "--quiet",
-                             "--param", "FS_GCS_TIMEOUT=60"],
-                            env=_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [
+            *SEAPICK,
+            "sim",
+            "vehicle",
+            "--mavlink",
+            f"tcpin:127.0.0.1:{port}",
+            "--speed",
+            "4",
+            "--seabed",
+            "12",
+            "--current",
+            "0.3",
+            "--quiet",
+            "--param",
+            "FS_GCS_TIMEOUT=60",
+        ],
+        env=_env(),
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
     def listening():
         try:
@@ -93,10 +116,21 @@ class MavProxy:
 
     def __init__(self, port: int, state_dir: Path) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, MAVPROXY, f"--master=tcp:127.0.0.1:{port}", "--nodtr",
-             f"--state-basedir={state_dir}", "--default-modules=mode,arm,param,cmdlong"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env=_env(), cwd=state_dir)
+            [
+                sys.executable,
+                MAVPROXY,
+                f"--master=tcp:127.0.0.1:{port}",
+                "--nodtr",
+                f"--state-basedir={state_dir}",
+                "--default-modules=mode,arm,param,cmdlong",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=_env(),
+            cwd=state_dir,
+        )
         self.lines: queue.Queue[str] = queue.Queue()
         self.seen: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -119,7 +153,9 @@ class MavProxy:
             self.seen.append(line)
             if fragment in line:
                 return line
-        raise AssertionError(f"MAVProxy never printed {fragment!r}; it printed:\n" + "\n".join(self.seen))
+        raise AssertionError(
+            f"MAVProxy never printed {fragment!r}; it printed:\n" + "\n".join(self.seen)
+        )
 
     def close(self) -> None:
         if self.proc.poll() is None:
@@ -144,7 +180,11 @@ def test_mavproxy_connects_shows_the_modes_arms_and_changes_mode(standalone, tmp
             assert name in modes_line
         mp.send("arm throttle")
         mp.expect("ARMED")
-        watcher.wait("HEARTBEAT", lambda m: m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, timeout=10)
+        watcher.wait(
+            "HEARTBEAT",
+            lambda m: m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+            timeout=10,
+        )
         mp.send("mode ALT_HOLD")
         mp.expect("Mode ALT_HOLD")
         watcher.wait("HEARTBEAT", lambda m: m.custom_mode == modes.ALT_HOLD, timeout=10)

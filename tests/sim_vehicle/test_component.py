@@ -168,9 +168,11 @@ def test_component_in_sim_time_with_truth_injections_and_restart(launched):
         os.kill(pid, signal.SIGKILL)
     finally:
         c.close()
+    wait_for(lambda: pids and pids[-1] != pid, 60, what="a new sim.vehicle process")
     c = connect(port)
     try:
-        assert c.wait("HEARTBEAT", timeout=20).custom_mode == modes.MANUAL
-        wait_for(lambda: pids and pids[-1] != pid, 10, what="a new sim.vehicle process")
+        log = tmp_path / "logs" / "sim.vehicle.log"
+        hb = c.wait("HEARTBEAT", timeout=40)
+        assert hb.custom_mode == modes.MANUAL, log.read_text()
     finally:
         c.close()

@@ -369,6 +369,7 @@ def test_reboot_drops_tcp_and_comes_back_fresh(tcp_sim):
         "refused while armed"
     )
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == 0
+    before = running.sim.elapsed_s
     assert c.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_ACCEPTED
     time.sleep(wall(0.5))
     assert running.sim.autopilot is None and running.vehicle.link.peer_count == 0
@@ -377,6 +378,9 @@ def test_reboot_drops_tcp_and_comes_back_fresh(tcp_sim):
     try:
         hb = again.wait("HEARTBEAT")
         assert hb.custom_mode == modes.MANUAL and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-        assert again.wait("SYSTEM_TIME").time_boot_ms < 3000, "a fresh boot"
+        boot_s = again.wait("SYSTEM_TIME").time_boot_ms / 1000
+        assert boot_s < running.sim.elapsed_s - before, (
+            "a fresh boot: its clock started after the reboot"
+        )
     finally:
         again.close()

@@ -43,9 +43,20 @@ class Recorder:
 
     def manual_since(self, t: float, source: str | None = None) -> list[tuple[float, ManualInput]]:
         with self.lock:
-            return [(ts, m) for ts, m in self.manual if ts >= t and (source is None or m.source == source)]
+            return [
+                (ts, m)
+                for ts, m in self.manual
+                if ts >= t and (source is None or m.source == source)
+            ]
 
-    def wait_manual(self, pred, since: float, timeout: float = 5.0, source: str | None = None, what: str = "manual input"):
+    def wait_manual(
+        self,
+        pred,
+        since: float,
+        timeout: float = 5.0,
+        source: str | None = None,
+        what: str = "manual input",
+    ):
         def check():
             for ts, m in self.manual_since(since, source):
                 if pred(m):
@@ -59,7 +70,11 @@ class Recorder:
             return self.lease[-1][1].holder if self.lease else None
 
     def wait_status(self, station: str, pred, timeout: float = 5.0, what: str = "status"):
-        return wait_for(lambda: (s := self.status.get(station)) is not None and pred(s) and s, timeout, what=what)
+        return wait_for(
+            lambda: (s := self.status.get(station)) is not None and pred(s) and s,
+            timeout,
+            what=what,
+        )
 
 
 class Station:
@@ -93,11 +108,15 @@ def stations(router, child_env, bus_factory) -> Iterator[Any]:
     def start(station: str, wait_ready: bool = True, **config: Any) -> Station:
         port = config.pop("http_port", free_port())
         cfg = {"station": station, "http_port": port, "lease_timeout_s": 1.0, **config}
-        proc = spawn_component("tests.teleop.vpad_teleop", f"teleop-{station}", router, child_env, cfg)
+        proc = spawn_component(
+            "tests.teleop.vpad_teleop", f"teleop-{station}", router, child_env, cfg
+        )
         s = Station(proc, bus, station, port)
         started.append(s)
         if wait_ready:
-            wait_for(lambda: _answers(bus, station), 20.0, interval=0.1, what=f"teleop {station} up")
+            wait_for(
+                lambda: _answers(bus, station), 20.0, interval=0.1, what=f"teleop {station} up"
+            )
         return s
 
     yield start
@@ -119,7 +138,9 @@ def _answers(bus, station: str) -> bool:
 def chromium() -> Iterator[Any]:
     """Headless Chromium (Debian's, as CI installs it: apt-get install chromium)."""
     path = shutil.which("chromium") or CHROMIUM
-    assert shutil.which(path), f"the page test needs Chromium at {CHROMIUM} (apt-get install chromium)"
+    assert shutil.which(path), (
+        f"the page test needs Chromium at {CHROMIUM} (apt-get install chromium)"
+    )
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:

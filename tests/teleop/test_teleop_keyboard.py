@@ -57,7 +57,9 @@ def test_holding_a_key_for_a_second_arms():
     core2.step(kp2.state(0.0), 0.0)
     core2.step(kp2.state(0.3), 0.3)
     kp2.feed("A", 1.0)  # one tap
-    assert [a for i in range(60) for a in core2.step(kp2.state(1.0 + i * 0.04), 1.0 + i * 0.04).actions] == []
+    assert [
+        a for i in range(60) for a in core2.step(kp2.state(1.0 + i * 0.04), 1.0 + i * 0.04).actions
+    ] == []
 
 
 def test_terminal_keyboard_reads_a_pty():
@@ -79,7 +81,20 @@ def test_teleop_in_a_terminal_drives_with_the_keyboard(router, bus_factory, chil
     master, slave = pty.openpty()
     env = dict(child_env)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "shared.cli", "teleop", "--input", "keyboard", "--station", "kb", "--port", str(port), "--connect", router],
+        [
+            sys.executable,
+            "-m",
+            "shared.cli",
+            "teleop",
+            "--input",
+            "keyboard",
+            "--station",
+            "kb",
+            "--port",
+            str(port),
+            "--connect",
+            router,
+        ],
         stdin=slave,
         stdout=slave,
         stderr=slave,
@@ -90,6 +105,7 @@ def test_teleop_in_a_terminal_drives_with_the_keyboard(router, bus_factory, chil
     os.close(slave)
     out = bytearray()
     try:
+
         def read_until(text: bytes, timeout: float) -> bool:
             deadline = time.monotonic() + timeout
             while time.monotonic() < deadline:
@@ -108,7 +124,9 @@ def test_teleop_in_a_terminal_drives_with_the_keyboard(router, bus_factory, chil
         for _ in range(15):  # held: the terminal's auto-repeat
             os.write(master, b"w")
             time.sleep(0.04)
-        recorder.wait_manual(lambda m: m.x == 500 and m.source == "kb", t0, what="surge from the w key")
+        recorder.wait_manual(
+            lambda m: m.x == 500 and m.source == "kb", t0, what="surge from the w key"
+        )
         os.write(master, b" ")
         t1 = time.monotonic()
         recorder.wait_manual(lambda m: m.x == 0, t1, what="space stops")

@@ -21,7 +21,7 @@ def test_acquire_hand_over_release():
     assert not b.vacant(3.9)
     # b asks, a hands over: epoch 2, previous a
     ch = a.hand_over("b", 200, "taken over by b")
-    assert ch.lost and "control passed to b (taken over by b)" == ch.text
+    assert ch.lost and ch.text == "control passed to b (taken over by b)"
     assert not a.mine and a.state.epoch == 2 and a.state.previous == "a"
     ch = b.granted("b", 2, 201, "taken over by b", 4.0)
     assert ch.gained and b.mine and b.state.previous == "a"
@@ -64,7 +64,14 @@ def test_granted_with_an_older_epoch_is_ignored():
     assert b.granted("b", 3, 1, "late reply", 0.1) is None and b.holder == "c"
 
 
-ops = st.lists(st.tuples(st.sampled_from("abc"), st.sampled_from(["acquire", "handover", "release", "deliver"]), st.sampled_from("abc")), max_size=30)
+ops = st.lists(
+    st.tuples(
+        st.sampled_from("abc"),
+        st.sampled_from(["acquire", "handover", "release", "deliver"]),
+        st.sampled_from("abc"),
+    ),
+    max_size=30,
+)
 
 
 @settings(max_examples=150, deadline=None)

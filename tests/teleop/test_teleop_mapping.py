@@ -60,7 +60,12 @@ def test_the_default_is_cockpits_rov_mapping():
     assert DEFAULT_MAPPING.hold_s == 1.0
     # arm mode: stick up moves the gripper forward (+x), right moves it to starboard (-y)
     a = DEFAULT_MAPPING.arm
-    assert (a["x"].axis, a["x"].invert, a["y"].axis, a["y"].invert) == ("lefty", True, "leftx", True)
+    assert (a["x"].axis, a["x"].invert, a["y"].axis, a["y"].invert) == (
+        "lefty",
+        True,
+        "leftx",
+        True,
+    )
 
 
 def test_a_file_overrides_parts_and_may_use_raw_inputs(tmp_path):
@@ -76,7 +81,9 @@ def test_a_file_overrides_parts_and_may_use_raw_inputs(tmp_path):
     assert m.vehicle["surge"].axis == "axis1" and m.vehicle["surge"].invert
     assert m.vehicle["surge"].deadzone == 0.2 and m.vehicle["surge"].expo == 0.0
     assert m.vehicle["yaw"].axis == "axis3" and m.vehicle["yaw"].deadzone == 0.2
-    assert m.vehicle["sway"].axis == "leftx" and m.vehicle["sway"].deadzone == 0.2  # default axis, file shaping
+    assert (
+        m.vehicle["sway"].axis == "leftx" and m.vehicle["sway"].deadzone == 0.2
+    )  # default axis, file shaping
     assert m.gripper_close == "button5" and m.trigger_threshold == 0.6
     assert m.buttons["button7"] == "arm" and m.buttons["hat0up"] == "gain_up"
     assert "a" not in m.buttons and m.buttons["start"] == "arm"
@@ -91,9 +98,21 @@ def test_a_file_overrides_parts_and_may_use_raw_inputs(tmp_path):
         ("[joystick]\n", "joystick", "unknown table"),
         ('[vehicle]\nroll = "leftx"\n', "vehicle.roll", "unknown axis"),
         ('[vehicle]\nsurge = "lefty2"\n', "vehicle.surge.axis", "unknown input 'lefty2'"),
-        ('[vehicle]\nsurge = { axis = "lefty", invert = "yes" }\n', "vehicle.surge.invert", "true or false"),
-        ('[vehicle]\nsurge = { axis = "lefty", deadzone = 0.95 }\n', "vehicle.surge.deadzone", "outside 0.0..0.9"),
-        ('[vehicle]\nsurge = { axis = "lefty", curve = 2 }\n', "vehicle.surge.curve", "unknown key"),
+        (
+            '[vehicle]\nsurge = { axis = "lefty", invert = "yes" }\n',
+            "vehicle.surge.invert",
+            "true or false",
+        ),
+        (
+            '[vehicle]\nsurge = { axis = "lefty", deadzone = 0.95 }\n',
+            "vehicle.surge.deadzone",
+            "outside 0.0..0.9",
+        ),
+        (
+            '[vehicle]\nsurge = { axis = "lefty", curve = 2 }\n',
+            "vehicle.surge.curve",
+            "unknown key",
+        ),
         ("[shaping]\nexpo = true\n", "shaping.expo", "expected a number"),
         ('[buttons]\nstart = "launch"\n', "buttons.start", "unknown action 'launch'"),
         ('[buttons]\nbigred = "arm"\n', "buttons.bigred", "unknown button"),

@@ -26,7 +26,9 @@ IMAGE = topic("camera/{camera}/image")
 
 def jpeg(width: int, height: int, shade: int) -> bytes:
     img = np.full((height, width, 3), shade, np.uint8)
-    cv2.putText(img, str(shade), (10, height // 2), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2)
+    cv2.putText(
+        img, str(shade), (10, height // 2), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2
+    )
     ok, buf = cv2.imencode(".jpg", img)
     assert ok
     return buf.tobytes()
@@ -52,20 +54,44 @@ class Publishers:
             n += 1
             stamp = time.time_ns()
             for cam, data in self.frames.items():
-                msg = CompressedImage(timestamp=Time.from_ns(stamp), frame_id=f"camera_{cam}", data=data, format="jpeg", sequence=n)
+                msg = CompressedImage(
+                    timestamp=Time.from_ns(stamp),
+                    frame_id=f"camera_{cam}",
+                    data=data,
+                    format="jpeg",
+                    sequence=n,
+                )
                 self.bus.publish(IMAGE, msg, camera=cam)
             self.depth_m += 0.01
             self.bus.publish(
                 topic("vehicle/telemetry"),
-                VehicleTelemetry(stamp_ns=stamp, link="connected", armed=True, mode="ALT_HOLD", depth_m=self.depth_m, heading_rad=1.0, altitude_valid=True, altitude_m=0.8),
+                VehicleTelemetry(
+                    stamp_ns=stamp,
+                    link="connected",
+                    armed=True,
+                    mode="ALT_HOLD",
+                    depth_m=self.depth_m,
+                    heading_rad=1.0,
+                    altitude_valid=True,
+                    altitude_m=0.8,
+                ),
             )
             self.bus.publish(
                 topic("manipulator/state"),
-                ArmState(stamp_ns=stamp, motion="holding", link="connected", tip_estimate_m=[0.01, 0.02, -0.28], measured_pa=[41000.0, 42000.0, 43000.0, 20000.0, 60000.0], gripper="closed"),
+                ArmState(
+                    stamp_ns=stamp,
+                    motion="holding",
+                    link="connected",
+                    tip_estimate_m=[0.01, 0.02, -0.28],
+                    measured_pa=[41000.0, 42000.0, 43000.0, 20000.0, 60000.0],
+                    gripper="closed",
+                ),
             )
             self.bus.publish(
                 topic("sequencer/state"),
-                SequencerState(stamp_ns=stamp, state="search", mission="missions/demo.py", detail="leg 2 of 4"),
+                SequencerState(
+                    stamp_ns=stamp, state="search", mission="missions/demo.py", detail="leg 2 of 4"
+                ),
             )
             time.sleep(0.1)
 
@@ -77,7 +103,13 @@ class Publishers:
 @pytest.fixture
 def page_station(router, child_env, bus_factory):
     port = free_port()
-    proc = spawn_component("services.teleop", "teleop-page", router, child_env, {"station": "page", "input": "none", "http_port": port, "lease_timeout_s": 0.5})
+    proc = spawn_component(
+        "services.teleop",
+        "teleop-page",
+        router,
+        child_env,
+        {"station": "page", "input": "none", "http_port": port, "lease_timeout_s": 0.5},
+    )
     pubs = Publishers(bus_factory("publishers")).start()
 
     def up() -> bool:
@@ -107,11 +139,15 @@ def test_the_page_shows_both_cameras_within_2_s_and_live_telemetry(chromium, pag
         )
         shown = time.monotonic() - t0
         assert shown < 2.0, f"camera frames shown after {shown:.2f} s"
-        sizes = page.evaluate("() => Object.fromEntries([...document.querySelectorAll('img.camera')].map((i) => [i.dataset.camera, i.naturalWidth]))")
+        sizes = page.evaluate(
+            "() => Object.fromEntries([...document.querySelectorAll('img.camera')].map((i) => [i.dataset.camera, i.naturalWidth]))"
+        )
         assert sizes == {"side": 320, "top": 160}
         # telemetry updates: the depth moves on as the vehicle publishes
         first = page.inner_text("#depth")
-        page.wait_for_function(f"() => document.getElementById('depth').textContent !== '{first}'", timeout=3000)
+        page.wait_for_function(
+            f"() => document.getElementById('depth').textContent !== '{first}'", timeout=3000
+        )
         assert float(page.inner_text("#depth")) > float(first)
         assert page.inner_text("#armed") == "ARMED"
         assert page.inner_text("#mode") == "ALT_HOLD"
@@ -120,19 +156,43 @@ def test_the_page_shows_both_cameras_within_2_s_and_live_telemetry(chromium, pag
         assert "10, 20, -280 mm" in page.inner_text("#arm-tip")
         assert page.inner_text("#arm-pressures").startswith("41 / 42 / 43")
         assert page.inner_text("#gripper") == "closed"
-        page.wait_for_function("() => document.getElementById('lease-holder').textContent.includes('page')", timeout=3000)
+        page.wait_for_function(
+            "() => document.getElementById('lease-holder').textContent.includes('page')",
+            timeout=3000,
+        )
         # an alert from another service shows up
-        pubs.bus.publish(topic("{service}/log"), Log(timestamp=Time.from_ns(time.time_ns()), level=4, message="leak detected", name="vehicle"), service="vehicle")
-        page.wait_for_function("() => document.getElementById('alerts').textContent.includes('leak detected')", timeout=3000)
+        pubs.bus.publish(
+            topic("{service}/log"),
+            Log(
+                timestamp=Time.from_ns(time.time_ns()),
+                level=4,
+                message="leak detected",
+                name="vehicle",
+            ),
+            service="vehicle",
+        )
+        page.wait_for_function(
+            "() => document.getElementById('alerts').textContent.includes('leak detected')",
+            timeout=3000,
+        )
         # the page's lease controls
         page.click("#release")
-        page.wait_for_function("() => document.getElementById('lease-holder').textContent === 'nobody'", timeout=3000)
+        page.wait_for_function(
+            "() => document.getElementById('lease-holder').textContent === 'nobody'", timeout=3000
+        )
         page.click("#take")
-        page.wait_for_function("() => document.getElementById('lease-holder').textContent.includes('this station')", timeout=3000)
+        page.wait_for_function(
+            "() => document.getElementById('lease-holder').textContent.includes('this station')",
+            timeout=3000,
+        )
         # the camera switch makes the other camera the large one
         page.click(".thumbs .camera-slot")
-        page.wait_for_function("() => document.querySelector('#camera-main .camera-slot').dataset.camera === 'top'", timeout=3000)
-        page.screenshot(path=str(_shot_dir() / "teleop-page.png"))
+        page.wait_for_function(
+            "() => document.querySelector('#camera-main .camera-slot').dataset.camera === 'top'",
+            timeout=3000,
+        )
+        page.evaluate("window.scrollTo(0, 0)")
+        page.screenshot(path=str(_shot_dir() / "teleop-page.png"), full_page=True)
     finally:
         page.close()
 
@@ -146,7 +206,13 @@ def _shot_dir():
     return d
 
 
-def _request(port: int, method: str, path: str, headers: dict[str, str] | None = None, body: bytes | None = None):
+def _request(
+    port: int,
+    method: str,
+    path: str,
+    headers: dict[str, str] | None = None,
+    body: bytes | None = None,
+):
     c = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
     c.request(method, path, body=body, headers=headers or {})
     r = c.getresponse()
@@ -167,7 +233,11 @@ def test_the_page_server_refuses_what_it_should(page_station):
     assert status == 404
     status, _ = _request(port, "DELETE", "/api/state")
     assert status == 405
-    wait_for(lambda: json.loads(_request(port, "GET", "/api/state")[1])["cameras"][1]["frames"] > 0, 5.0, what="frames")
+    wait_for(
+        lambda: json.loads(_request(port, "GET", "/api/state")[1])["cameras"][1]["frames"] > 0,
+        5.0,
+        what="frames",
+    )
     status, body = _request(port, "GET", "/camera/top.jpg")
     assert status == 200 and body[:2] == b"\xff\xd8"
     status, body = _request(port, "GET", "/camera/bottom.jpg")

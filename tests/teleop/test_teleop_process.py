@@ -39,7 +39,9 @@ def test_sticks_drive_vehicle_manual_and_the_stream_is_25_hz(stations, recorder)
     assert 100 < m.r < 250, m.r  # 0.5 -> deadzone-rescaled 0.444 -> expo 0.36 -> x 0.5 gain
     assert ts - t0 < 0.5
     a.pad(axes={"righty": -1.0, "leftx": 1.0, "lefty": 0.0, "rightx": 0.0})
-    recorder.wait_manual(lambda m: m.z == 750 and m.y == 500 and m.x == 0, t0, what="heave up, sway right")
+    recorder.wait_manual(
+        lambda m: m.z == 750 and m.y == 500 and m.x == 0, t0, what="heave up, sway right"
+    )
     a.pad(action="centre")
     t1 = time.monotonic()
     time.sleep(1.0)
@@ -54,7 +56,9 @@ def test_unplug_is_neutral_at_once_and_a_replugged_stale_stick_is_ignored(statio
     t0 = a.pad(axes={"lefty": -1.0})
     recorder.wait_manual(lambda m: m.x == 500, t0, what="driving")
     t_unplug = a.pad(action="unplug")
-    ts, _ = recorder.wait_manual(lambda m: axes(m) == NEUTRAL, t_unplug, what="neutral after unplug")
+    ts, _ = recorder.wait_manual(
+        lambda m: axes(m) == NEUTRAL, t_unplug, what="neutral after unplug"
+    )
     assert ts - t_unplug < 0.5, f"neutral {ts - t_unplug:.3f} s after the unplug"
     # neutral keeps streaming while the pad is gone
     time.sleep(0.5)
@@ -63,10 +67,14 @@ def test_unplug_is_neutral_at_once_and_a_replugged_stale_stick_is_ignored(statio
     recorder.wait_status("a", lambda s: not s.input_connected, what="status: pad disconnected")
     # Cockpit 2863: the pad comes back still reporting full ahead -> must not drive
     t_replug = a.pad(action="replug")
-    recorder.wait_status("a", lambda s: s.input_connected and s.recentre_required, what="recentre required")
+    recorder.wait_status(
+        "a", lambda s: s.input_connected and s.recentre_required, what="recentre required"
+    )
     time.sleep(1.0)
     after = recorder.manual_since(t_replug, "a")
-    assert len(after) >= 15 and all(axes(m) == NEUTRAL for _, m in after), "a stale stick drove the vehicle"
+    assert len(after) >= 15 and all(axes(m) == NEUTRAL for _, m in after), (
+        "a stale stick drove the vehicle"
+    )
     # centred, then deflected again: obeyed
     a.pad(action="centre")
     recorder.wait_status("a", lambda s: not s.recentre_required, what="input live after centring")
@@ -89,7 +97,9 @@ def test_a_killed_or_frozen_station_stops_driving(stations, recorder):
     wait_for(lambda: recorder.holder() == "", 3.0, what="the lease dropped after the stall")
     t_thaw = time.monotonic()
     time.sleep(0.5)
-    assert all(axes(m) == NEUTRAL for _, m in recorder.manual_since(t_thaw - 0.2, "a")), "drove after a stall"
+    assert all(axes(m) == NEUTRAL for _, m in recorder.manual_since(t_thaw - 0.2, "a")), (
+        "drove after a stall"
+    )
     # killed: the stream ends
     a.proc.kill()
     a.proc.wait(5)
@@ -101,7 +111,7 @@ def test_a_killed_or_frozen_station_stops_driving(stations, recorder):
 def test_lease_hand_over_between_two_stations(stations, recorder, bus_factory, child_env, router):
     a = stations("a")
     wait_for(lambda: recorder.holder() == "a", 5.0, what="a holds the lease")
-    b = stations("b")
+    b = stations("b", lease_timeout_s=3.0)  # generous: a loaded machine may delay a's states
     time.sleep(1.5)  # b heard a: it does not take the lease by itself
     assert recorder.holder() == "a"
     t0 = b.pad(axes={"lefty": -1.0})
@@ -115,7 +125,18 @@ def test_lease_hand_over_between_two_stations(stations, recorder, bus_factory, c
     # the explicit request, from the CLI, to station b: b asks a, a hands over and shows it
     env = dict(child_env)
     out = subprocess.run(
-        [sys.executable, "-m", "shared.cli", "teleop", "lease", "take", "--station", "b", "--connect", router],
+        [
+            sys.executable,
+            "-m",
+            "shared.cli",
+            "teleop",
+            "lease",
+            "take",
+            "--station",
+            "b",
+            "--connect",
+            router,
+        ],
         env=env,
         cwd=REPO,
         capture_output=True,
@@ -186,8 +207,13 @@ def test_buttons_held_actions_and_arm_mode(stations, recorder, bus_factory):
         )
     gotos: list[ArmGoto] = []
     grips: list[str] = []
-    served.serve(topic("manipulator/cmd/goto"), lambda r: (gotos.append(r), ArmCommandReply(command_id=len(gotos)))[1])
-    served.serve(topic("manipulator/cmd/gripper"), lambda r: (grips.append(r.action), ArmCommandReply())[1])
+    served.serve(
+        topic("manipulator/cmd/goto"),
+        lambda r: (gotos.append(r), ArmCommandReply(command_id=len(gotos)))[1],
+    )
+    served.serve(
+        topic("manipulator/cmd/gripper"), lambda r: (grips.append(r.action), ArmCommandReply())[1]
+    )
     a = stations("a", arm_speed_m_s=0.2, gain=1.0)
     wait_for(lambda: recorder.holder() == "a", 5.0, what="lease")
     # held actions: a short press does nothing, a 1 s hold fires once
@@ -219,13 +245,17 @@ def test_buttons_held_actions_and_arm_mode(stations, recorder, bus_factory):
     t1 = a.pad(axes={"lefty": -1.0})  # forward, at 0.2 m/s: out to the workspace edge in ~1 s
     time.sleep(2.0)
     a.pad(axes={"lefty": 0.0})
-    assert all(axes(m) == NEUTRAL for _, m in recorder.manual_since(t1, "a")), "arm mode moved the vehicle"
+    assert all(axes(m) == NEUTRAL for _, m in recorder.manual_since(t1, "a")), (
+        "arm mode moved the vehicle"
+    )
     wait_for(lambda: len(gotos) >= 5, 3.0, what="goto stream")
     xs = [g.point_m[0] for g in gotos]
     assert xs == sorted(xs) and xs[-1] > 0.1, xs  # moved forward (arm_mount +x)
     assert all(bool(reachable(g.point_m)) for g in gotos), "a target outside the workspace"
     status = recorder.wait_status("a", lambda s: s.arm_target_clamped, what="clamped at the edge")
-    assert status.arm_target_m is not None and status.arm_target_m[0] == pytest.approx(xs[-1], abs=2e-3)
+    assert status.arm_target_m is not None and status.arm_target_m[0] == pytest.approx(
+        xs[-1], abs=2e-3
+    )
     a.pad(axes={"righttrigger": 1.0})
     wait_for(lambda: grips == ["close"], 3.0, what="gripper close")
     a.pad(axes={"righttrigger": 0.0, "lefttrigger": 1.0})

@@ -36,7 +36,9 @@ def test_sdl_knows_xbox_playstation_and_f310_pads_out_of_the_box():
         "030000006d0400001dc2000014400000": "F310",  # Logitech F310 in XInput mode
     }
     for guid, name in known.items():
-        mapping = sdl2.SDL_GameControllerMappingForGUID(sdl2.SDL_JoystickGetGUIDFromString(guid.encode()))
+        mapping = sdl2.SDL_GameControllerMappingForGUID(
+            sdl2.SDL_JoystickGetGUIDFromString(guid.encode())
+        )
         assert mapping and name.encode() in mapping, guid
         assert b"leftx:" in mapping and b"start:" in mapping
 
@@ -49,7 +51,8 @@ def test_a_virtual_game_controller_reads_as_named_axes_and_buttons(pads):
         vp.set_axis("rightx", 0.5)
         vp.set_axis("righttrigger", 1.0)
         vp.set_button("start", True)
-        s = inp.poll(0.0)
+        inp.poll(0.0)  # the hot-plug: SDL opens the pad during this poll
+        s = inp.poll(0.004)
         assert s.connected and s.name == "test pad"
         assert s.axes["lefty"] == -1.0 and s.axes["rightx"] == pytest.approx(0.5, abs=1e-4)
         assert s.axes["righttrigger"] == 1.0 and s.axes["lefttrigger"] == 0.0
@@ -85,7 +88,13 @@ def test_a_joystick_sdl_cannot_map_is_read_raw_for_a_mapping_file(pads):
         s = inp.poll(0.0)
         assert set(s.axes) == {"axis0", "axis1", "axis2", "axis3"} and s.axes["axis1"] == -1.0
         assert s.buttons == {"button7", "hat0up"}
-        mapping = parse_mapping({"vehicle": {"surge": {"axis": "axis1", "invert": True}}, "buttons": {"hat0up": "gain_up"}}, "<test>")
+        mapping = parse_mapping(
+            {
+                "vehicle": {"surge": {"axis": "axis1", "invert": True}},
+                "buttons": {"hat0up": "gain_up"},
+            },
+            "<test>",
+        )
         core = TeleopCore(mapping, gain=1.0)
         stick.set_axis("axis1", 0.0)
         stick.set_button("button7", False)
@@ -101,10 +110,20 @@ def test_a_joystick_sdl_cannot_map_is_read_raw_for_a_mapping_file(pads):
 
 
 def test_an_sdl_mappings_file_makes_a_raw_joystick_a_game_controller(pads, tmp_path):
-    stick = pads("odd stick 2", game_controller=False, naxes=4, nbuttons=8, nhats=0, vendor_id=0x1234, product_id=0x5678)
+    stick = pads(
+        "odd stick 2",
+        game_controller=False,
+        naxes=4,
+        nbuttons=8,
+        nhats=0,
+        vendor_id=0x1234,
+        product_id=0x5678,
+    )
     guid = stick.guid
     db = tmp_path / "gamecontrollerdb.txt"
-    db.write_text(f"{guid},odd stick 2 mapped,a:b0,b:b1,start:b7,leftx:a0,lefty:a1,rightx:a2,righty:a3,platform:Linux,\n")
+    db.write_text(
+        f"{guid},odd stick 2 mapped,a:b0,b:b1,start:b7,leftx:a0,lefty:a1,rightx:a2,righty:a3,platform:Linux,\n"
+    )
     stick.detach()
     inp = SdlInput(mappings_file=str(db))
     try:

@@ -23,8 +23,14 @@ FINGERPRINT = (
 
 def test_the_same_seed_gives_the_same_world_in_another_process():
     here = generate({"world_seed": 11})
-    out = subprocess.run([sys.executable, "-c", FINGERPRINT % 11], capture_output=True, text=True,
-                         cwd=REPO, check=True, env={"PYTHONHASHSEED": "123", "PATH": ""}).stdout.strip()
+    out = subprocess.run(
+        [sys.executable, "-c", FINGERPRINT % 11],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        check=True,
+        env={"PYTHONHASHSEED": "123", "PATH": ""},
+    ).stdout.strip()
     assert out == repr((here.animals, here.stones[:20], here.sand, here.water, here.current))
 
 
@@ -48,7 +54,9 @@ def test_more_stones_do_not_move_the_animals():
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**40), size=st.floats(4.0, 30.0), near=st.integers(0, 5))
 def test_any_world_is_well_formed(seed, size, near):
-    w = generate({"world_seed": seed, "patch_size_m": size, "near_start": near, "stones_per_m2": 0.3})
+    w = generate(
+        {"world_seed": seed, "patch_size_m": size, "near_start": near, "stones_per_m2": 0.3}
+    )
     half = size / 2
     for a in w.animals:
         t = TRAITS[a.species]
@@ -61,7 +69,10 @@ def test_any_world_is_well_formed(seed, size, near):
         assert math.hypot(a.north_m, a.east_m) <= 1.5 + 1e-9
     for s in w.stones:
         for a in w.animals:
-            assert math.hypot(s.north_m - a.north_m, s.east_m - a.east_m) >= s.radius_m + a.length_m / 2
+            assert (
+                math.hypot(s.north_m - a.north_m, s.east_m - a.east_m)
+                >= s.radius_m + a.length_m / 2
+            )
 
 
 def test_animals_do_not_overlap_in_a_roomy_patch():
@@ -88,11 +99,14 @@ def test_seabed_and_current():
     assert not w.current.velocity_ned_mps(0.0, 0.0, 12.5, 0.0, 12.0).any()  # under the sand
 
 
-@pytest.mark.parametrize("key, value, words", [
-    ("world_seed", -1, "below the minimum"),
-    ("turbidity", 9.0, "above the maximum"),
-    ("depth_m", "deep", "expected a number"),
-])
+@pytest.mark.parametrize(
+    "key, value, words",
+    [
+        ("world_seed", -1, "below the minimum"),
+        ("turbidity", 9.0, "above the maximum"),
+        ("depth_m", "deep", "expected a number"),
+    ],
+)
 def test_bad_world_parameters_are_refused_by_name(key, value, words):
     with pytest.raises(ConfigError) as err:
         world_config({key: value})

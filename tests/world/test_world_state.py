@@ -35,13 +35,16 @@ def test_release_puts_the_animal_on_the_sand_where_it_fell(world):
     assert a.place == "seabed" and a.yaw_rad == 0.5 and s.moved(1)
 
 
-@pytest.mark.parametrize("moves, words", [
-    (lambda s: (s.grasp(0), s.grasp(1)), "holds animal 0"),
-    (lambda s: (s.grasp(0), s.drop_in_basket(), s.grasp(0)), "it is in the basket"),
-    (lambda s: s.drop_in_basket(), "holds nothing"),
-    (lambda s: s.release(0.0, 0.0), "holds nothing"),
-    (lambda s: (s.grasp(0), s.release(float("nan"), 0.0)), "finite"),
-])
+@pytest.mark.parametrize(
+    "moves, words",
+    [
+        (lambda s: (s.grasp(0), s.grasp(1)), "holds animal 0"),
+        (lambda s: (s.grasp(0), s.drop_in_basket(), s.grasp(0)), "it is in the basket"),
+        (lambda s: s.drop_in_basket(), "holds nothing"),
+        (lambda s: s.release(0.0, 0.0), "holds nothing"),
+        (lambda s: (s.grasp(0), s.release(float("nan"), 0.0)), "finite"),
+    ],
+)
 def test_moves_that_make_no_sense_are_refused_with_the_reason(world, moves, words):
     with pytest.raises(WorldStateError, match=words):
         moves(DynamicState(world))
@@ -75,13 +78,21 @@ def test_a_partial_message_leaves_the_others_as_generated(world):
     assert s.in_basket() == [5] and s.on_seabed() == [0, 1, 2, 3, 4, 6]
 
 
-@pytest.mark.parametrize("msg, words", [
-    (WorldState(seed=22), "seed 22, this world is seed 21"),
-    (WorldState(seed=21, animals=[AnimalState(id=9)]), "names animal 9"),
-    (WorldState(seed=21, animals=[AnimalState(id=1), AnimalState(id=1)]), "twice"),
-    (WorldState(seed=21, animals=[AnimalState(id=1, place="gripper"), AnimalState(id=2, place="gripper")]),
-     "2 animals in the gripper"),
-])
+@pytest.mark.parametrize(
+    "msg, words",
+    [
+        (WorldState(seed=22), "seed 22, this world is seed 21"),
+        (WorldState(seed=21, animals=[AnimalState(id=9)]), "names animal 9"),
+        (WorldState(seed=21, animals=[AnimalState(id=1), AnimalState(id=1)]), "twice"),
+        (
+            WorldState(
+                seed=21,
+                animals=[AnimalState(id=1, place="gripper"), AnimalState(id=2, place="gripper")],
+            ),
+            "2 animals in the gripper",
+        ),
+    ],
+)
 def test_a_message_that_does_not_fit_the_world_is_refused(world, msg, words):
     with pytest.raises(WorldStateError, match=words):
         DynamicState.from_message(world, msg)
