@@ -206,6 +206,18 @@ class PartWriter:
             self._file.close()
 
 
+def _alive(pid: object) -> bool:
+    if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
 def part_path(folder: Path, dive_id: str, part: int) -> Path:
     return folder / f"{dive_id}_{part:03d}.mcap"
 
@@ -274,6 +286,12 @@ class DiveStore:
             record = DiveRecord.load(folder)
         except (OSError, ValueError, KeyError, TypeError):
             return None
+        if _alive(active.get("pid")):
+            # another logger is writing this dive right now (two launches, one folder): leave it
+            raise FileExistsError(
+                f"dive {record.dive_id} is being written by pid {active['pid']}; "
+                f"give this logger its own directory"
+            )
         if age_s > self.resume_window_s or record.vehicle != self.vehicle or not record.open:
             self._close_stale(folder, record)
             return None

@@ -203,8 +203,11 @@ def expand(paths: Iterable[str | Path]) -> list[Path]:
     for p in map(Path, paths):
         if p.is_dir():
             # a 0-byte part is a logger killed as it opened the file: nothing to read
-            parts = sorted(q for q in p.glob("*.mcap")
-                           if not q.name.endswith(".recovered.mcap") and q.stat().st_size > 0)
+            parts = sorted(
+                q
+                for q in p.glob("*.mcap")
+                if not q.name.endswith(".recovered.mcap") and q.stat().st_size > 0
+            )
             if not parts:
                 dives = sorted(q.name for q in p.iterdir() if q.is_dir() and any(q.glob("*.mcap")))
                 if dives:

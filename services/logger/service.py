@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sys
 from pathlib import Path
 
 import zenoh
@@ -119,6 +120,9 @@ async def run(config: Config, bus: Bus, clock, health: Health) -> None:
     settings, problems = await asyncio.to_thread(recorder_settings, config, bus.vehicle)
     for p in problems:
         log.warning("not attached: %s", p)
+    # Zenoh's threads call on_sample with the GIL; let them take it within 0.5 ms from the
+    # writer thread (Python's default is 5 ms), so a busy writer never holds up Zenoh's reader.
+    sys.setswitchinterval(5e-4)
     recorder = Recorder(settings)
     recorder.start()
     excluded = [zenoh.KeyExpr(k) for k in config.exclude_keys]

@@ -83,6 +83,7 @@ class Manipulator:
         self._readbacks = 0
         self._next_open_s = 0.0
         self._link = "disconnected"
+        self._estimate = None  # the model's tip and backbone, refreshed at state_hz
 
     # -- serial ------------------------------------------------------------------------------
     def _on_data(self, data: bytes) -> None:
@@ -144,7 +145,9 @@ class Manipulator:
     async def publish_state(self) -> None:
         async for _ in self.clock.every(1.0 / self.config.state_hz):
             now = self.clock.now()
-            est = estimate(self.ctrl, self.calibration, self.config.backbone_points)
+            est = self._estimate = estimate(
+                self.ctrl, self.calibration, self.config.backbone_points
+            )
             state = arm_state(self.ctrl, self.session, self.path, now, self.clock.now_ns(), est)
             self.bus.publish(STATE, state)
             self.health.figures["depth_m"] = round(state.depth_m, 3)
@@ -157,7 +160,7 @@ class Manipulator:
         mount = (self.config.mount_x_m, self.config.mount_y_m, self.config.mount_z_m)
         async for _ in self.clock.every(1.0 / self.config.viz_hz):
             stamp = self.clock.now_ns()
-            est = estimate(self.ctrl, self.calibration, self.config.backbone_points)
+            est = self._estimate
             self.bus.publish(SCENE, scene(self.ctrl, est, stamp))
             self.bus.publish(TF, transforms(mount, None if est is None else est[0], stamp))
 

@@ -41,12 +41,16 @@ class _Recorder:
 
 
 class CheckVehicle:
+    has_dvl = True
+
     def __init__(self, record: _Recorder, limits: Limits) -> None:
         self._r, self._limits = record, limits
         self.telemetry = VehicleTelemetry(link="connected", depth_m=0.0, altitude_m=10.0,
                                           altitude_valid=True, local_position_valid=True,
                                           position_ned_m=(0.0, 0.0, 0.0), heading_rad=0.0)
-        self.has_dvl = True
+
+    def link_up(self) -> bool:
+        return True
 
     async def arm(self) -> None:
         self._r("vehicle.arm")
@@ -95,10 +99,14 @@ class CheckVehicle:
 
 
 class CheckArm:
+    fault = ""
+
     def __init__(self, record: _Recorder) -> None:
         self._r = record
         self.state = None
-        self.fault = ""
+
+    def link_up(self) -> bool:
+        return True
 
     async def goto(self, point_m: Any, speed_m_s: float = 0.0, timeout_s: float = 30.0) -> None:
         checks.arm_point(point_m)
@@ -162,7 +170,8 @@ class CheckRov:
         self._t += checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
         self._r("wait")
 
-    async def until(self, condition, timeout_s: float, poll_s: float = 0.1) -> bool:
+    async def until(self, condition, timeout_s: float, poll_s: float = 0.1,
+                    wall_min_s: float = 1.0) -> bool:
         checks.timeout(timeout_s)
         self._r("until")
         return bool(condition())

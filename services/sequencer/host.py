@@ -33,9 +33,9 @@ SUMMARY = topic("sequencer/summary")
 PAUSE = topic("sequencer/cmd/pause")
 RESUME = topic("sequencer/cmd/resume")
 ABORT = topic("sequencer/cmd/abort")
-LINK_GRACE_S = 5.0  # the autopilot link may drop this long before it is a failsafe
-ARM_GRACE_S = 3.0  # a manipulator fault may last this long (the driver re-handshakes)
-WALL_GRACE_S = 2.0  # and at least this long in wall time (process hiccups at high sim speed)
+LINK_GRACE_S = 10.0  # the autopilot link may drop this long before it is a failsafe
+ARM_GRACE_S = 10.0  # the manipulator's driver link too (it re-handshakes)
+WALL_GRACE_S = 4.0  # and at least this long in wall time (a busy machine stalls processes)
 
 
 class MissionHost:

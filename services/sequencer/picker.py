@@ -43,6 +43,7 @@ class Seen:
     size_m: float | None
     spot_ne: tuple[float, float]
 MAX_LOST = 2  # a target lost this many times is given up
+MAX_ERRORS = 2  # ... and one whose pick failed this many times (a refused move, a timeout)
 BASKET_IGNORE_M = 0.14  # detections this close to the basket's image on the seabed are its contents
 
 
@@ -51,6 +52,7 @@ class Picker:
         self.rov = rov
         self.current: Target | None = None
         self.reachable = False
+        self.last_look = ""
         self.basket_arm_m = tuple(float(v) for v in body_to_arm(np.asarray(rov.settings.basket_m)))
         self._camera_m = np.asarray(DEFAULT_MOUNTS.camera_top_m)
         self._rangefinder_z = DEFAULT_MOUNTS.rangefinder_m[2]
@@ -121,7 +123,8 @@ class Picker:
         except Aborted:
             raise
         except MissionError as exc:  # one target's trouble (a refused move, a timeout)
-            target.status = "failed"
+            target.errors += 1
+            target.status = "new" if target.errors < MAX_ERRORS else "failed"
             rov.runtime.event("error", detail=f"pick #{target.id} failed: {exc}", target_id=target.id)
             try:
                 await rov.arm.grip("open")
@@ -172,7 +175,8 @@ class Picker:
         target.status = "lost" if target.lost < MAX_LOST else "failed"
         rt.record.counts.lost += 1
         rt.event("target_lost", species=target.species, target_id=target.id,
-                 detail=f"#{target.id} not seen again near where it was: back to search")
+                 detail=f"#{target.id} not seen again near where it was ({self.last_look}): "
+                        "back to search")
         return False
 
     async def _approach(self, target: Target, arm_point: np.ndarray | None = None) -> None:
@@ -211,6 +215,7 @@ class Picker:
         after = rov.clock.now_ns()
         arm_pts, neds, sizes = [], [], []
         looked = 0
+        nearest = math.inf
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
             msg = await rov.next_frame(after, timeout_s=3.0)
             if msg is None:
@@ -222,6 +227,7 @@ class Picker:
                 if det.species != target.species or ned is None or det.position_arm_m is None:
                     continue
                 d = target.distance_to(float(ned[0]), float(ned[1]))
+                nearest = min(nearest, d)
                 if d <= best_d:
                     best, best_d = (det, ned), d
             if best is not None:
@@ -229,6 +235,8 @@ class Picker:
                 neds.append(best[1])
                 sizes.append(best[0].size_m)
         if not arm_pts or len(arm_pts) * 2 < looked:
+            self.last_look = (f"{len(arm_pts)} of {looked} frames; nearest {target.species} "
+                              + (f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"))
             return None
         known = [v for v in sizes if v is not None]
         ned = np.median(np.asarray(neds, float), axis=0)

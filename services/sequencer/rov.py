@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 from collections import deque
 from collections.abc import AsyncIterator
 from typing import Any
@@ -45,6 +46,7 @@ from shared.topics import topic
 SURFACE_DEPTH_M = 0.3
 RANGE_MIN_M = 0.45  # hold altitudes below this as depths: a Ping's minimum range is 0.3 m
 SEABED_MEMORY_S = 120.0
+ASCEND_TRIES = 4
 SEABED_MEMORY_M = 3.0
 
 
@@ -277,11 +279,14 @@ class Rov:
         s = checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
         await self.runtime.step("wait", lambda: self.clock.sleep(s))
 
-    async def until(self, condition, timeout_s: float, poll_s: float = 0.1) -> bool:
-        """Wait (service time) until ``condition()`` is true; False if it was not in time."""
+    async def until(self, condition, timeout_s: float, poll_s: float = 0.1,
+                    wall_min_s: float = 1.0) -> bool:
+        """Wait until ``condition()`` is true; False if not within ``timeout_s`` of service
+        time (and at least ``wall_min_s`` of wall time: a busy machine stalls processes)."""
         deadline = self.clock.now() + timeout_s
+        wall_deadline = time.monotonic() + wall_min_s
         while not condition():
-            if self.clock.now() >= deadline:
+            if self.clock.now() >= deadline and time.monotonic() >= wall_deadline:
                 return False
             await self.clock.sleep(poll_s)
         return True
@@ -430,8 +435,18 @@ class Rov:
                 pass  # a dead manipulator is as safe as it gets; the vehicle still goes up
 
     async def ascend(self) -> None:
-        await self.vehicle.release(depth=True, heading=True, motion=True)
-        await self.vehicle.set_mode("SURFACE")
+        """Up in ArduSub's SURFACE mode (asked again while the autopilot does not answer;
+        failing that, a depth target at the surface); disarm once up."""
+        for attempt in range(ASCEND_TRIES):
+            try:
+                await self.vehicle.release(depth=True, heading=True, motion=True)
+                await self.vehicle.set_mode("SURFACE")
+                break
+            except MissionError as exc:
+                self.runtime.event("error", detail=f"surfacing: {exc}; trying again")
+                if attempt == ASCEND_TRIES - 1:
+                    await self.vehicle.hold_depth(0.0, wait=False)
+                await self.until(lambda: self.vehicle.link_up(), 5.0, wall_min_s=2.0)
 
         async def up() -> None:
             while (self.depth_m or 0.0) > SURFACE_DEPTH_M:

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from services.sequencer.rov import Rov
 
 AREA_MARGIN_M = 0.5  # targets this far outside the area still count (the swath's edge)
-GOTO_TRIES = 3
+GOTO_TRIES = 5
 
 
 class Searcher:
@@ -121,7 +121,8 @@ class Searcher:
         else a timed leg."""
         rov = self.rov
         for attempt in range(GOTO_TRIES):
-            if not rov.vehicle.has_dvl and not await rov.until(lambda: rov.vehicle.has_dvl, 5.0):
+            if not rov.vehicle.has_dvl and not await rov.until(lambda: rov.vehicle.has_dvl, 5.0,
+                                                                wall_min_s=3.0):
                 rov.navigation = "timed"
                 rov.runtime.event("navigation", detail="no DVL local position: timed leg, position dead-reckoned")
                 await self._timed(point)
@@ -134,7 +135,7 @@ class Searcher:
                 if attempt == GOTO_TRIES - 1:
                     raise
                 rov.runtime.event("navigation", detail=f"goto interrupted ({exc}); trying again")
-                await rov.clock.sleep(1.0)
+                await rov.until(lambda: rov.vehicle.has_dvl, 5.0, wall_min_s=1.0)
 
     async def _timed(self, point: tuple[float, float]) -> None:
         rov = self.rov

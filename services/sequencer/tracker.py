@@ -35,6 +35,7 @@ class Target:
     status: TrackStatus = "new"
     attempts: int = 0
     lost: int = 0
+    errors: int = 0
     _recent: list[tuple[float, float]] = field(default_factory=list, repr=False)
 
     def distance_to(self, north_m: float, east_m: float) -> float:

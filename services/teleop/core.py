@@ -44,14 +44,6 @@ class ButtonTracker:
         self._fired.clear()
         self._blocked = set(pressed)
 
-    def holding(self, now: float) -> dict[str, float]:
-        """Held actions being held, with the seconds so far (for the HUD)."""
-        return {
-            self.buttons[b]: now - t
-            for b, t in self._down.items()
-            if ACTIONS.get(self.buttons.get(b, ""), False) and b not in self._fired
-        }
-
     def update(self, pressed: frozenset[str], now: float) -> list[str]:
         self._blocked &= pressed
         out: list[str] = []

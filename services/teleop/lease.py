@@ -11,16 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from shared.messages.teleop import LeaseState
-
-
-def outranks(a: LeaseState, b: LeaseState) -> bool:
-    """Whether state ``a`` supersedes state ``b``."""
-    if a.epoch != b.epoch:
-        return a.epoch > b.epoch
-    if bool(a.holder) != bool(b.holder):
-        return bool(a.holder)
-    return a.holder < b.holder
+from shared.messages.teleop import LeaseState, outranks
 
 
 @dataclass

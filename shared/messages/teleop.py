@@ -77,3 +77,14 @@ class TeleopStatus(Message):
     last_action: str = ""
     last_error: str = ""
     page_url: str = ""
+
+
+def outranks(a: LeaseState, b: LeaseState) -> bool:
+    """Whether lease state ``a`` supersedes ``b``: the higher epoch; on a tie a holder beats
+    none and the smaller station id wins. Every station (and the vehicle, to check who may
+    drive) applies this same rule, so they settle on one holder."""
+    if a.epoch != b.epoch:
+        return a.epoch > b.epoch
+    if bool(a.holder) != bool(b.holder):
+        return bool(a.holder)
+    return a.holder < b.holder

@@ -80,14 +80,17 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     bus.subscribe(TELEMETRY, depths.on_telemetry, latest=True)
     bus.subscribe(VEHICLE_TRUTH, lambda m: depths.on_truth(m, clock.now()), latest=True)
     health.ok()
+    drawn: tuple[np.ndarray, list] = (np.zeros(4), [])  # re-drawn only when the lengths move
     async for _ in clock.every(1.0 / config.rate_hz):
         depth = depths.depth_m(clock.now())
         diff = arm.differential_pa(latest["pressures"][index], depth)
         lengths = arm.lengths(diff[:4])
+        if np.max(np.abs(lengths - drawn[0])) > 1e-5:
+            drawn = (lengths, arm.backbone(lengths, config.backbone_points).tolist())
         closure = gripper_closure(float(diff[4]), config.gripper_close_pa)
         bus.publish(TRUTH, ArmTruth(
             stamp_ns=clock.now_ns(), tip_m=arm.tip(lengths).tolist(),
-            backbone_m=arm.backbone(lengths, config.backbone_points).tolist(),
+            backbone_m=drawn[1],
             chamber_lengths_m=lengths.tolist(), differential_pa=diff.tolist(), depth_m=depth,
             gripper_closure=closure, gripper_closed=closure >= 0.9,
         ))  # fmt: skip

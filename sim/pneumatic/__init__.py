@@ -7,8 +7,8 @@ PARAMS = Params((
     param("port", str, "/tmp/seapick-{vehicle}-pneumatic",
           help="symlink created to the pty's slave end ({vehicle} is filled in); the manipulator "
                "opens this path like /dev/ttyUSB0"),
-    param("rate_hz", float, 200.0, unit="Hz", min=50.0, max=2000.0,
-          help="loop rate of the simulated firmware (physics is sub-stepped at 2 ms)"),
+    param("rate_hz", float, 100.0, unit="Hz", min=50.0, max=2000.0,
+          help="loop rate of the simulated firmware (physics is sub-stepped at 5 ms)"),
     param("readback_hz", int, 100, unit="Hz", min=50, max=250,
           help="rate of READBACK frames (measured pressures, status)"),
     param("truth_hz", float, 50.0, unit="Hz", min=1.0, max=200.0,

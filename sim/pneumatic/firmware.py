@@ -44,7 +44,7 @@ from shared.messages.arm import (
 
 FIRMWARE_VERSION = (1, 0, 0)
 MAX_PRESSURE_PA = MAX_COUNTS * PRESSURE_LSB_PA
-MAX_STEP_S = 0.002  # physics sub-step: the firmware's 500 Hz control loop
+MAX_STEP_S = 0.005  # physics sub-step: the firmware's 200 Hz control loop
 
 VentReason = Literal["", "power-on", "command", "watchdog"]
 
@@ -147,7 +147,7 @@ class DriverFirmware:
 
     # -- time --------------------------------------------------------------------------------
     def step(self, now_s: float) -> None:
-        """Advance the valves, the PID and the watchdog to ``now_s`` in <= 2 ms sub-steps."""
+        """Advance the valves, the PID and the watchdog to ``now_s`` in <= 5 ms sub-steps."""
         span = now_s - self.time_s
         if span <= 0:
             return
@@ -189,18 +189,13 @@ class DriverFirmware:
 
     @property
     def status(self) -> int:
-        flags = Status(0)
-        if self.armed:
-            flags |= Status.ARMED
-        if self.vented:
-            flags |= Status.VENTED
-        if self.watchdog_latched:
-            flags |= Status.WATCHDOG
-        if np.any(
-            (self.command_pa >= MAX_PRESSURE_PA) & (self.setpoint_pa - self.pressure_pa > 5e3)
-        ):
-            flags |= Status.SATURATED
-        return int(flags)
+        flags = (
+            (Status.ARMED.value if self.armed else 0)
+            | (Status.VENTED.value if self.vented else 0)
+            | (Status.WATCHDOG.value if self.watchdog_latched else 0)
+        )
+        short = (self.command_pa >= MAX_PRESSURE_PA) & (self.setpoint_pa - self.pressure_pa > 5e3)
+        return flags | (Status.SATURATED.value if short.any() else 0)
 
     @property
     def faults(self) -> int:

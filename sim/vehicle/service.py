@@ -10,11 +10,12 @@ import asyncio
 import contextlib
 
 from shared.bus import Reject
+from shared.clock import Clock
 from shared.config import Config
 from shared.messages import Accepted, SimVehicleInject, SimVehicleTruth
 from shared.runtime import Health
 from shared.topics import topic
-from sim.vehicle.runner import SimVehicle, TimeSource
+from sim.vehicle.runner import SimVehicle
 from sim.vehicle.transport import EndpointError
 
 TRUTH = topic("sim/vehicle/truth")
@@ -75,7 +76,7 @@ def apply_injection(vehicle: SimVehicle, req: SimVehicleInject) -> Accepted:
     return Accepted(stamp_ns=int(sim.t * 1e9), detail=", ".join(done))
 
 
-async def run(config: Config, bus, clock: TimeSource, health: Health) -> None:
+async def run(config: Config, bus, clock: Clock, health: Health) -> None:
     try:
         vehicle = SimVehicle(config, clock)
         await vehicle.start()
@@ -92,7 +93,7 @@ async def run(config: Config, bus, clock: TimeSource, health: Health) -> None:
     health.ok()
 
     async def report() -> None:
-        bad_before = 0
+        bad_before, skipped_before = 0, 0.0
         while True:
             await asyncio.sleep(1.0)
             g = vehicle.gcs
@@ -108,12 +109,12 @@ async def run(config: Config, bus, clock: TimeSource, health: Health) -> None:
             health.counters["reboots"] = vehicle.sim.reboots
             health.counters["tcp_dropped"] = vehicle.link.dropped
             bad, bad_before = g.counters["rx_bad"] - bad_before, g.counters["rx_bad"]
+            skipped, skipped_before = vehicle.skipped_s - skipped_before, vehicle.skipped_s
+            health.figures["skipped_s"] = round(vehicle.skipped_s, 1)
             if bad:
                 health.degraded(f"{bad} bad MAVLink frames dropped in the last second")
-            elif vehicle.skipped_s > 0:
-                health.degraded(
-                    f"fell behind the clock: skipped {vehicle.skipped_s:.1f} s of sim time"
-                )
+            elif skipped > 0:
+                health.degraded(f"fell behind the clock: skipped {skipped:.1f} s of sim time")
             else:
                 health.ok()
 

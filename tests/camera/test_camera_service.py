@@ -144,7 +144,7 @@ def test_folder_jpegs_pass_through_untouched_and_loop(router, child_env, bus_fac
 
 
 def test_a_vanished_source_reconnects_and_the_other_camera_is_unaffected(
-    router, child_env, bus_factory, tmp_path
+    router, child_env, bus_factory, tmp_path, capsys
 ):
     make_folder(tmp_path / "frames")
     video = make_video(tmp_path / "side.avi", n=60)
@@ -174,6 +174,8 @@ def test_a_vanished_source_reconnects_and_the_other_camera_is_unaffected(
     )
     try:
         wait_for(lambda: watch.count("a") > 10 and watch.count("b") > 10, 30, what="both cameras")
+        assert main(["camera", "list", "--connect", router, "--json"]) == 0
+        assert [i["camera"] for i in json.loads(capsys.readouterr().out)] == ["a", "b"]
         # unplug a: its folder goes away mid-stream
         (tmp_path / "frames").rename(tmp_path / "away")
         wait_for(

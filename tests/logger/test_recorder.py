@@ -212,3 +212,24 @@ def test_a_split_with_nothing_after_it_leaves_no_empty_part(tmp_path):
     assert [f.name[-9:] for f in files] == ["_001.mcap"]
     record = json.loads((files[0].parent / "dive.json").read_text())
     assert [p["part"] for p in record["parts"]] == [1]
+
+
+def test_a_dive_another_live_logger_writes_is_left_alone(tmp_path):
+    import subprocess
+
+    run_recorder(settings(tmp_path), 2, end_dive=False)
+    active = tmp_path / "logs" / "ACTIVE-rov1.json"
+    other = subprocess.Popen(["sleep", "30"])
+    try:
+        doc = json.loads(active.read_text())
+        active.write_text(json.dumps({**doc, "pid": other.pid}))
+        r = Recorder(settings(tmp_path, retry_s=60))
+        r.start()
+        r.on_sample(KEY, ENC, image(0, 100))
+        wait_for(lambda: r.status().write_error, 5, what="the refusal")
+        assert f"being written by pid {other.pid}" in r.status().write_error
+        r.stop()
+    finally:
+        other.kill()
+        other.wait()
+    assert len(parts(tmp_path)) == 1  # nothing written into the other logger's dive

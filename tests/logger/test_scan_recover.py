@@ -146,8 +146,14 @@ def test_the_zstd_level_is_the_configured_one(tmp_path):
         path = tmp_path / f"l{level}.mcap"
         w = PartWriter(path, PartSettings(zstd_level=level), ChannelCatalog(), {}, (), 1, {})
         for i in range(2000):  # compressible telemetry: the levels differ in size
-            p = _json.dumps({"stamp_ns": i + 1, "service": "s", "state": "ok",
-                             "counters": {"i": i, "j": i * 7 % 13}}).encode()
+            p = _json.dumps(
+                {
+                    "stamp_ns": i + 1,
+                    "service": "s",
+                    "state": "ok",
+                    "counters": {"i": i, "j": i * 7 % 13},
+                }
+            ).encode()
             w.write(Sample("seapick/rov1/s/health", encoding_of(Health), p, 1_000 + i))
         w.close()
         sizes[level] = path.stat().st_size

@@ -107,7 +107,7 @@ def test_watchdog_vents_within_500_ms_of_the_last_valid_frame(host):
     assert not host.fw.vented
     host.run(0.02)
     assert host.fw.vented and host.fw.vent_reason == "watchdog" and not host.fw.armed
-    assert 0.5 <= host.fw.last_watchdog_delay_s <= 0.502
+    assert 0.5 <= host.fw.last_watchdog_delay_s <= 0.505  # checked every 5 ms
     assert host.fw.status & Status.WATCHDOG and host.fw.watchdog_trips == 1
     host.run(0.3)
     assert host.fw.pressure_pa.max() < 20e3  # exhausting with the valve's time constant

@@ -209,6 +209,17 @@ class MavClient:
         self.mav.command_long_send(1, 1, command, 0, *p)
         return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout, after=n).result
 
+    def set_param(self, name: str, value: float, timeout: float = 5.0) -> Any:
+        """PARAM_SET and the PARAM_VALUE that answers it."""
+        n = self.count("PARAM_VALUE")
+        self.mav.param_set_send(1, 1, name.encode(), value, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        return self.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout, after=n)
+
+    def read_param(self, name: str, timeout: float = 5.0) -> Any:
+        n = self.count("PARAM_VALUE")
+        self.mav.param_request_read_send(1, 1, name.encode(), -1)
+        return self.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout, after=n)
+
     def arm(self) -> int:
         return self.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 

@@ -133,9 +133,10 @@ def test_component_in_sim_time_with_truth_injections_and_restart(launched):
         time.sleep(0.3)
         assert c.arm() == M.MAV_RESULT_ACCEPTED
         assert c.set_mode(modes.ALT_HOLD) == M.MAV_RESULT_ACCEPTED
+        n = c.count("HEARTBEAT")
         reply = bus.request(INJECT, SimVehicleInject(leak=True), timeout=5)
         assert "leak=True" in reply.detail
-        c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.SURFACE, timeout=10)
+        c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.SURFACE, timeout=10, after=n)
         assert c.wait_text("Leak Detected")
         wait_for(lambda: truths[-1][1].leak, 5, what="truth reporting the leak")
         bus.request(INJECT, SimVehicleInject(leak=False), timeout=5)

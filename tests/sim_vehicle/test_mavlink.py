@@ -107,10 +107,10 @@ def _identity_arming_and_modes(running: RunningSim, c: MavClient) -> None:
     assert c.command(M.MAV_CMD_DO_SET_MODE, 0, modes.MANUAL) == M.MAV_RESULT_DENIED, (
         "custom mode flag unset"
     )
-    c.mav.set_mode_send(
-        1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes.STABILIZE
-    )  # the SET_MODE message
-    assert c.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_DO_SET_MODE, after=0).result == 0
+    n = c.count("COMMAND_ACK")
+    c.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes.STABILIZE)  # SET_MODE
+    ack = c.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_DO_SET_MODE, after=n)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
     c.wait("HEARTBEAT", lambda m: m.custom_mode == modes.STABILIZE, timeout=3.0)
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
     c.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=3.0)
@@ -197,8 +197,7 @@ def test_gcs_failsafe_after_fs_gcs_timeout_over_mavlink(tcp_sim):
     running, c = tcp_sim
     ready(running, c)
     for name, value in (("FS_GCS_ENABLE", 4), ("FS_GCS_TIMEOUT", 10.0)):
-        c.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
-        assert c.wait("PARAM_VALUE", lambda m, n=name: m.param_id == n).param_value == value
+        assert c.set_param(name, value).param_value == value
     c.heartbeat()
     assert c.arm() == 0 and c.set_mode(modes.ALT_HOLD) == 0
     stream(c, 10.0, depth_m=2.0)
@@ -213,10 +212,10 @@ def test_gcs_failsafe_after_fs_gcs_timeout_over_mavlink(tcp_sim):
 def test_leak_failsafe_over_mavlink(tcp_sim):
     running, c = tcp_sim
     ready(running, c)
-    c.mav.param_set_send(1, 1, b"FS_LEAK_ENABLE", 2, M.MAV_PARAM_TYPE_INT8)
-    c.wait("PARAM_VALUE", lambda m: m.param_id == "FS_LEAK_ENABLE")
+    assert c.set_param("FS_LEAK_ENABLE", 2).param_value == 2
     c.heartbeats(wall(1.0))
     assert c.arm() == 0 and c.set_mode(modes.ALT_HOLD) == 0
+    stream(c, 8.0, depth_m=2.0)  # dived: SURFACE then takes a while to come up
     running.do(lambda: running.sim.set_leak(True))
     text = c.wait("STATUSTEXT", lambda m: m.text == "Leak Detected", timeout=5.0, after=0)
     assert text.severity == M.MAV_SEVERITY_CRITICAL
@@ -229,7 +228,7 @@ def test_parameters(tcp_sim):
     c.wait("HEARTBEAT")
     n = len(running.sim.params)
     c.mav.param_request_list_send(1, 1)
-    c.wait("PARAM_VALUE", lambda m: m.param_index == n - 1)
+    c.wait("PARAM_VALUE", lambda m: m.param_index == n - 1, after=0)
     values = {m.param_id: m for m in c.messages["PARAM_VALUE"]}
     assert {
         "FS_GCS_ENABLE",
@@ -240,12 +239,9 @@ def test_parameters(tcp_sim):
     } <= set(values)
     assert values["FS_GCS_ENABLE"].param_value == 2 and values["FS_GCS_ENABLE"].param_count == n
     assert values["FS_GCS_TIMEOUT"].param_type == M.MAV_PARAM_TYPE_REAL32
-    c.mav.param_request_read_send(1, 1, b"SYSID_MYGCS", -1)  # the pre-4.7 name
-    assert c.wait("PARAM_VALUE", lambda m: m.param_id == "SYSID_MYGCS").param_value == 255
-    c.mav.param_set_send(1, 1, b"JS_GAIN_DEFAULT", 0.8, M.MAV_PARAM_TYPE_REAL32)
-    assert c.wait(
-        "PARAM_VALUE", lambda m: m.param_id == "JS_GAIN_DEFAULT"
-    ).param_value == pytest.approx(0.8)
+    assert c.read_param("SYSID_MYGCS").param_value == 255  # the pre-4.7 name
+    assert c.read_param("MAV_GCS_SYSID").param_value == 255
+    assert c.set_param("JS_GAIN_DEFAULT", 0.8).param_value == pytest.approx(0.8)
     before = c.count("PARAM_VALUE")
     c.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)
     c.mav.param_set_send(1, 1, b"FS_GCS_TIMEOUT", float("nan"), M.MAV_PARAM_TYPE_REAL32)

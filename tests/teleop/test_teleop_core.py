@@ -90,7 +90,6 @@ def test_buttons_press_and_hold():
     assert bt.update(frozenset({"y"}), 0.7) == ["toggle_mode"]
     assert bt.update(frozenset({"start"}), 1.0) == []
     assert bt.update(frozenset({"start"}), 1.99) == []
-    assert bt.holding(1.99) == {"arm": pytest.approx(0.99)}
     assert bt.update(frozenset({"start"}), 2.0) == ["arm"]
     assert bt.update(frozenset({"start"}), 5.0) == []  # once per hold
     assert bt.update(frozenset(), 5.1) == []

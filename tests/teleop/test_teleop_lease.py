@@ -6,8 +6,8 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.teleop.lease import Lease, outranks
-from shared.messages.teleop import LeaseState
+from services.teleop.lease import Lease
+from shared.messages.teleop import LeaseState, outranks
 
 
 def test_acquire_hand_over_release():

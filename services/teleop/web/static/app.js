@@ -79,7 +79,8 @@ function setText(id, text, cls) {
 
 function render(s) {
   lastState = s;
-  $("station").textContent = "station " + s.station;
+  const others = s.stations.filter((n) => n !== s.station);
+  $("station").textContent = "station " + s.station + (others.length ? " (also online: " + others.join(", ") + ")" : "");
   const v = s.vehicle;
   if (!v) {
     setText("link", "no telemetry", "badge bad");
