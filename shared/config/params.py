@@ -7,7 +7,7 @@ anything starts. Errors name the file, the key and the reason.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,6 +41,8 @@ class Param:
     choices: tuple[Any, ...] = ()
     help: str = ""
     item_type: type | None = None  # for lists
+    # A further check: returns the reason a value is wrong, or None (e.g. names in a table).
+    validate: Callable[[Any], str | None] | None = None
 
     def check(self, value: Any, source: str, key: str) -> Any:
         want = self.type
@@ -75,6 +77,10 @@ class Param:
                         f"{key}[{i}]",
                         f"expected {_TYPE_NAMES.get(self.item_type, self.item_type.__name__)}, got {item!r}",
                     )
+        if self.validate is not None:
+            reason = self.validate(value)
+            if reason:
+                raise ConfigError(source, key, reason)
         return value
 
     def _unit(self) -> str:
@@ -98,9 +104,10 @@ def param(
     choices: Iterable[Any] = (),
     help: str = "",
     item_type: type | None = None,
+    validate: Callable[[Any], str | None] | None = None,
 ) -> Param:
     """Declare one parameter: ``param("depth_m", float, 5.0, unit="m", min=0, max=50)``."""
-    p = Param(name, type, default, unit, min, max, tuple(choices), help, item_type)
+    p = Param(name, type, default, unit, min, max, tuple(choices), help, item_type, validate)
     if default is not None:
         p.check(default, "<default>", name)
     return p

@@ -1,9 +1,18 @@
 """Topics of the sim domain: rows of the topic table (see shared/topics/table.py)."""
 
-from shared.messages import CameraCalibration, CompressedImage, WorldState
-from shared.messages import Accepted, ArmTruth, PneumaticInject, PneumaticTruth
-from shared.messages import SimVehicleInject, SimVehicleTruth
-from shared.messages import SimWorldEvent, SimWorldInject
+from shared.messages import (
+    Accepted,
+    ArmTruth,
+    CameraCalibration,
+    CompressedImage,
+    PneumaticInject,
+    PneumaticTruth,
+    SimVehicleInject,
+    SimVehicleTruth,
+    SimWorldEvent,
+    SimWorldInject,
+    WorldState,
+)
 from shared.topics.table import Topic
 
 TOPICS: list[Topic] = [

@@ -11,6 +11,7 @@ WORLD_PARAMS: give every sim component the same values and they share one seabed
 
 from shared.config import Params, param
 from shared.runtime import Component
+from sim.vehicle.params import check_ardusub_params
 from sim.world.params import WORLD_PARAMS
 
 OWN_PARAMS = (
@@ -119,7 +120,11 @@ OWN_PARAMS = (
         help="a reboot closes TCP clients and refuses new ones until it is back (as SITL restarting)",
     ),
     param(
-        "ardusub", dict, {}, help="ArduSub parameter overrides at boot, e.g. {FS_GCS_ENABLE = 3}"
+        "ardusub",
+        dict,
+        {},
+        help="ArduSub parameter overrides at boot, e.g. {FS_GCS_ENABLE = 3}",
+        validate=check_ardusub_params,
     ),
 )
 PARAMS = Params((*OWN_PARAMS, *WORLD_PARAMS.items))

@@ -124,3 +124,15 @@ class ParamStore:
 
     def __len__(self) -> int:
         return len(self.table)
+
+
+def check_ardusub_params(overrides: Mapping[str, object]) -> str | None:
+    """For the launch-file check: the reason ``overrides`` would not boot, or None."""
+    for name, value in overrides.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return f"ArduSub parameter {name} must be a number, got {value!r}"
+    try:
+        ParamStore(overrides)  # type: ignore[arg-type]
+    except KeyError as exc:
+        return str(exc.args[0])
+    return None

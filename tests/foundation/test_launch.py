@@ -142,3 +142,10 @@ def test_help_and_version():
         [*SEAPICK, "--version"], capture_output=True, text=True, env=env(), timeout=30
     )
     assert out.returncode == 0 and out.stdout.startswith("seapick ")
+
+
+def test_a_value_checked_by_its_component_is_refused_before_start(tmp_path):
+    path = write(tmp_path, "[sim.vehicle]\nardusub = {FS_GCS_ENABLEX = 3}\n")
+    out = subprocess.run([*SEAPICK, "launch", path], capture_output=True, text=True, env=env(), timeout=30)
+    assert out.returncode == 2
+    assert "ardusub" in out.stderr and "FS_GCS_ENABLEX" in out.stderr, out.stderr
