@@ -2,6 +2,7 @@
 
 from shared.config import Params, param
 from shared.frames import DEFAULT_MOUNTS
+from shared.messages.arm import arm_channels_problem
 from shared.runtime import Component
 
 _MOUNT = DEFAULT_MOUNTS.arm_mount_m
@@ -36,7 +37,7 @@ PARAMS = Params((
           help="arm mount in base_link (z down): the arm's depth is the vehicle's plus this"),
     param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=990.0, max=1050.0,
           help="water density for Eq. 15 (1025 sea water, 1000 a fresh-water tank)"),
-    param("channels", list, [0, 1, 2, 3], item_type=int,
+    param("channels", list, [0, 1, 2, 3], item_type=int, validate=arm_channels_problem,
           help="driver channels of bending chambers 1-3 (both segments) and the elongation"),
     param("gripper_channel", int, 4, min=0, max=9, help="driver channel of the soft gripper"),
     param("default_speed_m_s", float, 0.03, unit="m/s", min=0.001, max=0.2,

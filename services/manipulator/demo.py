@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 import time
@@ -80,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec = launch_spec(args, str(work / "pneumatic"))
     except ConfigError as exc:
+        shutil.rmtree(work, ignore_errors=True)
         return _fail(args, str(exc))
     launcher = Launcher(spec, log_dir=args.log_dir or str(work / "logs"))
     launcher.open_network()
@@ -97,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         rig.close()
         bus.close()
         launcher.stop()
+    shutil.rmtree(work, ignore_errors=True)  # kept (with the components' logs) only on failure
     out = result.summary()
     out.update(depth_m=args.depth, arm_depth_m=round(ready.depth_m, 3), link_drops=rig.link_drops,
                source="sim/arm/truth" if not args.port else "model estimate (measured pressures)",
@@ -157,7 +160,11 @@ def main(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     started = time.monotonic()
-    code = args.func(args)
+    try:
+        code = args.func(args)
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
     if not args.json:
         print(f"  ({time.monotonic() - started:.1f} s wall)", file=sys.stderr)
     return code

@@ -58,6 +58,7 @@ class ColourDetector:
     shell_br: float = -11.0  # the whole region: warmer still on average
     shell_gr: float = -8.0
     round_aspect: float = 1.6  # dark and rounder than this: an urchin, else a sea cucumber
+    body_ratio: float = 0.36  # a dark body is this dark on average (stones' shadows are not)
     min_area_px: int = 25
     background_px: int = 11  # median window on the 1/8 image: the sand's level around objects
 
@@ -91,13 +92,14 @@ class ColourDetector:
             for i in range(1, count):
                 if stats[i, cv2.CC_STAT_AREA] < self.min_area_px:
                     continue
-                det = self._classify(kind, labels, i, stats[i], gr, br, m_per_px)
+                det = self._classify(kind, labels, i, stats[i], ratio, gr, br, m_per_px)
                 if det is not None:
                     out.append(det)
         return out
 
     def _classify(self, kind: str, labels: np.ndarray, index: int, stat: np.ndarray,
-                  gr: np.ndarray, br: np.ndarray, m_per_px: float | None) -> PixelDetection | None:
+                  ratio: np.ndarray, gr: np.ndarray, br: np.ndarray,
+                  m_per_px: float | None) -> PixelDetection | None:
         x, y, w, h = (int(v) for v in stat[:4])
         region = labels[y:y + h, x:x + w] == index
         area = float(stat[cv2.CC_STAT_AREA])
@@ -110,8 +112,11 @@ class ColourDetector:
         solidity = area / max(cv2.contourArea(cv2.convexHull(contour)), 1.0)
         blue = float(br[y:y + h, x:x + w][region].mean())
         green = float(gr[y:y + h, x:x + w][region].mean())
+        level = float(ratio[y:y + h, x:x + w][region].mean())
         cut = x <= 0 or y <= 0 or x + w >= labels.shape[1] or y + h >= labels.shape[0]
         if kind == "dark":
+            if level > self.body_ratio:
+                return None  # only darkish: a stone's shadow, a dark patch of sand
             if aspect < self.round_aspect:
                 species = "urchin"  # purple: bluer than red, like the sand around it is not
                 conf = 0.5 + 0.25 * (blue > 4.0) + 0.25 * (aspect < 1.3)

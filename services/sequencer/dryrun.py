@@ -163,6 +163,9 @@ class CheckRov:
     def position_ne(self) -> tuple[float, float]:
         return (0.0, 0.0)
 
+    def sensors_ok(self) -> bool:
+        return True
+
     def now(self) -> float:
         return self._t
 

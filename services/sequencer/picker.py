@@ -234,7 +234,7 @@ class Picker:
                 arm_pts.append(best[0].position_arm_m)
                 neds.append(best[1])
                 sizes.append(best[0].size_m)
-        if not arm_pts or len(arm_pts) * 2 < looked:
+        if len(arm_pts) < 2 or 3 * len(arm_pts) < 2 * looked:  # seen in two thirds of the frames
             self.last_look = (f"{len(arm_pts)} of {looked} frames; nearest {target.species} "
                               + (f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"))
             return None
@@ -284,11 +284,12 @@ class Picker:
         return False
 
     async def _verify(self, target: Target, spot: tuple[float, float]) -> bool:
-        """True when the spot is empty in most fresh frames (the animal left with the gripper)."""
+        """True when the spot is empty in every one of ``frames_to_confirm + 1`` fresh frames
+        (the animal left with the gripper); seen in any, the grasp failed."""
         rov, s = self.rov, self.rov.settings
         after = rov.clock.now_ns()
         empty = there = 0
-        for _ in range(s.frames_to_confirm):
+        for _ in range(s.frames_to_confirm + 1):
             msg = await rov.next_frame(after, timeout_s=3.0)
             if msg is None:
                 break
@@ -299,11 +300,13 @@ class Picker:
                 if det.species == target.species and ne is not None and math.dist(ne, spot) <= s.verify_radius_m:
                     near = True
             empty, there = empty + (not near), there + near
+            if near:
+                break
         if empty + there == 0:
             rov.runtime.event("error", detail="no perception frames to check the grasp",
                               target_id=target.id)
             return False
-        return empty > there
+        return there == 0 and empty >= min(2, s.frames_to_confirm + 1)
 
     # -- place -----------------------------------------------------------------------------
     async def place(self) -> bool:

@@ -172,18 +172,32 @@ class Rov:
         t = self.telemetry
         seabed = self.seabed_depth_m
         ranged = t is not None and t.altitude_valid and altitude_m >= RANGE_MIN_M
-        if not ranged and seabed is not None:
-            await self.vehicle.hold_depth(max(seabed - altitude_m, 0.0), wait=wait,
-                                          tolerance_m=tolerance_m, timeout_s=timeout_s)
-            if altitude_m < RANGE_MIN_M or not wait:
+        if ranged or seabed is None:
+            try:
+                await self.vehicle.hold_altitude(altitude_m, wait=wait, tolerance_m=tolerance_m,
+                                                 timeout_s=timeout_s)
                 return
-        await self.vehicle.hold_altitude(altitude_m, wait=wait, tolerance_m=tolerance_m,
-                                         timeout_s=timeout_s)
+            except MissionError:
+                seabed = self.seabed_depth_m
+                if seabed is None:
+                    raise  # no rangefinder now and no seabed depth remembered
+        await self.vehicle.hold_depth(max(seabed - altitude_m, 0.0), wait=wait,
+                                      tolerance_m=tolerance_m, timeout_s=timeout_s)
+        if altitude_m >= RANGE_MIN_M and wait and self.telemetry and self.telemetry.altitude_valid:
+            await self.vehicle.hold_altitude(altitude_m, wait=False)
 
     @property
     def heading_rad(self) -> float:
         t = self.telemetry
         return float(t.heading_rad if t and t.heading_rad is not None else 0.0)
+
+    def sensors_ok(self) -> bool:
+        """The autopilot link up and its attitude, depth, altitude (or a remembered seabed) and,
+        if the vehicle has one, DVL readings current: what a search leg needs."""
+        t = self.telemetry
+        return bool(t and t.link == "connected" and t.attitude_valid and t.depth_m is not None
+                    and self.altitude_m is not None
+                    and (self.vehicle.has_dvl or self.navigation != "dvl"))
 
     def position_ne(self) -> tuple[float, float]:
         """Local north/east: the DVL's, else the dead-reckoned estimate (timed legs)."""

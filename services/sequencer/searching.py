@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from services.sequencer.checks import MissionError
+from services.sequencer.runtime import Aborted
 from services.sequencer.search import Area, lawnmower, path_length_m, swath_m, timed_legs
 from services.sequencer.tracker import Target
 
@@ -24,6 +25,7 @@ if TYPE_CHECKING:
 
 AREA_MARGIN_M = 0.5  # targets this far outside the area still count (the swath's edge)
 GOTO_TRIES = 5
+LEG_RETRIES = 2  # a leg that fails this many more times is skipped
 
 
 class Searcher:
@@ -57,16 +59,28 @@ class Searcher:
                      f"{rov.settings.search_speed_m_s:.2f} m/s, position dead-reckoned")
         if rov.arm.fault == "":  # the arm waits over the basket, out of the camera's view
             await rt.step("park the arm", rov.park_arm, rov.settings.step_timeout_s)
-        leg, rejoin = 0, None
+        leg, rejoin, failures = 0, None, 0
         while True:
             target = self._next_ready(area, species)
             if target is None:
                 if leg >= len(waypoints):
                     return
-                target = await rt.step(
-                    f"search leg {leg + 1}/{len(waypoints)}",
-                    lambda leg=leg, rejoin=rejoin: self._fly(waypoints, leg, rejoin, alt, area, species),
-                    rov.settings.step_timeout_s)
+                try:
+                    target = await rt.step(
+                        f"search leg {leg + 1}/{len(waypoints)}",
+                        lambda leg=leg, rejoin=rejoin: self._fly(waypoints, leg, rejoin, alt, area, species),
+                        rov.settings.step_timeout_s)
+                except Aborted:
+                    raise
+                except MissionError as exc:  # a refused command on one leg: try it again
+                    failures += 1
+                    rt.event("error", detail=f"search leg {leg + 1}: {exc}")
+                    if failures > LEG_RETRIES:
+                        leg, rejoin, failures = leg + 1, None, 0
+                    # the vehicle's sensors dropped out (a stalled autopilot): wait for them
+                    await rov.until(rov.sensors_ok, 30.0, wall_min_s=3.0 * failures)
+                    continue
+                failures = 0
                 if target is None:
                     leg, rejoin = leg + 1, None
                     continue

@@ -100,7 +100,7 @@ class Teleop:
         self.last_action = ""
         self.last_error = ""
         self.page: PageServer | None = None
-        self._sent_at = -1.0
+        self._stream_due = 0.0  # the next 25 Hz send (a change is sent at once and moves it)
         self._arm_sent_at = -1.0
         self._arm_pending = False
         self._arm_target_sent: tuple[float, ...] | None = None
@@ -126,7 +126,6 @@ class Teleop:
             ManualInput(stamp_ns=self.clock.now_ns(), x=x, y=y, z=z, r=r, source=self.station),
         )
         self.manual = axes
-        self._sent_at = time.monotonic()
         self.health.count("manual.sent")
 
     def status(self) -> TeleopStatus:
@@ -200,8 +199,15 @@ class Teleop:
                 self.act(action)
             if self.core.mode == "arm":
                 self._jog(step, now)
-            if self.lease.mine and (step.manual != self.manual or now - self._sent_at >= stream):
-                self._publish_manual(step.manual)
+            if self.lease.mine:
+                if step.manual != self.manual:
+                    self._publish_manual(step.manual)
+                    self._stream_due = now + stream
+                elif now >= self._stream_due:
+                    self._publish_manual(step.manual)
+                    # a fixed schedule keeps the average at the rate; far behind: start again
+                    late = now - self._stream_due > stream
+                    self._stream_due = now + stream if late else self._stream_due + stream
             if self._status_changed():
                 self._publish_status()
             await asyncio.sleep(max(0.0, period - (time.monotonic() - now)))

@@ -154,6 +154,15 @@ PRESSURE_LSB_PA = 10.0  # one count of a pressure field
 MAX_COUNTS = 50_000  # 500 kPa
 
 
+def arm_channels_problem(channels: list) -> str | None:
+    """Why ``channels`` is not 4 distinct driver channels 0..9 (bending 1-3, elongation), or None."""
+    if len(channels) != 4 or len(set(channels)) != 4:
+        return f"expected 4 distinct driver channels, got {channels}"
+    if not all(isinstance(c, int) and 0 <= c < CHANNELS for c in channels):
+        return f"driver channels are 0..{CHANNELS - 1}, got {channels}"
+    return None
+
+
 class MsgType(IntEnum):
     HELLO = 0x01  # host: u8 major, u8 minor
     SETPOINTS = 0x02  # host: N x u16 (N = 1..10; channels >= N are set to 0)

@@ -6,16 +6,19 @@ Also a library: :mod:`sim.arm.model` (the "true" calibration with gain error and
 
 from shared.config import Params, param
 from shared.frames import DEFAULT_MOUNTS
+from shared.messages.arm import arm_channels_problem
 from shared.runtime import Component
 
 _MOUNT = DEFAULT_MOUNTS.arm_mount_m
 
 PARAMS = Params((
     param("rate_hz", float, 50.0, unit="Hz", min=5.0, max=200.0, help="rate of sim/arm/truth"),
-    param("channels", list, [0, 1, 2, 3], item_type=int,
+    param("channels", list, [0, 1, 2, 3], item_type=int, validate=arm_channels_problem,
           help="driver channels of bending chambers 1-3 and the elongation chamber"),
     param("gripper_channel", int, 4, min=0, max=9, help="driver channel of the gripper"),
     param("gain_error", list, [0.06, -0.02, 0.06, -0.04], item_type=float,
+          validate=lambda v: None if len(v) == 4 and all(-0.5 < g < 0.5 for g in v)
+          else f"expected 4 gain errors in -0.5..0.5, got {v}",
           help="true/model pressure gain error of bending chambers 1-3 and the elongation"),
     param("hysteresis_pa", float, 300.0, unit="Pa", min=0.0, max=20000.0,
           help="constant part of the chambers' pressure hysteresis half-width (backlash)"),

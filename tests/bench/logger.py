@@ -266,14 +266,18 @@ def run_level(env, endpoint, bus, logger_pid, load, seconds, frames_dir, status)
     }
 
 
-def bench_logging(args) -> list[dict]:
+def make_frames(directory: Path) -> Path:
     from tests.logger.dive import jpeg
 
-    tmp = Path(tempfile.mkdtemp(prefix="seapick-bench-logger-"))
-    frames_dir = tmp / "frames"
-    frames_dir.mkdir()
+    directory.mkdir(parents=True, exist_ok=True)
     for i in range(8):
-        (frames_dir / f"{i}.jpg").write_bytes(jpeg(1280, 720, i, quality=85))
+        (directory / f"{i}.jpg").write_bytes(jpeg(1280, 720, i, quality=85))
+    return directory
+
+
+def bench_logging(args) -> list[dict]:
+    tmp = Path(tempfile.mkdtemp(prefix="seapick-bench-logger-"))
+    frames_dir = Path(args.frames_cache)
     frame_kb = np.mean([p.stat().st_size for p in frames_dir.glob("*.jpg")]) / 1000
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = zenoh.open(ZenohSettings(mode="router", listen=(endpoint,)).to_config())
@@ -326,6 +330,67 @@ def bench_logging(args) -> list[dict]:
         router.close()
         shutil.rmtree(tmp, ignore_errors=True)
     return results
+
+
+def bench_writer(frames_dir: Path, seconds_of_load: float = 20.0) -> dict:
+    """The recorder alone (no Zenoh, no publisher): how many seconds of the x1 load it writes
+    per wall second, at what CPU. This is the logger's own capacity, free of what two shared
+    cores leave it in the end-to-end levels."""
+    from services.logger.recorder import Recorder, RecorderSettings
+    from services.logger.samplequeue import Sample
+
+    frames = [base64.b64encode(p.read_bytes()) for p in sorted(frames_dir.glob("*.jpg"))]
+    one_second: list[tuple[str, str, bytes]] = []  # the x1 mix, in order, for one second
+    for i in range(int(FPS)):
+        for cam in CAMERAS:
+            payload = (
+                b'{"timestamp":{"sec":1,"nsec":%d},"frame_id":"camera_%s","data":"'
+                % (i, cam.encode())
+                + frames[i % len(frames)]
+                + b'","format":"jpeg","sequence":%d}' % i
+            )
+            one_second.append(
+                (
+                    f"seapick/rov1/camera/{cam}/image",
+                    "application/json;foxglove.CompressedImage",
+                    payload,
+                )
+            )
+    now = time.time_ns()
+    for rel, hz in TELEMETRY_HZ.items():
+        payload, enc = _telemetry_payload(rel, now, 0)
+        one_second += [(f"seapick/rov1/{rel}", enc, payload)] * int(hz)
+    for svc in HEALTH_SERVICES:
+        one_second.append(
+            (
+                f"seapick/rov1/{svc}/health",
+                encoding_of(Health),
+                encode(Health(stamp_ns=now, service=svc, state="ok")),
+            )
+        )
+    tmp = Path(tempfile.mkdtemp(prefix="seapick-bench-logger-"))
+    r = Recorder(RecorderSettings(directory=tmp, vehicle="rov1", pre_roll_s=0.0))
+    r.start()
+    time.sleep(0.3)
+    total = int(seconds_of_load) * len(one_second)
+    c0, t0 = time.process_time(), time.perf_counter()
+    for _ in range(int(seconds_of_load)):
+        for key, enc, payload in one_second:
+            r.queue.push(Sample(key, enc, payload, time.time_ns()))
+        while r.queue.fill() > 0.25:
+            time.sleep(0.001)
+    while r.status().messages < total:
+        time.sleep(0.002)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    dropped = r.status().dropped_queue
+    r.stop(timeout_s=10)
+    shutil.rmtree(tmp, ignore_errors=True)
+    return {
+        "multiple": seconds_of_load / wall,
+        "cpu_per_x1": cpu / seconds_of_load,
+        "cores_flat_out": cpu / wall,
+        "dropped": dropped,
+    }
 
 
 def bench_replay(seconds: float) -> dict:
@@ -440,7 +505,22 @@ def main() -> int:
     if args.publish:
         publish(args.publish, args.load, args.seconds, args.frames)
         return 0
+    frames_tmp = Path(tempfile.mkdtemp(prefix="seapick-bench-frames-"))
+    args.frames_cache = str(make_frames(frames_tmp))
+    try:
+        return report(args)
+    finally:
+        shutil.rmtree(frames_tmp, ignore_errors=True)
+
+
+def report(args) -> int:
     results = bench_logging(args)
+    w = bench_writer(Path(args.frames_cache))
+    print(
+        f"\nrecorder alone (in one process, no transport): writes {w['multiple']:.1f} s of the x1 load per "
+        f"second ({w['cores_flat_out']:.2f} cores flat out), {w['cpu_per_x1']:.3f} CPU s per second of x1 "
+        f"load -> capacity x{w['multiple']:.0f} on this machine, dropped {w['dropped']}"
+    )
     base = results[0] if results else None
     sustained = max(
         (r["load"] for r in results if not r["lost"] and r["reached"] >= 0.95), default=0
@@ -451,8 +531,18 @@ def main() -> int:
             f"(target <= 1), {base['mib_s']:.1f} MiB/s to disk"
         )
         print(
-            f"highest load sustained with no drop: x{sustained:g} (target >= 10x); "
+            f"highest load sustained end to end with no drop: x{sustained:g} (target >= 10x); "
             f"ratio to target {sustained / 10:.2f}"
+        )
+        last = results[-1]
+        if not last["lost"] and last["reached"] < 0.95:
+            print(
+                f"  (stopped at x{last['load']:g}: the publisher reached only {last['reached']:.0%} of "
+                f"its rate on this machine; the logger lost nothing of what it sent)"
+            )
+        print(
+            f"load x10 needs {10 * w['cpu_per_x1']:.2f} logger CPU s per second by the recorder-alone "
+            f"figure; recorder capacity x{w['multiple']:.0f} (target >= 10x)"
         )
     if args.replay_s > 0:
         r = bench_replay(args.replay_s)

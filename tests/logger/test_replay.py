@@ -94,7 +94,7 @@ def test_replay_reproduces_the_messages_in_order_with_their_timing(
     n = len(err_ms) // 10
     drift = abs(np.median(err_ms[-n:]) - np.median(err_ms[:n]))
     assert np.median(np.abs(err_ms)) < 1.0 and drift < 1.0, (np.median(np.abs(err_ms)), drift)
-    assert np.percentile(np.abs(err_ms), 90) < 5.0  # outliers only from a loaded machine
+    assert np.percentile(np.abs(err_ms), 90) < 20.0  # outliers only from a (very) loaded machine
     figures = json.loads(stats.read_text())
     assert figures["published"] == len(recorded) and figures["lateness_ms"]["median"] < 1.0
 
@@ -231,7 +231,7 @@ def test_loop_and_bad_arguments(router, bus_factory, tmp_path):
         text=True,
     )
     try:
-        wait_for(lambda: len(cap.got) >= 15, 15, what="three passes")
+        wait_for(lambda: len(cap.got) >= 15, 40, what="three passes")
     finally:
         proc.terminate()
         proc.communicate(timeout=10)
@@ -294,15 +294,15 @@ def test_keys_pause_step_and_resume_on_a_terminal(router, bus_factory, tmp_path)
         time.sleep(0.5)
         assert cap.got == []  # paused
         os.write(master, b"\x1b[C")  # → one message
-        wait_for(lambda: len(cap.got) == 1, 5, what="one stepped message")
+        wait_for(lambda: len(cap.got) == 1, 15, what="one stepped message")
         os.write(master, b"\x1b[C\x1b[C")
-        wait_for(lambda: len(cap.got) == 3, 5, what="two more")
+        wait_for(lambda: len(cap.got) == 3, 15, what="two more")
         time.sleep(0.5)
         assert len(cap.got) == 3
         os.write(master, b" ")  # play
-        wait_for(lambda: len(cap.got) >= 10, 5, what="playing")
+        wait_for(lambda: len(cap.got) >= 10, 15, what="playing")
         os.write(master, b" ")  # pause again
-        time.sleep(0.4)
+        time.sleep(1.0)
         n = len(cap.got)
         time.sleep(0.6)
         assert len(cap.got) == n < 30

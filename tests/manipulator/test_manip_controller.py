@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from services.manipulator import PARAMS
 from services.manipulator.controller import ArmController, Refused
 from services.manipulator.service import build_controller
+from shared.config import ConfigError
 from shared.kinematics import default_calibration, inverse
 from shared.kinematics.depth import G0
 
@@ -32,6 +33,22 @@ def run(ctrl: ArmController, t: float, seconds: float, depth=None) -> float:
         ctrl.set_depth(ctrl.vehicle_depth_m if depth is None else depth, t)
         ctrl.set_measured(ctrl.tick(t), t + 1e-3)
     return t
+
+
+@pytest.mark.parametrize(
+    "section, reason",
+    [
+        ({"channels": [0, 1, 1, 2]}, "4 distinct driver channels"),
+        ({"channels": [0, 1, 2, 10]}, "driver channels are 0..9"),
+        ({"control_hz": 20.0}, "below the minimum 50.0 Hz"),
+        ({"speed": 1.0}, "unknown key"),
+    ],
+)
+def test_bad_config_is_refused_before_anything_starts(section, reason):
+    with pytest.raises(ConfigError, match=reason):
+        PARAMS.load(section, "deploy/x.toml [services.manipulator]")
+    with pytest.raises(ValueError, match="gripper another one"):
+        build_controller(PARAMS.load({"gripper_channel": 3}, "<test>"))
 
 
 def test_motion_is_refused_without_link_or_depth():

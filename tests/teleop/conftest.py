@@ -84,10 +84,12 @@ class Station:
         self.proc, self.bus, self.station, self.port = proc, bus, station, port
 
     def pad(self, action: str = "set", **kw: Any) -> float:
-        """Drive the virtual pad; returns the monotonic time the request was sent."""
-        t = time.monotonic()
-        self.bus.request(VPAD, VPadCommand(action=action, **kw), timeout=5.0, station=self.station)
-        return t
+        """Drive the virtual pad; returns when the pad took it (CLOCK_MONOTONIC, which the
+        processes of this machine share)."""
+        reply = self.bus.request(
+            VPAD, VPadCommand(action=action, **kw), timeout=5.0, station=self.station
+        )
+        return float(reply.detail)
 
     @property
     def url(self) -> str:

@@ -120,9 +120,9 @@ class TeleopStack:
         return wait_for(check, timeout, what=what)
 
     def pad(self, action: str = "set", **kw: Any) -> float:
-        t = time.monotonic()
-        self.bus.request(VPAD, VPadCommand(action=action, **kw), timeout=5.0, station="a")
-        return t
+        """Drive the virtual pad; returns when the pad took it (CLOCK_MONOTONIC)."""
+        reply = self.bus.request(VPAD, VPadCommand(action=action, **kw), timeout=5.0, station="a")
+        return float(reply.detail)
 
     def hold(self, button: str, seconds: float) -> None:
         self.pad(buttons={button: True})

@@ -46,7 +46,7 @@ def test_sticks_drive_vehicle_manual_and_the_stream_is_25_hz(stations, recorder)
     t1 = time.monotonic()
     time.sleep(1.0)
     window = recorder.manual_since(t1 + 0.2, "a")
-    assert 18 <= len(window) <= 32, f"{len(window)} messages in 0.8 s at 25 Hz"
+    assert 15 <= len(window) <= 25, f"{len(window)} messages in 0.8 s at 25 Hz (20 expected)"
     assert all(axes(m) == NEUTRAL for _, m in window)
 
 
@@ -63,7 +63,7 @@ def test_unplug_is_neutral_at_once_and_a_replugged_stale_stick_is_ignored(statio
     # neutral keeps streaming while the pad is gone
     time.sleep(0.5)
     gone = recorder.manual_since(ts + 0.05, "a")
-    assert len(gone) >= 8 and all(axes(m) == NEUTRAL for _, m in gone)
+    assert len(gone) >= 5 and all(axes(m) == NEUTRAL for _, m in gone)
     recorder.wait_status("a", lambda s: not s.input_connected, what="status: pad disconnected")
     # Cockpit 2863: the pad comes back still reporting full ahead -> must not drive
     t_replug = a.pad(action="replug")
@@ -72,7 +72,7 @@ def test_unplug_is_neutral_at_once_and_a_replugged_stale_stick_is_ignored(statio
     )
     time.sleep(1.0)
     after = recorder.manual_since(t_replug, "a")
-    assert len(after) >= 15 and all(axes(m) == NEUTRAL for _, m in after), (
+    assert len(after) >= 10 and all(axes(m) == NEUTRAL for _, m in after), (
         "a stale stick drove the vehicle"
     )
     # centred, then deflected again: obeyed

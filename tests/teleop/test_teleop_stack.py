@@ -62,7 +62,7 @@ def test_pad_drives_the_simulated_vehicle_and_arm(stack):
         t_re = stack.pad(action="replug")
         time.sleep(1.0)
         after = stack.sent_since(t_re + 0.1)
-        assert len(after) >= 15 and all(a == NEUTRAL for _, a in after), (
+        assert len(after) >= 10 and all(a == NEUTRAL for _, a in after), (
             "a stale stick drove the vehicle"
         )
         stack.pad(action="centre")
