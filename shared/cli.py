@@ -19,7 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("shared.runtime.launch_cli", "start the services of a launch file (deploy/*.toml)"),
     "status": ("shared.runtime.status_cli", "list live services, their health and topic rates"),
     "run": ("shared.runtime.run_cli", "run one service or sim component in this process"),
-    "arm": ("shared.kinematics.cli", "soft-arm kinematics, calibration, workspace, demos"),
+    "arm": ("services.manipulator.cli", "soft-arm kinematics, calibration, workspace, demos"),
     "sim": ("sim.cli", "simulated vehicle, pneumatic driver, cameras and world"),
     "camera": ("services.camera.cli", "camera snapshots and the list of cameras"),
     "log": ("services.logger.cli", "dive-log tools: info, plot, export, frames, recover"),
