@@ -123,6 +123,7 @@ class ColourDetector:
             else:
                 species = "sea_cucumber"
                 conf = 0.5 + 0.25 * min((aspect - self.round_aspect) / 1.5, 1.0) + 0.25 * (solidity > 0.8)
+                cx, cy = _ends_midpoint(contour)  # a bowed body: its centre is between its ends
         else:
             if aspect > 1.8 or solidity < 0.75 or blue > self.shell_br or green > self.shell_gr:
                 return None
@@ -134,6 +135,19 @@ class ColourDetector:
                 return None
         conf = max(min(conf, 1.0), 0.0) * (0.7 if cut else 1.0)
         return PixelDetection(species, round(conf, 3), (x, y, w, h), (x + cx, y + cy), length, width)
+
+
+def _ends_midpoint(contour: np.ndarray) -> tuple[float, float]:
+    """The midpoint of a long shape's two ends (the extreme points along its main axis)."""
+    pts = contour.reshape(-1, 2).astype(np.float64)
+    centre = pts.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
+    along = (pts - centre) @ vecs[:, -1]
+    lo, hi = along.argsort()[[0, -1]]
+    k = max(len(pts) // 40, 1)  # a few points at each end, against a single wart
+    ends = (pts[along.argsort()[:k]].mean(axis=0), pts[along.argsort()[-k:]].mean(axis=0))
+    del lo, hi
+    return float((ends[0][0] + ends[1][0]) / 2), float((ends[0][1] + ends[1][1]) / 2)
 
 
 DETECTORS = {"colour": ColourDetector}
