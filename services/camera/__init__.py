@@ -10,12 +10,22 @@ Publishes ``camera/<name>/image`` (foxglove.CompressedImage, video QoS: DROP, lo
 See docs/camera.md.
 """
 
+import re
+
+from services.camera.source import source_problem
 from shared.config import Params, param
 from shared.runtime import Component
 
+
+def _name_problem(name: str) -> str | None:
+    if re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        return None
+    return f"camera name {name!r} must be letters, digits, _ . - (it is a key segment)"
+
+
 PARAMS = Params((
-    param("name", str, "top", help="the camera's name: the <name> in camera/<name>/... ([A-Za-z0-9_.-])"),
-    param("source", str, "sim", help="sim, a V4L2 device (0, /dev/video0), a stream URL (rtsp://, udp://, ...), a video file or an image folder"),
+    param("name", str, "top", validate=_name_problem, help="the camera's name: the <name> in camera/<name>/... ([A-Za-z0-9_.-])"),
+    param("source", str, "sim", validate=source_problem, help="sim, a V4L2 device (0, /dev/video0), a stream URL (rtsp://, udp://, ...), a video file or an image folder"),
     param("width", int, 0, unit="px", min=0, max=7680, help="output width (0: the source's)"),
     param("height", int, 0, unit="px", min=0, max=4320, help="output height (0: the source's)"),
     param("fps", float, 0.0, unit="Hz", min=0.0, max=240.0, help="frame rate cap (0: the source's own; folders 10)"),

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 from services.camera import jpeg
 from services.camera.backoff import Backoff
-from services.camera.source import BadFrame, Reader, SourceGone, SourceSpec, open_reader
+from services.camera.readers import Reader, open_reader
+from services.camera.source import BadFrame, SourceGone, SourceSpec
 
 log = logging.getLogger("seapick.camera.capture")
 

@@ -63,13 +63,15 @@ def collect_infos(bus, timeout_s: float) -> list:
 
     info = topic("camera/{camera}/info")
     out = []
-    # every camera's queryable, not just the best match (they are complete queryables)
+    # every camera's queryable, not just the best match, and no consolidation: the replies
+    # all carry the query's key expression, so Zenoh would keep only one of them
     replies = bus.session.get(
         bus.pattern(info),
         payload=encode(Empty()),
         encoding=zenoh.Encoding(encoding_of(Empty)),
         timeout=timeout_s,
         target=zenoh.QueryTarget.ALL,
+        consolidation=zenoh.ConsolidationMode.NONE,
     )
     for reply in replies:
         if reply.ok is None:

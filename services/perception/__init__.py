@@ -13,7 +13,7 @@ PARAMS = Params((
     param("camera", str, "top", help="the camera to look through (its calibration is used)"),
     param("detector", str, "colour", choices=("colour",), help="which detector runs"),
     param("min_confidence", float, 0.5, min=0.0, max=1.0, help="drop detections below this"),
-    param("telemetry_max_age_s", float, 1.0, unit="s", min=0.05, max=10.0,
+    param("telemetry_max_age_s", float, 3.0, unit="s", min=0.05, max=10.0,
           help="older vehicle telemetry: detections are published without positions"),
     param("basket_mouth_m", list, [0.20, 0.17, 0.34], item_type=float,
           help="basket's open top centre in base_link (m), masked out of the image"),

@@ -120,6 +120,7 @@ class ColourDetector:
             if aspect < self.round_aspect:
                 species = "urchin"  # purple: bluer than red, like the sand around it is not
                 conf = 0.5 + 0.25 * (blue > 4.0) + 0.25 * (aspect < 1.3)
+                cx, cy = _centroid(region)
             else:
                 species = "sea_cucumber"
                 conf = 0.5 + 0.25 * min((aspect - self.round_aspect) / 1.5, 1.0) + 0.25 * (solidity > 0.8)
@@ -128,6 +129,7 @@ class ColourDetector:
             if aspect > 1.8 or solidity < 0.75 or blue > self.shell_br or green > self.shell_gr:
                 return None
             species = "scallop"
+            cx, cy = _centroid(region)
             conf = 0.5 + 0.25 * (aspect < 1.3) + 0.25 * min((self.warm_br - blue) / 10.0, 1.0)
         if m_per_px is not None and math.isfinite(m_per_px) and not cut:
             lo, hi = SIZE_M[species]
@@ -143,11 +145,16 @@ def _ends_midpoint(contour: np.ndarray) -> tuple[float, float]:
     centre = pts.mean(axis=0)
     _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
     along = (pts - centre) @ vecs[:, -1]
-    lo, hi = along.argsort()[[0, -1]]
+    order = along.argsort()
     k = max(len(pts) // 40, 1)  # a few points at each end, against a single wart
-    ends = (pts[along.argsort()[:k]].mean(axis=0), pts[along.argsort()[-k:]].mean(axis=0))
-    del lo, hi
-    return float((ends[0][0] + ends[1][0]) / 2), float((ends[0][1] + ends[1][1]) / 2)
+    mid = (pts[order[:k]].mean(axis=0) + pts[order[-k:]].mean(axis=0)) / 2
+    return float(mid[0]), float(mid[1])
+
+
+def _centroid(region: np.ndarray) -> tuple[float, float]:
+    """The centroid of a region (its spines' ragged outline averages out)."""
+    m = cv2.moments(region.astype(np.uint8), True)
+    return float(m["m10"] / m["m00"]), float(m["m01"] / m["m00"])
 
 
 DETECTORS = {"colour": ColourDetector}

@@ -122,8 +122,11 @@ class Perception:
         found = [d for d in self.detector.detect(img, m_per_px, self.mask())
                  if d.confidence >= self.config.min_confidence]
         detections = [self._place(d, t, altitude, m_per_px) for d in found]
+        pose_ok = fresh and t is not None and t.local_position_valid
         return Targets(stamp_ns=frame.stamp_ns, camera=self.config.camera, sequence=frame.sequence,
                        detector=self.detector.name, altitude_m=altitude, detections=detections,
+                       vehicle_position_ned_m=t.position_ned_m if pose_ok else None,
+                       vehicle_yaw_rad=t.yaw_rad if pose_ok else None,
                        latency_ms=round((time.perf_counter() - started) * 1e3, 2))
 
     def _place(self, d, t: VehicleTelemetry | None, altitude: float | None,

@@ -22,7 +22,7 @@ from services.sequencer.checks import MissionError
 from services.sequencer.runtime import Aborted
 from services.sequencer.picking import GraspPlan, horizontal_offset_m, plan_grasp, vehicle_goal_ned
 from services.sequencer.tracker import DONE, Target
-from shared.frames import DEFAULT_MOUNTS, body_to_arm, body_to_ned, ned_to_body
+from shared.frames import DEFAULT_MOUNTS, R_ARM_FROM_BODY, body_to_arm, body_to_ned, rot_zyx
 from shared.messages import Detection
 
 if TYPE_CHECKING:
@@ -36,10 +36,11 @@ CORRECT_M = 0.004  # re-aim before closing if the target moved this much under t
 
 @dataclass(frozen=True)
 class Seen:
-    """A target found again: its seabed point in arm_mount (then) and ned, size, spot."""
+    """A target found again: its seabed point in arm_mount and where the vehicle was (ned,
+    from the DVL) in those frames, its size, and its spot on the seabed (ne)."""
 
     arm_m: np.ndarray
-    ned_m: np.ndarray | None
+    vehicle_ned_m: np.ndarray | None
     size_m: float | None
     spot_ne: tuple[float, float]
 MAX_LOST = 2  # a target lost this many times is given up
@@ -97,15 +98,17 @@ class Picker:
         return None if ned is None else (float(ned[0]), float(ned[1]))
 
     def arm_point_now(self, seen: Seen) -> np.ndarray:
-        """Where the target is in arm_mount now: with a DVL, its ned point seen from the
-        vehicle's present pose (the vehicle drifts a few cm while the arm moves); without
-        one, where it was seen."""
+        """Where the target is in arm_mount now: where it was seen, less the vehicle's drift
+        since (the DVL's displacement, a few cm while the arm moves), turned into the body
+        frame. Only the displacement goes through the heading, so compass noise barely
+        matters."""
         rov = self.rov
         t = rov.telemetry
-        if seen.ned_m is None or t is None or not rov.vehicle.has_dvl or t.position_ned_m is None:
+        if seen.vehicle_ned_m is None or t is None or not rov.vehicle.has_dvl or t.position_ned_m is None:
             return seen.arm_m
-        body = ned_to_body(seen.ned_m, t.position_ned_m, t.roll_rad, t.pitch_rad, t.yaw_rad)
-        return body_to_arm(body)
+        moved = np.asarray(t.position_ned_m, float) - seen.vehicle_ned_m
+        moved_body = rot_zyx(t.roll_rad, t.pitch_rad, t.yaw_rad).T @ moved
+        return seen.arm_m - R_ARM_FROM_BODY @ moved_body
 
     # -- pick ------------------------------------------------------------------------------
     async def pick(self, target: Target, tries: int) -> bool:
@@ -213,7 +216,7 @@ class Picker:
         """The target in fresh frames (medians over ``frames_to_confirm``), or None."""
         rov, s = self.rov, self.rov.settings
         after = rov.clock.now_ns()
-        arm_pts, neds, sizes = [], [], []
+        arm_pts, neds, sizes, poses = [], [], [], []
         looked = 0
         nearest = math.inf
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
@@ -234,15 +237,24 @@ class Picker:
                 arm_pts.append(best[0].position_arm_m)
                 neds.append(best[1])
                 sizes.append(best[0].size_m)
+                if msg.vehicle_position_ned_m is not None:
+                    poses.append(msg.vehicle_position_ned_m)
         if len(arm_pts) < 2 or 3 * len(arm_pts) < 2 * looked:  # seen in two thirds of the frames
             self.last_look = (f"{len(arm_pts)} of {looked} frames; nearest {target.species} "
                               + (f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"))
             return None
         known = [v for v in sizes if v is not None]
         ned = np.median(np.asarray(neds, float), axis=0)
-        return Seen(np.median(np.asarray(arm_pts, float), axis=0),
-                    ned if rov.vehicle.has_dvl else None,
-                    statistics.median(known) if known else None,
+        # each frame's arm point moved back to the first frame's vehicle position
+        if rov.vehicle.has_dvl and len(poses) == len(arm_pts):
+            ref = np.asarray(poses[0], float)
+            yaw = rov.telemetry.yaw_rad if rov.telemetry else 0.0
+            back = [R_ARM_FROM_BODY @ (rot_zyx(0.0, 0.0, yaw).T @ (np.asarray(p, float) - ref)) for p in poses]
+            arm = np.median(np.asarray(arm_pts, float) + np.asarray(back), axis=0)
+            vehicle = ref
+        else:
+            arm, vehicle = np.median(np.asarray(arm_pts, float), axis=0), None
+        return Seen(arm, vehicle, statistics.median(known) if known else None,
                     (float(ned[0]), float(ned[1])))
 
     def _plan(self, target: Target, seen: Seen) -> GraspPlan:
@@ -266,8 +278,10 @@ class Picker:
         counts.grasps += 1
         if target.attempts == 1:
             counts.attempts += 1
+        drift = (self.arm_point_now(seen) - seen.arm_m) * 1e3
         rt.event("pick_attempt", species=target.species, target_id=target.id, attempt=k,
-                 detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount")
+                 detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount, "
+                        f"drift ({drift[0]:.0f}, {drift[1]:.0f}) mm")
         await rov.arm.grip("close")
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()

@@ -35,15 +35,15 @@ PARAMS = Params(
         param("camera", str, "top", help="the camera perception looks through"),
         param("camera_hfov_deg", float, 90.0, unit="deg", min=10.0, max=170.0,
               help="top camera field of view when no calibration has arrived"),
-        param("goto_tolerance_m", float, 0.08, unit="m", min=0.02, max=2.0,
+        param("goto_tolerance_m", float, 0.05, unit="m", min=0.02, max=2.0,
               help="how close the vehicle must get over a target before settling"),
-        param("reach_radius_m", float, 0.09, unit="m", min=0.0, max=0.2,
+        param("reach_radius_m", float, 0.06, unit="m", min=0.0, max=0.2,
               help="a target farther than this from the arm's axis moves the vehicle first"),
         param("reacquire_radius_m", float, 0.35, unit="m", min=0.05, max=2.0,
               help="a target not seen again within this of where it was is lost"),
         param("verify_radius_m", float, 0.06, unit="m", min=0.01, max=0.5,
               help="after a grasp, an animal still seen this close to the spot: the grasp failed"),
-        param("frames_to_confirm", int, 3, min=1, max=20, help="fresh frames looked at to re-find or verify"),
+        param("frames_to_confirm", int, 4, min=1, max=20, help="fresh frames looked at to re-find or verify"),
         param("step_timeout_s", float, 600.0, unit="s", min=5.0, max=7200.0,
               help="longest a single step (a search leg, a pick, a dive) may take"),
         param("surface_timeout_s", float, 300.0, unit="s", min=10.0, max=7200.0,
@@ -80,11 +80,11 @@ class Settings:
     search_surge: int = 350
     camera: str = "top"
     camera_hfov_deg: float = 90.0
-    goto_tolerance_m: float = 0.08
-    reach_radius_m: float = 0.09
+    goto_tolerance_m: float = 0.05
+    reach_radius_m: float = 0.06
     reacquire_radius_m: float = 0.35
     verify_radius_m: float = 0.06
-    frames_to_confirm: int = 3
+    frames_to_confirm: int = 4
     step_timeout_s: float = 600.0
     surface_timeout_s: float = 300.0
     surface_at_end: bool = True

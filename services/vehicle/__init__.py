@@ -112,11 +112,32 @@ PARAMS = Params(
         param(
             "manual_timeout_s",
             float,
-            0.5,
+            0.45,
             unit="s",
             min=0.1,
             max=5.0,
-            help="pilot input older than this is neutral",
+            help="pilot input older than this (wall time since it came) is neutral, sent at "
+            "that moment: the vehicle gets neutral within 0.5 s of the last input",
+        ),
+        param(
+            "manual_change_hz",
+            float,
+            100.0,
+            unit="Hz",
+            min=25.0,
+            max=250.0,
+            help="a change of pilot input is sent as MANUAL_CONTROL at once, at most this often "
+            "(a sweeping stick must not flood a serial link)",
+        ),
+        param(
+            "lease_timeout_s",
+            float,
+            2.0,
+            unit="s",
+            min=0.5,
+            max=30.0,
+            help="a teleop/lease state nobody has republished this long (wall time) is replaced "
+            "by the next one heard, whatever its epoch (a restarted station counts afresh)",
         ),
         param(
             "manual_deadband",

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -18,15 +18,18 @@ from services.vehicle import ardusub, mapping
 from services.vehicle.commands import CommandTracker, Outcome, ParamTracker, Ticket
 from services.vehicle.goto import DEFAULT_GAINS, GotoGains
 from services.vehicle.holds import Holds
+from services.vehicle.lease import PilotLease
 from services.vehicle.motion import Axes, GotoMove, Motion, TimedMove
 from services.vehicle.setpoints import DepthHold
 from services.vehicle.state import LinkMonitor, VehicleState, wrap_2pi
 from shared.frames import quaternion_from_matrix, rot_zyx
 from shared.messages import FrameTransform, FrameTransforms, Time
 from shared.messages.foxglove import Quaternion, Vector3
+from shared.messages.teleop import LeaseState
 from shared.messages.vehicle import VehicleTelemetry
 
 STREAM_RETRY_S = 5.0  # ask for the streams again this long after (re)connecting
+PilotVerdict = Literal["dropped", "changed", "same"]
 
 
 class Refused(Exception):
@@ -46,8 +49,9 @@ class CoreSettings:
     command_timeout_s: float = 3.0
     command_retry_s: float = 1.0
     manual_control: str = "always"  # always | active | off
-    manual_timeout_s: float = 0.5
+    manual_timeout_s: float = 0.45  # pilot input age, wall time: neutral strictly within 0.5 s
     manual_deadband: int = 50
+    lease_timeout_s: float = 2.0  # a kept teleop/lease state not republished this long lapses
     depth_rate_hz: float = 4.0
     heading_rate_hz: float = 2.0
     settle_s: float = 1.0
@@ -75,6 +79,8 @@ class VehicleCore:
         self.params = ParamTracker(s.command_retry_s)
         self.holds = Holds(s.depth_rate_hz, s.heading_rate_hz, s.settle_s)
         self.motion = Motion(s.manual_control, s.manual_timeout_s, s.manual_deadband)
+        self.lease = PilotLease(s.lease_timeout_s)
+        self.pilot_dropped = 0  # vehicle/manual samples from a station without the lease
         self.outbox: list[Any] = []
         self.notes: list[str] = []  # things the service should log (warnings)
         self.stream_refusals = 0
@@ -137,9 +143,10 @@ class VehicleCore:
         self.outbox += self.holds.stream(now, self.state, s.target_system, s.target_component)
         self.holds.check_waiters(now, self.state)
 
-    def manual_tick(self, now: float) -> None:
-        """The MANUAL_CONTROL to send now (call at the manual rate, 25 Hz)."""
-        axes = self.motion.tick(now, self.state)
+    def manual_tick(self, now: float, wall: float | None = None) -> None:
+        """The MANUAL_CONTROL to send now (call at the manual rate, 25 Hz, and at once when
+        ``on_pilot``/``on_lease`` say the pilot's input changed); ``wall``: pilot input age."""
+        axes = self.motion.tick(now, self.state, wall)
         if axes is not None:
             self.outbox.append(
                 mapping.manual_control(self.settings.target_system, *axes.as_tuple())
@@ -147,10 +154,20 @@ class VehicleCore:
         self.notes += self.motion.notes
         self.motion.notes.clear()
 
-    def on_pilot(self, axes: Axes, now: float, source: str = "") -> None:
-        """Pilot input; yawing or climbing past the deadband takes that axis from its hold (ArduSub
-        would ignore the yaw under an attitude target, and the streamed depth would fight the climb)."""
-        self.motion.pilot.update(axes, now, source)
+    def on_pilot(
+        self, axes: Axes, now: float, source: str = "", wall: float | None = None
+    ) -> PilotVerdict:
+        """Pilot input from station ``source``, received at ``wall`` (default ``now``).
+
+        "dropped" (nothing changes) when a control lease is known and ``source`` does not hold
+        it; else "changed" when the input in force changed (send MANUAL_CONTROL at once) or
+        "same". Yawing or climbing past the deadband takes that axis from its hold (ArduSub
+        would ignore the yaw under an attitude target, and the streamed depth would fight the
+        climb)."""
+        if not self.lease.allows(source):
+            self.pilot_dropped += 1
+            return "dropped"
+        changed = self.motion.pilot.update(axes, now if wall is None else wall, source)
         band = self.settings.manual_deadband
         for kind, moving in (("heading", abs(axes.r) > band), ("depth", abs(axes.z - 500) > band)):
             if (
@@ -160,6 +177,20 @@ class VehicleCore:
                 why = f"{kind} hold released: the pilot is {'yawing' if kind == 'heading' else 'climbing'}"
                 self.holds.release(kind == "depth", kind == "heading", why)
                 self.notes.append(why)
+        return "changed" if changed else "same"
+
+    def on_lease(self, msg: LeaseState, wall: float) -> bool:
+        """A ``teleop/lease`` state (``wall``: when it came). When the holder changes, input
+        from anyone else is forgotten at once (the old holder's last deflection must not drive
+        on for the input timeout); returns True when that changed the input in force."""
+        note = self.lease.on_state(msg, wall)
+        if note is None:
+            return False
+        self.notes.append(note)
+        pilot = self.motion.pilot
+        if not self.lease.allows(pilot.source):
+            return pilot.forget(wall)
+        return False
 
     # -- preconditions -------------------------------------------------------------------
     def require_link(self, now: float) -> None:

@@ -1,7 +1,12 @@
 """Who moves the vehicle: the pilot's stream, a timed move or a goto — as MANUAL_CONTROL axes.
 
-The newest pilot input counts for ``stale_s`` (0.5 s); outside the deadband it wins over a
+The newest pilot input counts for ``stale_s`` (0.45 s); outside the deadband it wins over a
 move/goto (and ends it). With nothing active the output is neutral. Pure.
+
+Pilot input age is judged on ``wall`` time (the service passes ``time.monotonic()``): teleop
+streams at 25 Hz of real time, so in a simulation running faster than real time sim-time ages
+would make every input look stale. Everything else takes ``now``, the service clock; where no
+``wall`` is given it is ``now`` (one time base, as in the unit tests).
 """
 
 from __future__ import annotations
@@ -38,22 +43,37 @@ NEUTRAL = Axes()
 
 
 class PilotInput:
-    """The newest pilot input (``vehicle/manual``) and when it came."""
+    """The newest pilot input (``vehicle/manual``) and when it came (wall time)."""
 
-    def __init__(self, stale_s: float = 0.5, deadband: int = 50) -> None:
+    def __init__(self, stale_s: float = 0.45, deadband: int = 50) -> None:
         self.stale_s, self.deadband = stale_s, deadband
         self.axes: Axes = NEUTRAL
         self.t = -math.inf
         self.source = ""
 
-    def update(self, axes: Axes, now: float, source: str = "") -> None:
-        self.axes, self.t, self.source = axes, now, source
+    def update(self, axes: Axes, wall: float, source: str = "") -> bool:
+        """Take a sample; returns whether the input in force changed (axes, or fresh again)."""
+        changed = self.fresh(wall) != axes
+        self.axes, self.t, self.source = axes, wall, source
+        return changed
 
-    def fresh(self, now: float) -> Axes | None:
-        return self.axes if now - self.t <= self.stale_s else None
+    def forget(self, wall: float) -> bool:
+        """Drop the input (its station lost the lease); returns whether one was in force."""
+        was = self.fresh(wall) is not None
+        self.axes, self.t, self.source = NEUTRAL, -math.inf, ""
+        return was
 
-    def active(self, now: float) -> bool:
-        axes = self.fresh(now)
+    @property
+    def expires(self) -> float:
+        """When the newest input goes stale (wall time)."""
+        return self.t + self.stale_s
+
+    def fresh(self, wall: float) -> Axes | None:
+        """The input if younger than ``stale_s``, else None (stale: neutral)."""
+        return self.axes if wall - self.t < self.stale_s else None
+
+    def active(self, wall: float) -> bool:
+        axes = self.fresh(wall)
         return axes is not None and not axes.is_neutral(self.deadband)
 
 
@@ -134,13 +154,14 @@ class GotoMove:
 Mover = TimedMove | GotoMove
 
 
-def choose(now: float, pilot: PilotInput, mover_axes: Axes | None) -> tuple[Axes, str]:
-    """The axes to send and who they come from (manual / move / goto / idle)."""
-    if pilot.active(now):
+def choose(wall: float, pilot: PilotInput, mover_axes: Axes | None) -> tuple[Axes, str]:
+    """The axes to send and who they come from (manual / move / goto / idle); ``wall`` is the
+    time pilot input age is judged on."""
+    if pilot.active(wall):
         return pilot.axes, "manual"
     if mover_axes is not None:
         return mover_axes, "command"
-    fresh = pilot.fresh(now)
+    fresh = pilot.fresh(wall)
     if fresh is not None:
         return fresh, "manual"
     return NEUTRAL, "idle"
@@ -181,18 +202,19 @@ class Motion:
             self.ticket.settle(outcome.verdict, outcome.detail)
         self.mover, self.ticket = None, None
 
-    def tick(self, now: float, state: VehicleState) -> Axes | None:
+    def tick(self, now: float, state: VehicleState, wall: float | None = None) -> Axes | None:
         """The axes to send now, or None when the policy sends nothing."""
+        wall = now if wall is None else wall
         if self.mover is not None:
             self._check(now, state)
         mover_axes = None
         if self.mover is not None:
-            if self.pilot.active(now):
+            if self.pilot.active(wall):
                 src = f" ({self.pilot.source})" if self.pilot.source else ""
                 self.end(Outcome("rejected", f"preempted by the pilot's manual input{src}"))
             else:
                 mover_axes = self.mover.axes(now, state)
-        axes, source = choose(now, self.pilot, mover_axes)
+        axes, source = choose(wall, self.pilot, mover_axes)
         self.source = self.mover.kind if source == "command" and self.mover is not None else source
         if source != "idle":
             self._active_until = now + ACTIVE_TAIL_S

@@ -2,7 +2,11 @@
 
 Reading is event-driven (``loop.add_reader`` on the link's descriptor), so COMMAND_ACKs and
 telemetry are handled as they arrive; every rate and timeout follows the service clock (sim
-time in a simulation). A dropped TCP/serial link is reopened with backoff; UDP never closes.
+time in a simulation), except what times the pilot, who lives in real time: the age of
+``vehicle/manual`` input and of ``teleop/lease`` states is wall time (``time.monotonic``) and
+the input timeout is a wall timer. A change of pilot input is sent as MANUAL_CONTROL at once
+and restarts the 25 Hz stream. A dropped TCP/serial link is reopened with backoff; UDP never
+closes.
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -25,6 +30,7 @@ from shared.bus.ratelimit import RateLimitedLog
 from shared.clock import Clock
 from shared.config import Config
 from shared.messages import Accepted, Log, Time
+from shared.messages.teleop import LeaseState
 from shared.messages.vehicle import ManualInput, MavlinkPacket, ParamReply, StatusText
 from shared.runtime import Health
 from shared.topics import LOG, topic
@@ -36,6 +42,7 @@ TF = topic("vehicle/tf")
 STATUSTEXT = topic("vehicle/statustext")
 MAVLINK = topic("vehicle/mavlink")
 MANUAL = topic("vehicle/manual")
+LEASE = topic("teleop/lease")
 SUPERVISE_HZ = 20.0
 MAX_BACKOFF_S = 10.0
 # MAV_SEVERITY (0 EMERGENCY .. 7 DEBUG) -> foxglove.Log level (1 DEBUG .. 5 FATAL)
@@ -70,6 +77,7 @@ def settings_from(config: Config) -> CoreSettings:
         manual_control=config.manual_control,
         manual_timeout_s=config.manual_timeout_s,
         manual_deadband=config.manual_deadband,
+        lease_timeout_s=config.lease_timeout_s,
         depth_rate_hz=config.depth_rate_hz,
         heading_rate_hz=config.heading_rate_hz,
         settle_s=config.settle_s,
@@ -104,18 +112,25 @@ class VehicleService:
         self._reading = False
         self._ratelog = RateLimitedLog(log)
         self._link_state = ""
+        # MANUAL_CONTROL: the stream's next tick (service clock); the last send on a change
+        # (wall); a change waiting out manual_change_hz; the input timeout's timer
+        self._manual_period = 1.0 / config.manual_rate_hz
+        self._manual_due = -float("inf")
+        self._change_interval = 1.0 / config.manual_change_hz
+        self._change_sent = -float("inf")
+        self._deferred: asyncio.TimerHandle | None = None
+        self._stale_timer: asyncio.TimerHandle | None = None
 
     # -- life cycle ----------------------------------------------------------------------
     async def run(self) -> None:
         self._serve()
         self.bus.subscribe(MANUAL, self._on_manual)
+        self.bus.subscribe(LEASE, self._on_lease)
         self.health.degraded(f"waiting for the autopilot on {self.endpoint}")
         tasks = [
             self._maintain_link(),
             self._every(self.config.heartbeat_hz, self.core.heartbeat),
-            self._every(
-                self.config.manual_rate_hz, lambda: self.core.manual_tick(self.clock.now())
-            ),
+            self._manual_stream(),
             self._every(SUPERVISE_HZ, self._supervise),
             self._every(self.config.telemetry_rate_hz, self._publish_telemetry),
         ]
@@ -125,6 +140,9 @@ class VehicleService:
             self._shutdown()
 
     def _shutdown(self) -> None:
+        for timer in (self._deferred, self._stale_timer):
+            if timer is not None:
+                timer.cancel()
         with contextlib.suppress(Exception):
             if self.core.motion.sent != NEUTRAL and self.config.manual_control != "off":
                 self._send(mapping.manual_control(self.config.target_system, *NEUTRAL.as_tuple()))
@@ -140,6 +158,74 @@ class VehicleService:
                 self.health.count("errors")
                 log.exception("periodic work failed")
             self._flush()
+
+    # -- MANUAL_CONTROL ------------------------------------------------------------------
+    async def _manual_stream(self) -> None:
+        """The constant stream at ``manual_rate_hz`` on the service clock (drift-free; late
+        ticks are skipped, not burst); a send on change moves the next tick a period on."""
+        period = self._manual_period
+        self._manual_due = self.clock.now()
+        while True:
+            due = self._manual_due
+            if self.clock.now() >= due - 1e-4 * period:
+                self._manual_tick(wall=None)
+                if self.clock.now() - due < period:  # on time: keep the exact rate
+                    self._manual_due = due + period
+            await self.clock.sleep(self._manual_due - self.clock.now())
+
+    def _manual_tick(self, wall: float | None) -> None:
+        """Send the MANUAL_CONTROL in force now; the stream's next tick is a period from now."""
+        now = self.clock.now()
+        try:
+            self.core.manual_tick(now, time.monotonic() if wall is None else wall)
+        except Exception:  # a bug in one tick must not stop the service
+            self.health.count("errors")
+            log.exception("manual tick failed")
+        self._manual_due = now + self._manual_period
+        self._flush()
+
+    def _send_change(self, wall: float | None = None, limit: bool = True) -> None:
+        """The input in force changed: send it at once (at most ``manual_change_hz`` when
+        ``limit``; a change inside that interval goes out at its end)."""
+        if self.config.manual_control == "off":
+            return
+        t = time.monotonic()
+        if limit:
+            wait = self._change_sent + self._change_interval - t
+            if wait > 0:
+                if self._deferred is None:
+                    self._deferred = self.loop.call_later(wait, self._send_deferred)
+                return
+        self._change_sent = t
+        if self._deferred is not None:
+            self._deferred.cancel()
+            self._deferred = None
+        self.health.count("manual.on_change")
+        self._manual_tick(wall)
+
+    def _send_deferred(self) -> None:
+        self._deferred = None
+        self._send_change()
+
+    def _arm_input_timeout(self) -> None:
+        """One wall timer at the newest input's expiry (re-armed lazily when newer input came)."""
+        if self._stale_timer is None:
+            delay = self.core.motion.pilot.expires - time.monotonic()
+            self._stale_timer = self.loop.call_later(max(delay, 0.0), self._on_input_timeout)
+
+    def _on_input_timeout(self) -> None:
+        self._stale_timer = None
+        pilot = self.core.motion.pilot
+        wall = time.monotonic()
+        if wall < pilot.expires - 1e-3:  # newer input came since: wait for that one
+            self._arm_input_timeout()
+            return
+        if pilot.t == -float("inf"):
+            return  # forgotten (lease change): already sent
+        # the input just aged out: neutral (or the running move) now, not at the next tick;
+        # judged at the expiry itself, as a timer may fire a hair early
+        self.health.count("manual.timeouts")
+        self._send_change(wall=max(wall, pilot.expires), limit=False)
 
     # -- the link ------------------------------------------------------------------------
     async def _maintain_link(self) -> None:
@@ -284,10 +370,33 @@ class VehicleService:
         )
         c["link.losses"], c["autopilot.reboots"] = link.losses, link.reboots
         c["streams.refused"] = self.core.stream_refusals
+        c["manual.dropped"] = self.core.pilot_dropped
+        c["lease.changes"] = self.core.lease.changes
+        if self.core.lease.state is not None:
+            self.health.figures["lease.epoch"] = float(self.core.lease.state.epoch)
 
     # -- the bus -------------------------------------------------------------------------
     def _on_manual(self, msg: ManualInput) -> None:
-        self.core.on_pilot(Axes(msg.x, msg.y, msg.z, msg.r), self.clock.now(), msg.source)
+        wall = time.monotonic()
+        axes = Axes(msg.x, msg.y, msg.z, msg.r)
+        verdict = self.core.on_pilot(axes, self.clock.now(), msg.source, wall)
+        if verdict == "dropped":
+            lease = self.core.lease.state
+            assert lease is not None
+            self._ratelog.warning(
+                "lease",
+                f"ignoring vehicle/manual from {msg.source or 'an unnamed source'!r}: the "
+                f"control lease (epoch {lease.epoch}) is {lease.holder or 'nobody'}'s",
+            )
+        else:
+            self._arm_input_timeout()
+            if verdict == "changed":
+                self._send_change()
+        self._flush()
+
+    def _on_lease(self, msg: LeaseState) -> None:
+        if self.core.on_lease(msg, time.monotonic()):
+            self._send_change(limit=False)  # the old holder's input is gone: neutral now
         self._flush()
 
     def _serve(self) -> None:

@@ -165,12 +165,16 @@ class Detection(msgspec.Struct, kw_only=True):
 class Targets(Message):
     """Perception's answer for one top-camera frame (``perception/targets``).
 
-    ``stamp_ns`` is the frame's stamp; ``altitude_m`` the range used to place the targets.
+    ``stamp_ns`` is the frame's stamp; ``altitude_m`` the range used to place the targets and
+    ``vehicle_position_ned_m`` / ``vehicle_yaw_rad`` the vehicle's pose (the telemetry nearest
+    the frame) the ``ned`` positions were computed with.
     """
 
     camera: str
     sequence: int = 0
     detector: str = ""
     altitude_m: float | None = None
+    vehicle_position_ned_m: Vec3 | None = None
+    vehicle_yaw_rad: float | None = None
     detections: list[Detection] = []
     latency_ms: float = 0.0

@@ -25,6 +25,7 @@ FINGERS = 3
 FINGER_LENGTH_M = 0.06
 FINGER_WIDTH_M = 0.014
 SHIFT = 4  # sub-pixel bits for cv2 drawing
+AA_MAX_WIDTH_PX = 24
 _LIMIT = 1 << 14  # clamp far-off-screen coordinates before drawing
 
 
@@ -97,7 +98,9 @@ def tubes(
     for i in range(len(a)):
         r, off, width = float(rng[i]), float(mid[i, 2] / max(rng[i], 1e-6)), int(widths[i])
         p0, p1 = (int(pa[i, 0]), int(pa[i, 1])), (int(pb[i, 0]), int(pb[i, 1]))
-        cv2.line(img, p0, p1, lighting.colour(dark_rgb, r, off), width, cv2.LINE_AA, SHIFT)
+        # antialiasing costs ~3x; it shows on thin lines, not on the wide near parts
+        kind = cv2.LINE_AA if width <= AA_MAX_WIDTH_PX else cv2.LINE_8
+        cv2.line(img, p0, p1, lighting.colour(dark_rgb, r, off), width, kind, SHIFT)
         if width >= 3:  # the core's edges lie inside the body: no antialiasing needed
             cv2.line(
                 img, p0, p1, lighting.colour(rgb, r, off), max(width // 2, 1), cv2.LINE_8, SHIFT

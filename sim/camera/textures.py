@@ -95,10 +95,15 @@ class SandTexture:
         return SandTexture.make(sand)
 
     def level_for(self, gsd_m: float) -> tuple[int, float]:
-        """The pyramid level (and its metres per pixel) for a view sampling ``gsd_m`` per pixel."""
-        if not math.isfinite(gsd_m) or gsd_m <= TILE_M_PER_PX:
+        """The pyramid level (and its metres per pixel) for a view sampling ``gsd_m`` per pixel:
+        the nearest in scale (at most sqrt(2) texels per pixel either way: sharp enough, and
+        the warp reads little memory); the coarsest where the view misses the seabed."""
+        top = len(self.levels) - 1
+        if not math.isfinite(gsd_m):
+            return top, TILE_M_PER_PX * 2**top
+        if gsd_m <= TILE_M_PER_PX:
             return 0, TILE_M_PER_PX
-        level = min(int(math.log2(gsd_m / TILE_M_PER_PX)), len(self.levels) - 1)
+        level = min(int(round(math.log2(gsd_m / TILE_M_PER_PX))), top)
         return level, TILE_M_PER_PX * 2**level
 
     def canvas(self, level: int, view_px: int) -> np.ndarray:

@@ -4,11 +4,13 @@
 
 For each load multiple k (1, 2, 5, 10, ... every rate times k, same payloads) a publisher
 process publishes for ``--seconds`` while a real logger process records it as one dive
-(``logger/dive`` start/stop). Reported per level: what was published and recorded, dropped
-(queue full + write errors + camera frames missing + published-but-not-recorded), the
-logger's CPU (cores, from /proc), its peak queue fill, and the publisher's achieved rate. The
-highest k with no drop whose publisher reached its rate is the load it sustains. Then a replay
-of a synthetic ``--replay-s`` log at rate 1 measures timing drift at a subscriber.
+(``logger/dive`` start/stop). Reported per level: what was published and recorded, lost
+(published but not in the dive, plus camera frame counters that skipped), what the logger
+itself counted as dropped (queue full, write errors), its CPU (cores, from /proc), its peak
+queue fill, MiB/s to disk and the publisher's achieved rate. The highest k with nothing lost
+whose publisher reached its rate is the load it sustains. Then the recorder alone (no
+transport) gives its own capacity, and a replay of a synthetic ``--replay-s`` log at rate 1
+measures timing drift at a subscriber.
 """
 
 from __future__ import annotations
@@ -301,7 +303,7 @@ def bench_logging(args) -> list[dict]:
         f"telemetry msg/s; {args.seconds:g} s per level; {os.cpu_count()} cores"
     )
     print(
-        f"{'load':>5} {'published':>10} {'reached':>8} {'recorded':>9} {'dropped':>8} {'cpu':>6} "
+        f"{'load':>5} {'published':>10} {'reached':>8} {'recorded':>9} {'lost':>8} {'dropped':>8} {'cpu':>6} "
         f"{'queue':>6} {'MiB/s':>7}"
     )
     try:
@@ -310,12 +312,13 @@ def bench_logging(args) -> list[dict]:
             r = run_level(
                 env, endpoint, bus, logger.pid, load, args.seconds, str(frames_dir), status
             )
-            lost = r["missing"] + r["dropped"] + r["frames_missed"]
+            # not recorded (whatever the cause) plus frames lost before the logger saw them
+            lost = r["missing"] + r["frames_missed"]
             r["lost"] = lost
             results.append(r)
             print(
                 f"{load:>4}x {r['published']:>10} {r['reached']:>7.0%} {r['recorded']:>9} {lost:>8} "
-                f"{r['cpu_cores']:>6.2f} {r['queue_fill_max']:>6.1%} {r['mib_s']:>7.1f}",
+                f"{r['dropped']:>8} {r['cpu_cores']:>6.2f} {r['queue_fill_max']:>6.1%} {r['mib_s']:>7.1f}",
                 flush=True,
             )
             if lost or r["reached"] < 0.95:
@@ -493,7 +496,12 @@ def bench_replay(seconds: float) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=8.0, help="seconds per load level")
-    ap.add_argument("--max-load", type=float, default=20.0, help="highest multiple to try")
+    ap.add_argument(
+        "--max-load",
+        type=float,
+        default=20.0,
+        help="highest multiple to try (0: only the replay figures)",
+    )
     ap.add_argument(
         "--replay-s", type=float, default=30.0, help="length of the replay drift test (0: skip)"
     )
@@ -514,6 +522,8 @@ def main() -> int:
 
 
 def report(args) -> int:
+    if args.max_load < 1:
+        return report_replay(args)
     results = bench_logging(args)
     w = bench_writer(Path(args.frames_cache))
     print(
@@ -544,6 +554,10 @@ def report(args) -> int:
             f"load x10 needs {10 * w['cpu_per_x1']:.2f} logger CPU s per second by the recorder-alone "
             f"figure; recorder capacity x{w['multiple']:.0f} (target >= 10x)"
         )
+    return report_replay(args)
+
+
+def report_replay(args) -> int:
     if args.replay_s > 0:
         r = bench_replay(args.replay_s)
         print(

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
+from shared.bus import CommandRejected
 from shared.cli import main
 from shared.messages import CameraCalibration, CameraInfo, CompressedImage, Empty, Health
 from shared.messages.camera import pinhole_calibration
@@ -302,3 +303,48 @@ def test_bad_config_fails_with_a_clear_reason(router, child_env, config, words):
     finally:
         out = stop(proc)
     assert proc.returncode == 1 and words in out, out
+
+
+def test_an_absent_device_or_stream_keeps_retrying_and_says_so(router, child_env, bus_factory):
+    """No V4L2 hardware here: an unplugged device node and a dead RTSP server are the same path."""
+    obs = bus_factory("observer")
+    watch = Watch(obs)
+    dev = camera(
+        router,
+        child_env,
+        "camera_dev",
+        name="dev",
+        source="/dev/video97",
+        reconnect_min_s=0.2,
+        reconnect_max_s=0.4,
+    )
+    rtsp = camera(
+        router,
+        child_env,
+        "camera_rtsp",
+        name="rtsp",
+        source="rtsp://127.0.0.1:9/none",
+        open_timeout_s=0.5,
+        reconnect_min_s=0.2,
+        reconnect_max_s=0.4,
+    )
+    try:
+        wait_for(
+            lambda: all(
+                n in watch.health
+                and watch.health[n].state == "degraded"
+                and "retrying" in watch.health[n].last_error
+                for n in ("camera_dev", "camera_rtsp")
+            ),
+            30,
+            what="both degraded with the reason",
+        )
+        assert "no device /dev/video97" in watch.health["camera_dev"].last_error
+        assert "rtsp://127.0.0.1:9/none" in watch.health["camera_rtsp"].last_error
+        info = obs.request(INFO, Empty(), camera="dev")
+        assert not info.connected and info.frames == 0
+        with pytest.raises(CommandRejected, match="no frame yet"):
+            obs.request(topic("camera/{camera}/snapshot"), Empty(), camera="rtsp")
+        assert dev.poll() is None and rtsp.poll() is None
+    finally:
+        stop(dev), stop(rtsp)

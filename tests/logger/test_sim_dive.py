@@ -166,7 +166,5 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     # and the plots find the real fields
     out = seapick("log", "plot", str(folder), "-o", str(tmp_path / "report.html"))
     assert out.returncode == 0, out.stderr
-    for panel in ("depth", "arm", "pressures", "timeline"):
-        assert panel not in out.stdout.split("no data for")[-1] or "no data" not in out.stdout, (
-            out.stdout
-        )
+    missing = out.stdout.split("no data for", 1)[1] if "no data for" in out.stdout else ""
+    assert not [p for p in ("depth", "arm", "pressures", "timeline") if p in missing], out.stdout

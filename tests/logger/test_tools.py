@@ -181,3 +181,13 @@ def test_plot_of_a_log_without_those_topics_says_which_are_missing(tmp_path):
     assert "no data" in (tmp_path / "r.html").read_text()
     out = seapick("log", "plot", str(tmp_path / "nothing.mcap"), "-o", str(tmp_path / "r.html"))
     assert out.returncode == 2 and "no such file" in out.stderr
+
+
+def test_info_prints_topics_metadata_events_and_file_state(logged_dive):
+    out = seapick("log", "info", str(logged_dive["folder"]))
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "topics (under seapick/rov1/)" in text and "vehicle/telemetry" in text
+    assert "seapick.dive" in text and logged_dive["folder"].name in text and "indexed" in text
+    assert "mission events" in text and "pick_attempt" in text
+    assert "attachments: launch/dive.toml" in text

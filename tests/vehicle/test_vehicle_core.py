@@ -239,7 +239,7 @@ def test_manual_control_at_25_hz_neutral_when_the_pilot_input_is_stale(rig):
     sent = rig.take("MANUAL_CONTROL")
     assert 49 <= len(sent) <= 51
     live = [m for m in sent if m.x == 300]
-    assert 12 <= len(live) <= 13  # 0.5 s of input
+    assert 11 <= len(live) <= 12  # 0.45 s of input (manual_timeout_s): neutral within 0.5 s
     assert all((m.x, m.y, m.z, m.r) == (0, 0, 500, 0) for m in sent[len(live) :])
 
 

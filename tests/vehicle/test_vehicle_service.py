@@ -4,7 +4,6 @@ loss and recovery over UDP and TCP."""
 
 from __future__ import annotations
 
-import os
 import socket
 import threading
 import time
@@ -23,9 +22,8 @@ from shared.messages.vehicle import (
 )
 from shared.runtime.launchfile import free_port
 from shared.topics import HEALTH, topic
-from tests.foundation.stack import spawn_component, stop, wait_for
+from tests.foundation.stack import wait_for
 from tests.vehicle.mav import ALT_HOLD, MANUAL
-from tests.vehicle.peer import UdpPeer
 
 TELEMETRY = topic("vehicle/telemetry")
 STEERING = {"COMMAND_LONG", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "PARAM_SET"}
@@ -55,30 +53,6 @@ class Observer:
             assert reply.err is not None, "a bad request was accepted"
             return decode(reply.err.payload.to_bytes(), CommandError)
         raise AssertionError("no answer")
-
-
-@pytest.fixture
-def peer():
-    p = UdpPeer()
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def service(router, child_env, peer):
-    procs = []
-
-    def start(**config):
-        config.setdefault("mavlink", peer.endpoint)
-        proc = spawn_component("services.vehicle", "vehicle", router, child_env, config)
-        procs.append(proc)
-        return proc
-
-    yield start
-    for p in procs:
-        out = stop(p)
-        if os.environ.get("SEAPICK_TEST_VERBOSE"):
-            print(out)
 
 
 def test_without_an_autopilot_telemetry_flows_and_commands_are_refused(service, bus_factory, peer):
