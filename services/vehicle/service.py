@@ -217,15 +217,14 @@ class VehicleService:
         self._stale_timer = None
         pilot = self.core.motion.pilot
         wall = time.monotonic()
-        if wall < pilot.expires - 1e-3:  # newer input came since: wait for that one
+        if wall < pilot.expires:  # newer input came since (or a hair early): wait for it
             self._arm_input_timeout()
             return
         if pilot.t == -float("inf"):
             return  # forgotten (lease change): already sent
-        # the input just aged out: neutral (or the running move) now, not at the next tick;
-        # judged at the expiry itself, as a timer may fire a hair early
+        # the input just aged out: neutral (or the running move) now, not at the next tick
         self.health.count("manual.timeouts")
-        self._send_change(wall=max(wall, pilot.expires), limit=False)
+        self._send_change(wall=wall, limit=False)
 
     # -- the link ------------------------------------------------------------------------
     async def _maintain_link(self) -> None:

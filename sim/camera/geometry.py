@@ -124,6 +124,7 @@ class View:
         self.position_ned = np.array([pose.north_m, pose.east_m, pose.depth_m]) + r_nb @ np.asarray(
             rig.mount_m
         )
+        self._plane: tuple[np.ndarray, np.ndarray] | None = None
 
     def ned_to_camera(self, points_ned: np.ndarray) -> np.ndarray:
         return (np.asarray(points_ned, float) - self.position_ned) @ self.R_ned_cam
@@ -136,9 +137,17 @@ class View:
 
     def plane_homography(self, depth_m: float) -> np.ndarray:
         """H (3 x 3): (north, east, 1) on the horizontal plane at ``depth_m`` -> pixel (homog.)."""
-        rt = self.R_ned_cam.T
-        offset = rt @ (np.array([0.0, 0.0, depth_m]) - self.position_ned)
-        return self.rig.K @ np.column_stack([rt[:, 0], rt[:, 1], offset])
+        if self._plane is None:
+            # H is linear in the depth: only its third column moves, along K R^T e_z
+            rt = self.R_ned_cam.T
+            self._plane = (
+                self.rig.K @ np.column_stack([rt[:, 0], rt[:, 1], -rt @ self.position_ned]),
+                self.rig.K @ rt[:, 2],
+            )
+        base, along = self._plane
+        h = base.copy()
+        h[:, 2] += depth_m * along
+        return h
 
     def height_above(self, depth_m: float) -> float:
         """The camera's height above the horizontal plane at ``depth_m`` (m)."""

@@ -76,7 +76,7 @@ def _pairs(items: list[str], what: str) -> dict[str, Any]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ConfigError("seapick sim vehicle", item, f"expected {what}=VALUE")
+            raise ConfigError("arguments", item, f"expected {what}=VALUE")
         out[key.strip()] = _toml_value(value.strip())
     return out
 

@@ -1,6 +1,7 @@
 """Benchmark: camera streaming and the simulated cameras.
 
-    .venv/bin/python tests/bench/camera.py [--seconds 10] [--skip-sim]
+    .venv/bin/python tests/bench/camera.py [--seconds 10] [--skip-sim | --only-sim]
+        [--sim-size 640x480] [--sim-fps 5,2]
 
 1. Two camera services at 1280 x 720, 30 fps (OpenCV decoding an MJPEG clip, as from a USB
    camera, and re-encoding JPEG) through Zenoh to a subscriber in another process that decodes
@@ -9,7 +10,8 @@
    benchmark (tests/bench/bus.py's server) measured at the same time, against idle.
 2. The renderer: render and JPEG-encode time per frame, top and side, 640 x 480 and 1280 x 720.
 3. The simulated cameras in a sim stack at 10x: sim.clock + sim.camera top (5 fps) and side
-   (2 fps) + their camera services: frame rates in sim time and the CPU they take of 2 cores.
+   (2 fps) + their camera services, over a vehicle hovering above an animal: frame rates in
+   sim time and the CPU they take of 2 cores.
 """
 
 from __future__ import annotations
@@ -213,10 +215,15 @@ listen = ["{endpoint}"]
 [sim.camera_top]
 component = "camera"
 name = "top"
+width = {width}
+height = {height}
+fps = {top_fps}
 [sim.camera_side]
 component = "camera"
 name = "side"
-fps = 2.0
+width = {width}
+height = {height}
+fps = {side_fps}
 [services.camera_top]
 component = "camera"
 name = "top"
@@ -226,13 +233,20 @@ name = "side"
 """
 
 
-def sim_stack(seconds: float, tmp: Path) -> None:
+def sim_stack(
+    seconds: float, tmp: Path, width: int, height: int, top_fps: float, side_fps: float
+) -> None:
     print(
-        "\n3. simulated cameras in a sim stack at 10x (top 5 fps, side 2 fps in sim time, 640 x 480)"
+        f"\n3. simulated cameras in a sim stack at 10x (top {top_fps:g} fps, side {side_fps:g} fps"
+        f" in sim time, {width} x {height})"
     )
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     path = tmp / "sim.toml"
-    path.write_text(SIM_LAUNCH.format(endpoint=endpoint))
+    path.write_text(
+        SIM_LAUNCH.format(
+            endpoint=endpoint, width=width, height=height, top_fps=top_fps, side_fps=side_fps
+        )
+    )
     launcher = subprocess.Popen(
         [sys.executable, "-m", "shared.cli", "launch", str(path), "--no-table"],
         cwd=REPO,
@@ -304,17 +318,27 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--subscriber")
     ap.add_argument("--skip-sim", action="store_true")
+    ap.add_argument("--only-sim", action="store_true")
+    ap.add_argument(
+        "--sim-size", default="640x480", help="sim camera size (deploy/sim.toml: 320x240)"
+    )
+    ap.add_argument(
+        "--sim-fps", default="5,2", help="top,side fps in sim time (deploy/sim.toml: 3,1)"
+    )
     args = ap.parse_args()
     if args.subscriber:
         return subscriber(args.subscriber, args.seconds)
     import tempfile
 
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    width, height = (int(v) for v in args.sim_size.split("x"))
+    top_fps, side_fps = (float(v) for v in args.sim_fps.split(","))
     with tempfile.TemporaryDirectory() as tmp:
-        streaming(args.seconds, Path(tmp))
-        rendering()
+        if not args.only_sim:
+            streaming(args.seconds, Path(tmp))
+            rendering()
         if not args.skip_sim:
-            sim_stack(args.seconds, Path(tmp))
+            sim_stack(args.seconds, Path(tmp), width, height, top_fps, side_fps)
 
 
 if __name__ == "__main__":

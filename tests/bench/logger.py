@@ -527,9 +527,9 @@ def report(args) -> int:
     results = bench_logging(args)
     w = bench_writer(Path(args.frames_cache))
     print(
-        f"\nrecorder alone (in one process, no transport): writes {w['multiple']:.1f} s of the x1 load per "
-        f"second ({w['cores_flat_out']:.2f} cores flat out), {w['cpu_per_x1']:.3f} CPU s per second of x1 "
-        f"load -> capacity x{w['multiple']:.0f} on this machine, dropped {w['dropped']}"
+        f"\nrecorder alone (in one process, no transport): wrote {w['multiple']:.1f} s of the x1 load per "
+        f"second on the {w['cores_flat_out']:.2f} cores it got; {w['cpu_per_x1']:.3f} CPU s per second "
+        f"of x1 load, i.e. x{1 / w['cpu_per_x1']:.0f} per CPU core; dropped {w['dropped']}"
     )
     base = results[0] if results else None
     sustained = max(
@@ -551,8 +551,8 @@ def report(args) -> int:
                 f"its rate on this machine; the logger lost nothing of what it sent)"
             )
         print(
-            f"load x10 needs {10 * w['cpu_per_x1']:.2f} logger CPU s per second by the recorder-alone "
-            f"figure; recorder capacity x{w['multiple']:.0f} (target >= 10x)"
+            f"load x10 needs {10 * w['cpu_per_x1']:.2f} CPU cores by the recorder-alone figure "
+            f"(target: x10 sustained; the recorder's own capacity is x{1 / w['cpu_per_x1']:.0f} per core)"
         )
     return report_replay(args)
 

@@ -289,20 +289,35 @@ def test_a_slow_subscriber_loses_frames_but_never_slows_the_camera(
 
 
 @pytest.mark.parametrize(
-    "config, words",
+    "section, words",
     [
-        ({"source": "ftp://host/video"}, "unknown URL scheme"),
-        ({"source": "sim", "calibration_file": "/nonexistent/cal.yaml"}, "no such file"),
-        ({"source": "sim", "name": "top camera"}, "bad camera 'top camera'"),
+        ('source = "ftp://host/video"', "source: source 'ftp://host/video': unknown URL scheme"),
+        ('source = "device:bow"', "a device is an index (0) or a node like /dev/video0"),
+        ('name = "top camera"', "name: camera name 'top camera' must be letters"),
+        ("fps = -1.0", "fps: -1.0 is below the minimum 0.0 Hz"),
     ],
 )
-def test_bad_config_fails_with_a_clear_reason(router, child_env, config, words):
-    proc = camera(router, child_env, "camera_bad", **config)
+def test_bad_config_is_refused_before_anything_starts(tmp_path, capsys, section, words):
+    launch = tmp_path / "bad.toml"
+    launch.write_text(
+        f'[launch]\nsimulation = false\n[services.camera_top]\ncomponent = "camera"\n{section}\n'
+    )
+    assert main(["launch", str(launch), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert f"{launch} [services.camera_top]: " in err and words in err, err
+
+
+def test_a_missing_calibration_file_stops_the_service_with_the_reason(router, child_env):
+    proc = camera(
+        router, child_env, "camera_bad", source="sim", calibration_file="/nonexistent/cal.yaml"
+    )
     try:
         proc.wait(30)
     finally:
         out = stop(proc)
-    assert proc.returncode == 1 and words in out, out
+    assert proc.returncode == 1 and "calibration file /nonexistent/cal.yaml: no such file" in out, (
+        out
+    )
 
 
 def test_an_absent_device_or_stream_keeps_retrying_and_says_so(router, child_env, bus_factory):

@@ -24,7 +24,7 @@ from tests.foundation.stack import REPO
 from tests.logger.conftest import SEAPICK, dive_folders, foxglove_schema, log_info, seapick
 
 NS = 1_000_000_000
-WALL_S = 10.0
+WALL_S = 12.0
 SPEED = 5.0
 
 
@@ -62,7 +62,6 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
         with lock:
             got.append((t, str(s.key_expr), s.payload.to_bytes()))
 
-    t0 = time.time_ns()
     proc = subprocess.Popen(
         [
             *SEAPICK,
@@ -105,8 +104,16 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
         if "/sim/camera/" not in k and not k.endswith("sim/pneumatic/truth")
     ]
     first, last = recorded[0].log_time_ns, recorded[-1].log_time_ns
-    a, b = max(first, mine[0][0]) + NS, min(last, t0 + int(WALL_S * NS)) - NS
-    assert b - a > 3 * NS
+    stopping = next(
+        (
+            t
+            for t, k, p in mine
+            if k.endswith("/launcher/health") and json.loads(p)["state"] == "stopping"
+        ),
+        last,
+    )
+    a, b = max(first, mine[0][0]) + NS, min(last, stopping) - NS // 2
+    assert b - a > 3 * NS, (b - a) / NS
     rec_all = Counter((m.channel.topic, m.data) for m in recorded)
     mine_all = Counter((k, p) for _t, k, p in mine)
     mine_in = Counter((k, p) for t, k, p in mine if a <= t <= b)

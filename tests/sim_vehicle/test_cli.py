@@ -44,7 +44,7 @@ def seapick(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
         (["--seabed", "-3"], "depth_m: -3.0 is below the minimum"),
         (["--set", "physics_hz=50"], "physics_hz: unknown key"),
         (["--set", "start_depth_m=deep"], "start_depth_m: expected a number"),
-        (["--param", "FS_GCS_ENABLED=1"], "FS_GCS_ENABLED = 1: unknown ArduSub parameter"),
+        (["--param", "FS_GCS_ENABLED=1"], "unknown ArduSub parameter 'FS_GCS_ENABLED'"),
     ],
 )
 def test_bad_arguments_are_refused_with_the_reason(args, reason):

@@ -89,7 +89,6 @@ def test_a_stick_change_goes_out_at_once_and_the_25_hz_stream_goes_on(service, b
         pilot.publish(MANUAL_IN, ManualInput(x=x, y=y, z=z, r=r, source="pilot"))
         latencies.append(first(peer, t, axes) - t)
     latencies.sort()
-    print("LAT", [round(v * 1e3, 1) for v in latencies])
     assert statistics.median(latencies) < 0.02, [round(v * 1e3, 1) for v in latencies]
     wait_for(lambda: counter(obs, "manual.on_change") >= 20, 5, what="changes counted")
 
@@ -100,7 +99,6 @@ def test_a_stick_change_goes_out_at_once_and_the_25_hz_stream_goes_on(service, b
         t0 = time.monotonic()
         time.sleep(2.0)
         steady = controls(peer, t0)
-        print("STEADY", len(steady))
         assert 35 <= len(steady) <= 58, len(steady)
         assert all(a == (300, 0, 500, 0) for _, a in steady)
         # a sweeping stick: every sample a change, at ~200 Hz; sent at most manual_change_hz
@@ -111,7 +109,6 @@ def test_a_stick_change_goes_out_at_once_and_the_25_hz_stream_goes_on(service, b
         end = first(peer, start, (495, 0, 500, 0), what="the sweep's last value")
         swept = controls(peer, start)
         swept = [a for t, a in swept if t <= end]
-        print("SWEPT", len(swept), end - start)
         assert len(swept) <= (end - start) * (100 + 25) + 3, (len(swept), end - start)
         station.axes = NEUTRAL
     finally:
@@ -123,7 +120,6 @@ def test_a_stick_change_goes_out_at_once_and_the_25_hz_stream_goes_on(service, b
     t0 = time.monotonic()
     obs.bus.request(topic("vehicle/cmd/move"), MoveRequest(x=250, duration_s=1.5), timeout=10.0)
     moving = [t for t, a in controls(peer, t0) if a == (250, 0, 500, 0)]
-    print("MOVING", len(moving))
     assert len(moving) >= 25, len(moving)  # ~37 at 25 Hz
     gaps = [b - a for a, b in zip(moving, moving[1:], strict=False)]
     assert statistics.median(gaps) < 0.06, gaps
@@ -163,7 +159,6 @@ def test_only_the_lease_holder_drives_and_a_hand_over_is_neutral_at_once(
         t_hand = time.monotonic()
         bus.publish(LEASE, state["lease"])
         t_yaw = first(peer, t_hand, (0, 0, 500, 700), what="b driving after the hand-over")
-        print("HAND", t_yaw - t_hand)
         assert t_yaw - t_hand < 0.2, "not at once"  # b's next sample: no wait for a timeout
         # a's deflection was dropped with the lease: neutral first, before b's next sample
         assert first(peer, t_hand, NEUTRAL) <= t_yaw
@@ -224,7 +219,6 @@ def test_input_age_is_wall_time_in_a_fast_simulation_and_neutral_within_half_a_s
             station.stop()
         t_last = station.last
         t_neutral = first(peer, t_last, NEUTRAL, what="neutral after the input stopped")
-        print("HELD", len(held), "SIMNEUTRAL", t_neutral - t_last)
         assert 0.4 <= t_neutral - t_last < 0.5, t_neutral - t_last
     finally:
         stop(clock)
@@ -245,5 +239,4 @@ def test_neutral_within_half_a_second_at_real_time(service, bus_factory, peer):
         t_neutral = first(peer, station.last, NEUTRAL, what="neutral")
         delays.append(t_neutral - station.last)
         time.sleep(0.1)
-    print("DELAYS", delays)
     assert all(0.4 <= d < 0.5 for d in delays), [round(d, 3) for d in delays]
