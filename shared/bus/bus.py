@@ -22,6 +22,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import zenoh
@@ -50,6 +51,15 @@ _RETRY_S = 0.05
 @functools.cache
 def _encoding(msg_type: type) -> zenoh.Encoding:
     return zenoh.Encoding(encoding_of(msg_type))
+
+
+@dataclass(frozen=True, slots=True)
+class _Call:
+    """One command being answered; replies carry the queryable's own key."""
+
+    query: zenoh.Query
+    topic: Topic
+    key: str
 
 
 class Subscription:
@@ -100,6 +110,8 @@ class Subscription:
             self._deliver(*item)
 
     def _deliver(self, msg: Any, key: str) -> None:
+        if self.bus._closed:  # a delivery queued before close(): nothing may run after it
+            return
         try:
             result = self._callback(msg, key) if self._with_key else self._callback(msg)
             if inspect.isawaitable(result):
@@ -250,82 +262,76 @@ class Bus:
 
         def on_query(query: zenoh.Query) -> None:  # Zenoh's thread
             self.commands[topic.key] += 1
+            call = _Call(query, topic, key)
             payload = query.payload.to_bytes() if query.payload is not None else b"{}"
             try:
                 request = decode(payload, topic.type)
             except DecodeError as exc:
                 self._dropped(key, topic, str(exc))
-                self._reply_error(query, str(exc), "invalid")
+                self._reply_error(call, str(exc), "invalid")
                 return
             if self.loop is None:
-                self._answer_sync(query, topic, handler, request)
+                self._answer_sync(call, handler, request)
             elif is_async:
-                self._call_soon(lambda: self._spawn(self._answer(query, topic, handler, request)))
+                self._call_soon(lambda: self._spawn(self._answer(call, handler, request)))
             else:  # a plain function: no task needed, one hop onto the loop
-                self._call_soon(self._answer_sync, query, topic, handler, request)
+                self._call_soon(self._answer_sync, call, handler, request)
 
         self._queryables.append(self.session.declare_queryable(key, on_query, complete=True))
 
-    async def _answer(
-        self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any
-    ) -> None:
+    async def _answer(self, call: _Call, handler: Handler, request: Any) -> None:
         try:
             reply = handler(request)
             if inspect.isawaitable(reply):
                 reply = await reply
-        except Reject as exc:
-            self._reply_error(query, exc.reason, "rejected")
-        except CommandFailed as exc:
-            self._reply_error(query, exc.reason, exc.code)  # type: ignore[arg-type]
         except Exception as exc:
-            self.errors += 1
-            log.exception("command %s failed", topic.key)
-            self._reply_error(query, f"internal error: {type(exc).__name__}: {exc}", "internal")
+            self._reply_failure(call, exc)
         else:
-            self._reply_ok(query, topic, reply)
+            self._reply_ok(call, reply)
 
-    def _answer_sync(
-        self, query: zenoh.Query, topic: Topic, handler: Handler, request: Any
-    ) -> None:
+    def _answer_sync(self, call: _Call, handler: Handler, request: Any) -> None:
         try:
             reply = handler(request)
             if inspect.isawaitable(reply):  # a callable object returning a coroutine
-                self._spawn(self._finish(query, topic, reply))
+                self._spawn(self._answer(call, lambda _req: reply, request))
                 return
-        except Reject as exc:
-            self._reply_error(query, exc.reason, "rejected")
-        except CommandFailed as exc:
-            self._reply_error(query, exc.reason, exc.code)
         except Exception as exc:
-            self.errors += 1
-            log.exception("command %s failed", topic.key)
-            self._reply_error(query, f"internal error: {type(exc).__name__}: {exc}", "internal")
+            self._reply_failure(call, exc)
         else:
-            self._reply_ok(query, topic, reply)
+            self._reply_ok(call, reply)
 
-    async def _finish(self, query: zenoh.Query, topic: Topic, pending: Awaitable[Any]) -> None:
-        await self._answer(query, topic, lambda _req: pending, None)
+    def _reply_failure(self, call: _Call, exc: Exception) -> None:
+        if isinstance(exc, Reject):
+            self._reply_error(call, exc.reason, "rejected")
+        elif isinstance(exc, CommandFailed):
+            self._reply_error(call, exc.reason, exc.code)
+        else:
+            self.errors += 1
+            log.error("command %s failed", call.topic.key, exc_info=exc)
+            self._reply_error(call, f"internal error: {type(exc).__name__}: {exc}", "internal")
 
-    def _reply_ok(self, query: zenoh.Query, topic: Topic, reply: Any) -> None:
-        assert topic.reply is not None
-        if not isinstance(reply, topic.reply):
+    def _reply_ok(self, call: _Call, reply: Any) -> None:
+        expected = call.topic.reply
+        assert expected is not None
+        if not isinstance(reply, expected):
+            got = type(reply).__name__
             self._reply_error(
-                query,
-                f"handler returned {type(reply).__name__}, expected {topic.reply.__name__}",
-                "internal",
+                call, f"handler returned {got}, expected {expected.__name__}", "internal"
             )
             return
         try:
-            query.reply(query.key_expr, encode(reply), encoding=_encoding(topic.reply))
+            # Answer with our own key, not the query's: a wildcard query (e.g. every camera's
+            # info) then gets one reply per service instead of one consolidated reply.
+            call.query.reply(call.key, encode(reply), encoding=_encoding(expected))
         finally:
-            query.drop()
+            call.query.drop()
 
-    def _reply_error(self, query: zenoh.Query, reason: str, code: str) -> None:
+    def _reply_error(self, call: _Call, reason: str, code: str) -> None:
         err = CommandError(reason=reason, code=code)  # type: ignore[arg-type]
         try:
-            query.reply_err(encode(err), encoding=_encoding(CommandError))
+            call.query.reply_err(encode(err), encoding=_encoding(CommandError))
         finally:
-            query.drop()
+            call.query.drop()
 
     def request(self, topic: Topic, request: Any, timeout: float = 2.0, **params: str) -> Any:
         """Send a command and wait for its answer (blocking). Raises a ``CommandFailed``."""

@@ -124,3 +124,22 @@ def test_async_request_does_not_block_the_loop(bus_factory, loop_thread):
     detail, ticks = loop_thread.run(client())
     assert detail == "slow"
     assert ticks >= 5  # the loop kept running while the request was in flight
+
+
+def test_a_wildcard_query_gets_one_reply_per_service(bus_factory):
+    info = Topic(
+        "camera/{camera}/test_info",
+        Ping,
+        kind="command",
+        qos="command",
+        reply=Accepted,
+        publisher="test",
+    )
+    for name in ("top", "side"):
+        srv = bus_factory(f"camera_{name}")
+        srv.serve(info, lambda req, name=name: Accepted(detail=name), camera=name)
+    cli = bus_factory("cli")
+    time.sleep(0.3)
+    replies = list(cli.session.get(cli.pattern(info), payload=b"{}", timeout=2))
+    keys = sorted(str(r.ok.key_expr) for r in replies)
+    assert keys == ["seapick/rov1/camera/side/test_info", "seapick/rov1/camera/top/test_info"]
