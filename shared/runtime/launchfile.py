@@ -2,6 +2,7 @@
 
     [launch]                 vehicle id, simulation on/off, speed
     [zenoh]                  the launcher's own Zenoh session (a router by default)
+    [sim]                    plain keys here are defaults for every [sim.<name>] that takes them
     [sim.<name>]             a simulated twin (started only when simulation = true)
     [services.<name>]        a service; ``component = "camera"`` when the section name is an
                              instance name (two cameras), ``module = "pkg.mod"`` for a
@@ -145,16 +146,24 @@ def parse(data: dict[str, Any], source: str, overrides: dict[str, Any] | None = 
         tables = data.get(kind, {})
         if not isinstance(tables, dict):
             raise ConfigError(source, kind, f"expected tables like [{kind}.<name>]")
+        # Plain keys of [sim] / [services] are shared defaults for every section of that kind
+        # whose component takes them (e.g. one seabed world for all the simulated parts).
+        shared = {k: v for k, v in tables.items() if not isinstance(v, dict)}
+        used: set[str] = set()
         for instance, section in tables.items():
+            if instance in shared:
+                continue
             where = f"{kind}.{instance}"
-            if not isinstance(section, dict):
-                raise ConfigError(source, where, "expected a table")
             section = dict(section)
             name = section.pop("component", instance)
             module = section.pop("module", f"{kind}.{name}")
             if not isinstance(name, str) or not isinstance(module, str):
                 raise ConfigError(source, f"{where}.component", "expected a string")
             comp = find_component(module, source, where)
+            for key, value in shared.items():
+                if key in comp.params.by_name:
+                    used.add(key)
+                    section.setdefault(key, value)
             config = comp.params.load(section, f"{source} [{where}]")
             spec.entries.append(
                 Entry(
@@ -165,6 +174,8 @@ def parse(data: dict[str, Any], source: str, overrides: dict[str, Any] | None = 
                     kind,
                 )
             )
+        for key in sorted(set(shared) - used):
+            raise ConfigError(source, f"{kind}.{key}", f"no [{kind}.*] component takes this key")
     if not spec.launch.simulation:
         spec.entries = [e for e in spec.entries if e.kind != "sim"]
     names = [e.instance for e in spec.entries]

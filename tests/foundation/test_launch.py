@@ -146,6 +146,36 @@ def test_help_and_version():
 
 def test_a_value_checked_by_its_component_is_refused_before_start(tmp_path):
     path = write(tmp_path, "[sim.vehicle]\nardusub = {FS_GCS_ENABLEX = 3}\n")
-    out = subprocess.run([*SEAPICK, "launch", path], capture_output=True, text=True, env=env(), timeout=30)
+    out = subprocess.run(
+        [*SEAPICK, "launch", path], capture_output=True, text=True, env=env(), timeout=30
+    )
     assert out.returncode == 2
     assert "ardusub" in out.stderr and "FS_GCS_ENABLEX" in out.stderr, out.stderr
+
+
+def test_plain_sim_keys_are_shared_by_every_sim_section_that_takes_them(tmp_path):
+    from shared.runtime import launchfile
+
+    path = write(
+        tmp_path,
+        """
+[sim]
+rate_hz = 20.0
+[sim.clock]
+[sim.other_clock]
+component = "clock"
+rate_hz = 30.0
+""",
+    )
+    spec = launchfile.load(path)
+    rates = {e.instance: e.config.rate_hz for e in spec.entries}
+    assert rates == {"sim.clock": 20.0, "sim.other_clock": 30.0}
+    bad = write(tmp_path, "[sim]\nrate_hzz = 1.0\n[sim.clock]\n")
+    out = subprocess.run(
+        [*SEAPICK, "launch", bad, "--check"], capture_output=True, text=True, env=env(), timeout=30
+    )
+    assert (
+        out.returncode == 2
+        and "sim.rate_hzz" in out.stderr
+        and "no [sim.*] component" in out.stderr
+    )
