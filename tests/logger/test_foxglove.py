@@ -14,7 +14,7 @@ import zenoh
 
 from services.logger.channels import ChannelCatalog, schema_bytes
 from services.logger.layout import layout, panel_ids
-from shared.messages import CompressedImage, Time, VehicleTelemetry
+from shared.messages import CompressedImage, Time, VehicleTelemetry, encode
 from shared.runtime.launchfile import free_port
 from shared.topics import TOPICS
 from tests.foundation.stack import REPO, wait_for
@@ -110,7 +110,6 @@ def test_live_bridge_serves_the_topics_with_the_logs_schemas(router, bus_factory
         while not stop.is_set():
             n += 1
             t = VehicleTelemetry(stamp_ns=time.time_ns(), depth_m=1.0 + n, armed=True)
-            bus.publish(TELEMETRY, t)
             img = CompressedImage(
                 timestamp=Time.from_ns(time.time_ns()),
                 frame_id="c",
@@ -118,11 +117,11 @@ def test_live_bridge_serves_the_topics_with_the_logs_schemas(router, bus_factory
                 format="jpeg",
                 sequence=n,
             )
-            bus.publish(IMAGE, img, camera="top")
-            from shared.messages import encode
-
+            # Noted before publishing: the bridge may forward a sample before put() returns.
             sent["telemetry"].add(encode(t))
             sent["image"].add(encode(img))
+            bus.publish(TELEMETRY, t)
+            bus.publish(IMAGE, img, camera="top")
             bus.session.put(
                 "seapick/rov1/test/raw", b"\x00\x01", encoding=zenoh.Encoding("application/cdr;x.Y")
             )
