@@ -14,7 +14,6 @@ from services.perception.localise import CameraModel, Pose, place_pixels
 from services.perception.selfmask import SelfMask
 from shared.config import Config
 from shared.frames import DEFAULT_MOUNTS
-from shared.messages.mission import visible_height_m
 from shared.messages import (
     ArmState,
     CameraCalibration,
@@ -23,6 +22,7 @@ from shared.messages import (
     Targets,
     VehicleTelemetry,
 )
+from shared.messages.mission import visible_height_m
 from shared.topics import topic
 
 TARGETS = topic("perception/targets")

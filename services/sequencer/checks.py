@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from services.sequencer.search import PATTERNS
 from shared.kinematics import UnreachableError, inverse
 from shared.messages.mission import SPECIES
-from services.sequencer.search import PATTERNS
 
 
 class MissionError(RuntimeError):

@@ -274,7 +274,7 @@ async def dry_run(mission: Mission, limits: Limits, timeout_s: float = 10.0) -> 
         await asyncio.wait_for(mission.run(rov), timeout_s)
     except DryRunLimit:
         return []  # it ran this far without a problem; the rest depends on the water
-    except asyncio.TimeoutError:
+    except TimeoutError:
         return []  # waits on something only the real stack provides
     except MissionError as exc:
         return [Issue(mission.path, _line_in(exc, mission.path), str(exc))]

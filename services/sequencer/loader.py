@@ -93,8 +93,9 @@ def _load_python(p: Path, text: str) -> Mission:
     return Mission(file, doc[0] if doc else p.stem, "python", fn)
 
 
-def load_mission(path: str | Path, limits: Limits = Limits()) -> Mission:
+def load_mission(path: str | Path, limits: Limits | None = None) -> Mission:
     """The mission in ``path``; raises ``MissionFileError`` naming file, line and reason."""
+    limits = limits or Limits()
     p, text = _read(path)
     if p.suffix == ".py":
         return _load_python(p, text)
@@ -110,10 +111,11 @@ def load_mission(path: str | Path, limits: Limits = Limits()) -> Mission:
     raise MissionFileError([Issue(str(p), 0, "unknown mission file type (expected .py or .toml)")])
 
 
-def check_mission(path: str | Path, limits: Limits = Limits(), timeout_s: float = 10.0) -> list[Issue]:
+def check_mission(path: str | Path, limits: Limits | None = None, timeout_s: float = 10.0) -> list[Issue]:
     """Every problem of a mission file (empty: ready to dive)."""
     from services.sequencer.dryrun import dry_run
 
+    limits = limits or Limits()
     try:
         mission = load_mission(path, limits)
     except MissionFileError as exc:

@@ -11,6 +11,7 @@ where it was is *lost*: ``pick`` returns False and the search yields it again wh
 
 from __future__ import annotations
 
+import contextlib
 import math
 import statistics
 from dataclasses import dataclass
@@ -19,8 +20,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from services.sequencer.checks import MissionError
-from services.sequencer.runtime import Aborted
 from services.sequencer.picking import GraspPlan, horizontal_offset_m, plan_grasp, vehicle_goal_ned
+from services.sequencer.runtime import Aborted
 from services.sequencer.tracker import DONE, Target
 from shared.frames import DEFAULT_MOUNTS, R_ARM_FROM_BODY, body_to_arm, body_to_ned, rot_zyx
 from shared.messages import Detection
@@ -30,8 +31,10 @@ if TYPE_CHECKING:
 
 MAX_REPOSITIONS = 2
 TRAVEL_SPEED_M_S = 0.08  # the arm's moves between park, hover and lift
-REACH_SPEED_M_S = 0.04  # the last few centimetres down onto the animal
-CORRECT_M = 0.004  # re-aim before closing if the target moved this much under the gripper
+REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
+CORRECT_SPEED_M_S = 0.1  # a last correction before closing
+CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
+REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,7 @@ class Picker:
         self.current: Target | None = None
         self.reachable = False
         self.last_look = ""
+        self.arm_busy = False
         self.basket_arm_m = tuple(float(v) for v in body_to_arm(np.asarray(rov.settings.basket_m)))
         self._camera_m = np.asarray(DEFAULT_MOUNTS.camera_top_m)
         self._rangefinder_z = DEFAULT_MOUNTS.rangefinder_m[2]
@@ -72,8 +76,9 @@ class Picker:
         return (c + (b - c) * k)[:2]
 
     def ignore(self, point_body_m: tuple[float, float, float]) -> bool:
-        """True for detections that are the vehicle's own cargo, or while the arm is out."""
-        if self.rov.runtime.state in ("pick", "place"):
+        """True for detections that are the vehicle's own cargo, or while the arm is out
+        reaching or carrying (what it holds would be tracked as a new animal)."""
+        if self.arm_busy:
             return True
         spot = self.basket_on_seabed_body()
         if spot is None:
@@ -97,16 +102,20 @@ class Picker:
         ned = self.detection_ned(det)
         return None if ned is None else (float(ned[0]), float(ned[1]))
 
-    def arm_point_now(self, seen: Seen) -> np.ndarray:
-        """Where the target is in arm_mount now: where it was seen, less the vehicle's drift
-        since (the DVL's displacement, a few cm while the arm moves), turned into the body
-        frame. Only the displacement goes through the heading, so compass noise barely
-        matters."""
+    def arm_point_now(self, seen: Seen, ahead_s: float = 0.0) -> np.ndarray:
+        """Where the target is in arm_mount ``ahead_s`` from now: where it was seen, less the
+        vehicle's drift since (the DVL's displacement: station keeping in a current wanders a
+        few cm while the arm moves), carried on at the DVL's velocity over the telemetry's age
+        and ``ahead_s``, turned into the body frame. Only the displacement goes through the
+        heading, so compass noise barely matters."""
         rov = self.rov
         t = rov.telemetry
         if seen.vehicle_ned_m is None or t is None or not rov.vehicle.has_dvl or t.position_ned_m is None:
             return seen.arm_m
         moved = np.asarray(t.position_ned_m, float) - seen.vehicle_ned_m
+        if t.velocity_ned_m_s is not None:
+            lead = min(max(rov.clock.now() - t.stamp_ns / 1e9, 0.0), 0.5) + ahead_s
+            moved = moved + np.asarray(t.velocity_ned_m_s, float) * lead
         moved_body = rot_zyx(t.roll_rad, t.pitch_rad, t.yaw_rad).T @ moved
         return seen.arm_m - R_ARM_FROM_BODY @ moved_body
 
@@ -129,17 +138,17 @@ class Picker:
             target.errors += 1
             target.status = "new" if target.errors < MAX_ERRORS else "failed"
             rov.runtime.event("error", detail=f"pick #{target.id} failed: {exc}", target_id=target.id)
-            try:
+            # the vehicle's sensors or a link dropped out (a stalled process): wait for them
+            await rov.until(rov.sensors_ok, 30.0, wall_min_s=2.0)
+            with contextlib.suppress(MissionError):
                 await rov.arm.grip("open")
                 await self.park()
-            except MissionError:
-                pass
             return False
         finally:
             self.current, self.reachable = None, False
 
     async def _pick(self, target: Target, tries: int) -> bool:
-        rov, rt, s = self.rov, self.rov.runtime, self.rov.settings
+        rt, s = self.rov.runtime, self.rov.settings
         moves = 0
         await self._approach(target)
         await self._settle(target)
@@ -257,23 +266,33 @@ class Picker:
         return Seen(arm, vehicle, statistics.median(known) if known else None,
                     (float(ned[0]), float(ned[1])))
 
-    def _plan(self, target: Target, seen: Seen) -> GraspPlan:
-        return plan_grasp(self.arm_point_now(seen), target.species, seen.size_m)
+    def _plan(self, target: Target, seen: Seen, ahead_s: float = 0.0) -> GraspPlan:
+        return plan_grasp(self.arm_point_now(seen, ahead_s), target.species, seen.size_m)
 
     async def _grasp(self, target: Target, seen: Seen, tries: int) -> bool:
-        rov, rt = self.rov, self.rov.runtime
-        counts = rt.record.counts
+        rt = self.rov.runtime
         spot = seen.spot_ne
         k = target.attempts + 1
         rt.enter("pick", f"{target.species} #{target.id}: try {k} of {tries}", target.id)
+        self.arm_busy = True
+        try:
+            return await self._reach_and_grasp(target, seen, tries, k, spot)
+        finally:
+            self.arm_busy = False
+
+    async def _reach_and_grasp(self, target: Target, seen: Seen, tries: int, k: int,
+                               spot: tuple[float, float]) -> bool:
+        rov, rt = self.rov, self.rov.runtime
+        counts = rt.record.counts
         await rov.arm.grip("open")
         await rov.arm.goto(self._plan(target, seen).hover_m, TRAVEL_SPEED_M_S)
-        plan = self._plan(target, seen)  # the vehicle drifted while the arm travelled
+        # the vehicle drifted while the arm travelled: aim again, where the target will be
+        plan = self._plan(target, seen, REACH_S + CLOSE_S)
         await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
-        again = self._plan(target, seen)
+        again = self._plan(target, seen, CORRECT_S + CLOSE_S)
         if math.dist(again.grasp_m[:2], plan.grasp_m[:2]) > CORRECT_M:
             plan = again
-            await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
+            await rov.arm.goto(plan.grasp_m, CORRECT_SPEED_M_S)
         target.attempts += 1
         counts.grasps += 1
         if target.attempts == 1:
@@ -329,8 +348,12 @@ class Picker:
         if held is None:
             raise MissionError("place: the gripper holds nothing")
         rt.enter("place", f"{held.species} #{held.id} into the basket", held.id)
-        await rov.arm.goto(self.basket_arm_m)
-        await rov.arm.grip("open")
+        self.arm_busy = True
+        try:
+            await rov.arm.goto(self.basket_arm_m, TRAVEL_SPEED_M_S)
+            await rov.arm.grip("open")
+        finally:
+            self.arm_busy = False
         rov.holding = None
         rov.basket.add(held.species)
         rt.record.counts.placed += 1

@@ -20,6 +20,7 @@ safe now is refused with the reason.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from collections import deque
@@ -114,7 +115,7 @@ class Rov:
         self.vehicle = VehicleLink(bus, clock, self.settings.max_depth_m)
         self.arm = ArmLink(bus, clock)
         self.basket = Basket(self.settings.basket_capacity)
-        self.tracker = Tracker()
+        self.tracker = Tracker(min_confidence=self.settings.min_confidence)
         self.odometry = Odometry()
         self.runtime = runtime or MissionRuntime(clock, self.context)
         self.frames: deque[Targets] = deque(maxlen=50)
@@ -261,7 +262,8 @@ class Rov:
             ned = body_to_ned(np.asarray(det.position_base_link_m), pos, t.roll_rad, t.pitch_rad, t.yaw_rad)
             track = self.tracker.update(det.species, float(ned[0]), float(ned[1]), now,
                                         det.size_m, det.confidence)
-            if track.hits == self.tracker.min_hits:
+            if track.hits == self.tracker.min_hits and not track.announced:
+                track.announced = True
                 self.runtime.record.counts.seen += 1
                 self.runtime.event("target_seen", species=track.species, target_id=track.id,
                                    position_ned_m=(*track.position_ned_m, float(ned[2])),
@@ -443,10 +445,9 @@ class Rov:
     async def safe_arm(self, vent: bool) -> None:
         """Stop the arm, then vent it (the safe state) or keep holding."""
         for call in ((self.arm.stop, self.arm.vent) if vent else (self.arm.stop,)):
-            try:
+            # a dead manipulator is as safe as it gets; the vehicle still goes up
+            with contextlib.suppress(MissionError):
                 await call("mission safety")
-            except MissionError:
-                pass  # a dead manipulator is as safe as it gets; the vehicle still goes up
 
     async def ascend(self) -> None:
         """Up in ArduSub's SURFACE mode (asked again while the autopilot does not answer;
@@ -482,7 +483,5 @@ class Rov:
 
     @staticmethod
     async def _quiet(awaitable: Any) -> None:
-        try:
+        with contextlib.suppress(MissionError, asyncio.CancelledError):
             await awaitable
-        except (MissionError, asyncio.CancelledError):
-            pass

@@ -89,7 +89,8 @@ class MissionRuntime:
         if target_id is not None or new in ("search", "descend", "surface"):
             self.target_id = target_id
         if old != new:
-            self.event("state", detail=f"{old} -> {new}" + (f": {detail}" if detail else ""))
+            self.event("state", detail=f"{old} -> {new}" + (f": {detail}" if detail else ""),
+                       target_id=self.target_id)
         self.on_state()
 
     def note(self, detail: str) -> None:

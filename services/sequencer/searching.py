@@ -124,7 +124,6 @@ class Searcher:
                 flight.cancel()
 
     async def _legs(self, waypoints, leg: int, rejoin) -> None:
-        rov = self.rov
         goal = (float(waypoints[leg][0]), float(waypoints[leg][1]))
         points = [rejoin, goal] if rejoin is not None else [goal]
         for point in points:
@@ -149,7 +148,8 @@ class Searcher:
                 if attempt == GOTO_TRIES - 1:
                     raise
                 rov.runtime.event("navigation", detail=f"goto interrupted ({exc}); trying again")
-                await rov.until(lambda: rov.vehicle.has_dvl, 5.0, wall_min_s=1.0)
+                await rov.clock.sleep(1.0)
+                await rov.until(rov.sensors_ok, 10.0, wall_min_s=1.0 + attempt)
 
     async def _timed(self, point: tuple[float, float]) -> None:
         rov = self.rov

@@ -33,6 +33,8 @@ PARAMS = Params(
         param("search_surge", int, 350, min=50, max=1000,
               help="MANUAL_CONTROL x of a timed leg (no DVL); must give search_speed_m_s"),
         param("camera", str, "top", help="the camera perception looks through"),
+        param("min_confidence", float, 0.7, min=0.0, max=1.0,
+              help="a target is offered to the mission once perception was this sure of it"),
         param("camera_hfov_deg", float, 90.0, unit="deg", min=10.0, max=170.0,
               help="top camera field of view when no calibration has arrived"),
         param("goto_tolerance_m", float, 0.05, unit="m", min=0.02, max=2.0,
@@ -79,6 +81,7 @@ class Settings:
     search_speed_m_s: float = 0.3
     search_surge: int = 350
     camera: str = "top"
+    min_confidence: float = 0.7
     camera_hfov_deg: float = 90.0
     goto_tolerance_m: float = 0.05
     reach_radius_m: float = 0.06

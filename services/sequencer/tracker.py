@@ -36,6 +36,7 @@ class Target:
     attempts: int = 0
     lost: int = 0
     errors: int = 0
+    announced: bool = False  # its target_seen event was sent
     _recent: list[tuple[float, float]] = field(default_factory=list, repr=False)
 
     def distance_to(self, north_m: float, east_m: float) -> float:
@@ -46,6 +47,7 @@ class Target:
 class Tracker:
     match_radius_m: float = 0.3
     min_hits: int = 2
+    min_confidence: float = 0.7  # a track is offered once a sighting was this sure
     window: int = 5
     tracks: list[Target] = field(default_factory=list)
     _next_id: int = 1
@@ -77,7 +79,7 @@ class Tracker:
         )
         best.hits += 1
         best.last_seen_s = t_s
-        best.confidence = max(best.confidence * 0.9, confidence)
+        best.confidence = max(best.confidence, confidence)
         if size_m is not None:
             best.size_m = size_m if best.size_m is None else 0.7 * best.size_m + 0.3 * size_m
         if best.status == "lost":
@@ -109,6 +111,7 @@ class Tracker:
             t
             for t in self.tracks
             if t.status == "new" and t.hits >= self.min_hits and t.species in species
+            and t.confidence >= self.min_confidence
         ]
 
     def get(self, target_id: int) -> Target | None:

@@ -123,6 +123,7 @@ class WorldDynamics:
             return SimWorldEvent(stamp_ns=stamp_ns, kind="grasp", north_m=float(tip[0]),
                                  east_m=float(tip[1]), reason="nothing under the gripper")
         a, s = self.world.animals[found], self.state.animal(found)
+        at_north, at_east = s.north_m, s.east_m  # where it lay when the gripper closed
         burial = 0.0 if self.state.moved(found) else a.burial
         seabed = float(self.world.seabed_depth_m(s.north_m, s.east_m))
         top = seabed - a.height_m * (1.0 - burial)  # depth of the visible top
@@ -143,7 +144,7 @@ class WorldDynamics:
             success=outcome.success, probability=round(outcome.probability, 4),
             position_error_m=round(error, 5), horizontal_error_m=round(horizontal, 5),
             vertical_error_m=round(vertical, 5), current_m_s=round(current, 4),
-            reason=outcome.reason, north_m=s.north_m, east_m=s.east_m)
+            reason=outcome.reason, north_m=at_north, east_m=at_east)
 
     def _nudge(self, animal_id: int, flow: np.ndarray) -> None:
         s = self.state.animal(animal_id)

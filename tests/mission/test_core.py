@@ -3,7 +3,6 @@ and the dry run's surface matching the real API's."""
 
 import asyncio
 import inspect
-import math
 
 import numpy as np
 import pytest
@@ -22,12 +21,15 @@ from shared.kinematics import reachable
 
 
 def test_tracker_associates_confirms_and_refinds():
-    tr = Tracker(match_radius_m=0.3, min_hits=2)
-    a = tr.update("urchin", 1.0, 2.0, 0.0)
+    tr = Tracker(match_radius_m=0.3, min_hits=2, min_confidence=0.7)
+    a = tr.update("urchin", 1.0, 2.0, 0.0, confidence=0.6)
     assert tr.ready({"urchin"}) == []  # one sighting is not enough
-    assert tr.update("urchin", 1.05, 2.02, 0.2) is a
+    assert tr.update("urchin", 1.05, 2.02, 0.2, confidence=0.6) is a
+    assert tr.ready({"urchin"}) == []  # nor unsure ones
+    tr.update("urchin", 1.025, 2.01, 0.3, confidence=0.8)
     assert tr.ready({"urchin"}) == [a] and tr.ready({"scallop"}) == []
     assert a.position_ned_m == pytest.approx((1.025, 2.01))
+    assert a.hits == 3 and a.confidence == 0.8
     b = tr.update("scallop", 1.02, 2.0, 0.3)  # another species at the same place: another track
     assert b is not a
     far = tr.update("urchin", 3.0, 2.0, 0.4)

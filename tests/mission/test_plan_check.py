@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from services.sequencer.loader import check_mission, load_mission, MissionFileError
+from services.sequencer.loader import MissionFileError, check_mission, load_mission
 from services.sequencer.plan import Limits, parse_plan
 
 REPO = Path(__file__).resolve().parents[2]
@@ -125,8 +125,10 @@ def test_missing_file_and_unknown_type(tmp_path):
 
 def test_cli_exit_codes(tmp_path):
     bad = write(tmp_path, "bad.toml", "[[step]]\ndo = 'swim'\n")
-    run = lambda f: subprocess.run([sys.executable, "-m", "shared.cli", "mission", "check", str(f)],
-                                   capture_output=True, text=True, cwd=REPO)
+    def run(f):
+        return subprocess.run([sys.executable, "-m", "shared.cli", "mission", "check", str(f)],
+                              capture_output=True, text=True, cwd=REPO)
+
     r = run(bad)
     assert r.returncode == 1 and f"{bad}:2: unknown step 'swim'" in r.stderr
     ok = run(REPO / "missions" / "collect.py")

@@ -60,7 +60,6 @@ def test_a_good_grasp_uses_the_contact_model_and_carries_the_animal():
 
 
 def test_success_rate_follows_the_position_error():
-    world = generate(WORLD)
     rates = []
     for offset in (0.0, 0.012, 0.03):
         ok = 0

@@ -1,0 +1,62 @@
+"""`seapick dive --sim`: the whole stack as processes, a short mission, the JSON summary; and
+its refusals (no --sim, a mission that does not check, a bad launch file) before anything runs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+KEYS = {"seen", "picked", "placed", "success_rate", "dive_time_s", "max_depth_m", "speed_factor",
+        "log", "attempts", "grasps", "distance_m", "outcome", "keeping_up"}
+ONE = '''name = "one animal near the start"
+
+[[step]]
+do = "dive"
+to_altitude = 0.6
+
+[[step]]
+do = "collect"
+area = [3, 3]
+max_animals = 1
+species = ["sea_cucumber", "urchin", "scallop"]
+
+[[step]]
+do = "surface"
+'''
+
+
+def dive(*args, timeout=400):
+    return subprocess.run([sys.executable, "-m", "shared.cli", "dive", *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_a_short_simulated_dive_prints_its_summary(tmp_path):
+    plan = tmp_path / "one.toml"
+    plan.write_text(ONE)
+    r = dive("--sim", "--json", "--mission", str(plan), "--speed", "10", "--timeout", "300",
+             "--log-dir", str(tmp_path / "logs"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert KEYS <= summary.keys()
+    assert summary["outcome"] == "completed" and summary["mission"].endswith("one.toml")
+    assert summary["placed"] >= 1 and summary["attempts"] >= 1
+    assert summary["success_rate"] == round(summary["placed"] / summary["attempts"], 4)
+    assert 9.0 < summary["max_depth_m"] < 10.0  # 0.6 m over a 10 m seabed
+    assert summary["dive_time_s"] > 30 and summary["distance_m"] > 1
+    assert 5.0 < summary["speed_factor"] < 15.0  # asked 10x; what the clock achieved
+    assert summary["log"] and (REPO / summary["log"]).exists() or Path(summary["log"]).exists()
+    assert summary["keeping_up"]["frames_per_sim_s"]["camera/top/image"] > 0
+
+
+def test_refusals_name_the_problem(tmp_path):
+    r = dive()
+    assert r.returncode == 2 and "only --sim" in r.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[step]]\ndo = 'swim'\n")
+    r = dive("--sim", "--mission", str(bad))
+    assert r.returncode == 2 and f"{bad}:2: unknown step 'swim'" in r.stderr
+    r = dive("--sim", "--launch", str(tmp_path / "none.toml"))
+    assert r.returncode == 2 and "no such launch file" in r.stderr
+    r = dive("--sim", "--seed", "-3")
+    assert r.returncode == 2 and "world_seed" in r.stderr and "below the minimum" in r.stderr

@@ -1,0 +1,172 @@
+"""The mission on the whole simulated stack (real processes, Zenoh, MAVLink, a pty), one
+sequencer process per scenario: a failed grasp is retried, a target that drifts away is
+searched again, an abort mid-pick leaves the vehicle safe, a leak ends the mission and
+surfaces, pause holds and resume goes on."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from shared.messages import AbortRequest, Empty, SimVehicleInject, SimWorldInject
+from shared.topics import topic
+from tests.foundation.stack import stop
+from tests.mission.simstack import Observer, SimStack, write_mission
+
+PICK_ONE = '''
+async def mission(rov):
+    """pick one: the first animal found on a 3 x 3 m patch"""
+    await rov.dive(to_altitude=0.6)
+    async for target in rov.search(area=rov.patch(3, 3)):
+        if await rov.pick(target):
+            await rov.place("basket")
+            break
+    await rov.surface()
+'''
+URCHINS = '''
+async def mission(rov):
+    """the urchins of a 3 x 3 m patch"""
+    await rov.dive(to_altitude=0.6)
+    await rov.collect(rov.patch(3, 3), species={"urchin"}, max_animals=2)
+    await rov.surface()
+'''
+SEARCH_LONG = '''
+async def mission(rov):
+    """search a large patch (to be interrupted)"""
+    await rov.dive(to_altitude=0.6)
+    async for target in rov.search(area=rov.patch(30, 30)):
+        pass
+    await rov.surface()
+'''
+WALL_S = 90.0  # generous: sim time runs 10x, the machine may be busy
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    s = SimStack(str(tmp_path_factory.mktemp("simstack")))
+    s.start()
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def observer(stack):
+    bus = stack.bus("observer")
+    obs = Observer(bus)
+    yield obs
+    bus.close()
+
+
+def _seen_position(obs: Observer, target_id: int):
+    seen = obs.kinds("target_seen", target_id=target_id)
+    return seen[0].position_ned_m if seen else None
+
+
+def _finish(obs: Observer, proc) -> None:
+    obs.wait(lambda: obs.summary, WALL_S, "the mission's summary")
+    stop(proc)
+
+
+def test_a_failed_grasp_is_retried(stack, observer, tmp_path):
+    obs, bus = observer, observer.bus
+    moved: dict[int, int] = {}
+
+    def nudge(e) -> None:  # just before the first grasp, slide the animal 5 cm away
+        if e.kind == "state" and "-> pick" in e.detail and "try 1 of" in e.detail and not moved:
+            pos = _seen_position(obs, e.target_id)
+            a = stack.animal_near(pos[0], pos[1])
+            moved[e.target_id] = a.id
+            bus.request(topic("sim/world/cmd/inject"), SimWorldInject(animal_id=a.id, offset_ne_m=(0.05, 0.0)))
+
+    obs.on_event.append(nudge)
+    proc = stack.sequencer(write_mission(tmp_path, "retry", PICK_ONE))
+    try:
+        _finish(obs, proc)
+    finally:
+        stop(proc)
+    (tid,) = moved
+    results = obs.kinds("pick_result", target_id=tid)
+    attempts = obs.kinds("pick_attempt", target_id=tid)
+    assert results[0].ok is False and results[0].attempt == 1  # the grasp at the old spot failed
+    assert any(a.attempt == 2 for a in attempts)  # ... and was tried again
+    assert obs.summary.attempts == 1 and obs.summary.grasps >= 2
+
+
+def test_a_target_that_drifts_away_is_searched_again(stack, observer, tmp_path):
+    obs, bus = observer, observer.bus
+    drifted: dict[str, object] = {}
+
+    def drift(e) -> None:  # while the vehicle approaches its first target, the animal drifts
+        if e.kind == "state" and "-> approach" in e.detail and not drifted:
+            pos = _seen_position(obs, e.target_id)
+            a = stack.animal_near(pos[0], pos[1], "urchin")
+            # out of the camera's view when settled to pick, in view again from search height
+            drifted.update(target=e.target_id, animal=a, to=(a.north_m + 0.45, a.east_m), at=e.stamp_ns)
+            bus.request(topic("sim/world/cmd/inject"), SimWorldInject(animal_id=a.id, to_ne_m=drifted["to"]))
+
+    obs.on_event.append(drift)
+    proc = stack.sequencer(write_mission(tmp_path, "drift", URCHINS))
+    try:
+        _finish(obs, proc)
+    finally:
+        stop(proc)
+    lost = obs.kinds("target_lost", target_id=drifted["target"])
+    assert lost, "the drifted target was not reported lost"
+    after = [e for e in obs.events if e.stamp_ns > drifted["at"]]
+    refound = [e for e in after if e.kind == "target_seen" and e.species == "urchin"
+               and math.dist(e.position_ned_m[:2], drifted["to"]) < 0.3]
+    assert refound, "the drifted animal was not found again where it went"
+    again = refound[0].target_id
+    assert again != drifted["target"]  # a new sighting at the new place, offered by the search
+    assert obs.kinds("pick_attempt", target_id=again)
+
+
+def test_abort_mid_pick_leaves_the_vehicle_safe(stack, observer, tmp_path):
+    obs, bus = observer, observer.bus
+    asked: list = []
+
+    def abort(e) -> None:
+        if e.kind == "state" and "-> pick" in e.detail and not asked:
+            asked.append(bus.request(topic("sequencer/cmd/abort"), AbortRequest(reason="test abort")))
+
+    obs.on_event.append(abort)
+    proc = stack.sequencer(write_mission(tmp_path, "abort", PICK_ONE))
+    try:
+        obs.wait(lambda: obs.summary, WALL_S, "the summary after the abort")
+        assert obs.summary.outcome == "aborted" and obs.summary.reason == "test abort"
+        assert obs.kinds("abort")
+        assert obs.arm.motion == "vented"  # the arm stopped and vented
+        obs.wait(lambda: obs.telemetry.depth_m < 0.5, WALL_S, "the vehicle at the surface")
+        assert obs.telemetry.mode == "SURFACE" or not obs.telemetry.armed
+        with pytest.raises(Exception, match="has ended"):
+            bus.request(topic("sequencer/cmd/abort"), AbortRequest())
+    finally:
+        stop(proc)
+
+
+def test_pause_resume_and_a_leak_that_ends_the_mission(stack, observer, tmp_path):
+    obs, bus = observer, observer.bus
+    proc = stack.sequencer(write_mission(tmp_path, "leak", SEARCH_LONG))
+    try:
+        obs.wait(lambda: any(s.state == "search" for s in obs.states), WALL_S, "the search")
+        reply = bus.request(topic("sequencer/cmd/pause"), Empty())
+        assert "paused in search" in reply.detail
+        obs.wait(lambda: obs.states[-1].state == "paused" and obs.states[-1].paused, 10, "paused")
+        time.sleep(1.0)  # 10 s of sim time holding station
+        v = obs.telemetry.velocity_ned_m_s
+        assert math.hypot(v[0], v[1]) < 0.2
+        with pytest.raises(Exception, match="cannot pause"):
+            bus.request(topic("sequencer/cmd/pause"), Empty())
+        bus.request(topic("sequencer/cmd/resume"), Empty())
+        obs.wait(lambda: obs.states[-1].state == "search", 10, "searching again")
+        assert obs.kinds("pause") and obs.kinds("resume")
+        bus.request(topic("sim/vehicle/cmd/inject"), SimVehicleInject(leak=True))
+        obs.wait(lambda: obs.summary, WALL_S, "the summary after the leak")
+        assert obs.summary.outcome == "aborted" and "leak" in obs.summary.reason
+        assert obs.kinds("failsafe")
+        obs.wait(lambda: obs.telemetry.depth_m < 0.5, WALL_S, "the vehicle at the surface")
+    finally:
+        bus.request(topic("sim/vehicle/cmd/inject"), SimVehicleInject(leak=False))
+        stop(proc)
