@@ -19,6 +19,8 @@ BASKET_SIZE_M = (0.16, 0.10, 0.10)  # length (x), width (y), depth (z)
 ARM_RADIUS_M = 0.03  # the 34 mm arm plus margin
 GRIPPER_M = 0.06  # the fingers below the tip
 GRIPPER_RADIUS_M = 0.05
+HELD_RADIUS_M = 0.05  # half the window around what the gripper holds
+GRIPPER_PATCH_PX = 6
 
 
 class SelfMask:
@@ -51,6 +53,29 @@ class SelfMask:
         hull = cv2.convexHull(np.round(uv).astype(np.int32))
         cv2.fillConvexPoly(mask, hull, 255)
         return cv2.dilate(mask, np.ones((9, 9), np.uint8))
+
+    def gripper_patch(self, image: np.ndarray, backbone_arm_m: np.ndarray | None,
+                      side: int = GRIPPER_PATCH_PX) -> list[int] | None:
+        """What the gripper holds, as the camera sees it: the image around the point between
+        its fingers (70 % of the way from the tip to their ends), ``HELD_RADIUS_M`` across,
+        resampled to ``side`` x ``side`` BGR (row-major, ints). None when out of view."""
+        if backbone_arm_m is None or len(backbone_arm_m) < 2:
+            return None
+        pts = arm_to_body(np.asarray(backbone_arm_m, float).reshape(-1, 3), self.mount_m)
+        tip = pts[-2] if len(pts) > 2 else pts[-1]
+        end = pts[-1] if len(pts) > 2 else pts[-1] + np.array([0.0, 0.0, GRIPPER_M])
+        held = tip + 0.7 * (end - tip)
+        uv, z = self._project(held[None, :])
+        if z[0] < 0.05:
+            return None
+        r = HELD_RADIUS_M * self.k[0, 0] / z[0]
+        (u, v), h, w = uv[0], image.shape[0], image.shape[1]
+        x0, x1 = int(round(u - r)), int(round(u + r))
+        y0, y1 = int(round(v - r)), int(round(v + r))
+        if x0 < 0 or y0 < 0 or x1 > w or y1 > h or x1 - x0 < side or y1 - y0 < side:
+            return None
+        small = cv2.resize(image[y0:y1, x0:x1], (side, side), interpolation=cv2.INTER_AREA)
+        return [int(v) for v in small.reshape(-1)]
 
     def mask(self, backbone_arm_m: np.ndarray | None = None) -> np.ndarray:
         """uint8 (h, w), 255 where the basket or the arm (backbone in arm_mount) is."""

@@ -7,6 +7,7 @@ import time
 from collections import deque
 
 import cv2
+import msgspec
 import numpy as np
 
 from services.perception.detector import make_detector, seabed_m_per_px
@@ -26,6 +27,11 @@ from shared.messages.mission import visible_height_m
 from shared.topics import topic
 
 TARGETS = topic("perception/targets")
+
+
+def position_time_ns(t: VehicleTelemetry) -> int:
+    """When the telemetry's local position was measured (its stamp less the position's age)."""
+    return t.stamp_ns - int((t.local_position_age_s or 0.0) * 1e9)
 SEABED_MEMORY_S = 120.0
 
 
@@ -82,10 +88,17 @@ class Perception:
         return alt if alt > 0.05 else None
 
     def pose_at(self, stamp_ns: int) -> VehicleTelemetry | None:
-        """The telemetry nearest a frame's stamp (the vehicle moves while frames travel)."""
+        """The telemetry whose position was measured nearest a frame's stamp, its position
+        carried to the frame's time at the DVL's velocity (the vehicle moves while frames and
+        telemetry travel)."""
         if not self.history:
             return None
-        return min(self.history, key=lambda t: abs(t.stamp_ns - stamp_ns))
+        t = min(self.history, key=lambda t: abs(position_time_ns(t) - stamp_ns))
+        if t.position_ned_m is None or t.velocity_ned_m_s is None:
+            return t
+        dt = max(min((stamp_ns - position_time_ns(t)) / 1e9, 0.5), -0.5)
+        moved = tuple(p + v * dt for p, v in zip(t.position_ned_m, t.velocity_ned_m_s, strict=True))
+        return msgspec.structs.replace(t, position_ned_m=moved)
 
     def on_arm(self, state: ArmState) -> None:
         if len(state.backbone_m) >= 2:
@@ -127,6 +140,7 @@ class Perception:
                        detector=self.detector.name, altitude_m=altitude, detections=detections,
                        vehicle_position_ned_m=t.position_ned_m if pose_ok else None,
                        vehicle_yaw_rad=t.yaw_rad if pose_ok else None,
+                       gripper_patch=self.selfmask.gripper_patch(img, self.backbone),
                        latency_ms=round((time.perf_counter() - started) * 1e3, 2))
 
     def _place(self, d, t: VehicleTelemetry | None, altitude: float | None,

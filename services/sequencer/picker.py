@@ -23,7 +23,7 @@ from services.sequencer.checks import MissionError
 from services.sequencer.picking import GraspPlan, horizontal_offset_m, plan_grasp, vehicle_goal_ned
 from services.sequencer.runtime import Aborted
 from services.sequencer.tracker import DONE, Target
-from shared.frames import DEFAULT_MOUNTS, R_ARM_FROM_BODY, body_to_arm, body_to_ned, rot_zyx
+from shared.frames import DEFAULT_MOUNTS, body_to_arm, body_to_ned, ned_to_body
 from shared.messages import Detection
 
 if TYPE_CHECKING:
@@ -34,16 +34,19 @@ TRAVEL_SPEED_M_S = 0.08  # the arm's moves between park, hover and lift
 REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
+ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
+HELD_DIFFERENCE = 9.0  # mean grey-level change between the fingers: something is held
 REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
 
 
 @dataclass(frozen=True)
 class Seen:
-    """A target found again: its seabed point in arm_mount and where the vehicle was (ned,
-    from the DVL) in those frames, its size, and its spot on the seabed (ne)."""
+    """A target found again: its seabed point in arm_mount as seen, in ned (with a DVL: the
+    median over the frames, each placed with the vehicle's pose when it was taken), its size
+    and its spot on the seabed (ne)."""
 
     arm_m: np.ndarray
-    vehicle_ned_m: np.ndarray | None
+    ned_m: np.ndarray | None
     size_m: float | None
     spot_ne: tuple[float, float]
 MAX_LOST = 2  # a target lost this many times is given up
@@ -58,6 +61,7 @@ class Picker:
         self.reachable = False
         self.last_look = ""
         self.arm_busy = False
+        self.empty_gripper: np.ndarray | None = None  # the closed, empty gripper as seen
         self.basket_arm_m = tuple(float(v) for v in body_to_arm(np.asarray(rov.settings.basket_m)))
         self._camera_m = np.asarray(DEFAULT_MOUNTS.camera_top_m)
         self._rangefinder_z = DEFAULT_MOUNTS.rangefinder_m[2]
@@ -103,21 +107,20 @@ class Picker:
         return None if ned is None else (float(ned[0]), float(ned[1]))
 
     def arm_point_now(self, seen: Seen, ahead_s: float = 0.0) -> np.ndarray:
-        """Where the target is in arm_mount ``ahead_s`` from now: where it was seen, less the
-        vehicle's drift since (the DVL's displacement: station keeping in a current wanders a
-        few cm while the arm moves), carried on at the DVL's velocity over the telemetry's age
-        and ``ahead_s``, turned into the body frame. Only the displacement goes through the
-        heading, so compass noise barely matters."""
+        """Where the target is in arm_mount ``ahead_s`` from now. With a DVL: its ned point
+        seen from the vehicle's pose now (station keeping in a current wanders a few cm while
+        the arm moves), the DVL's position carried on at its velocity over its age and
+        ``ahead_s``. Without one: where it was seen."""
         rov = self.rov
         t = rov.telemetry
-        if seen.vehicle_ned_m is None or t is None or not rov.vehicle.has_dvl or t.position_ned_m is None:
+        if seen.ned_m is None or t is None or not rov.vehicle.has_dvl or t.position_ned_m is None:
             return seen.arm_m
-        moved = np.asarray(t.position_ned_m, float) - seen.vehicle_ned_m
+        position = np.asarray(t.position_ned_m, float)
         if t.velocity_ned_m_s is not None:
-            lead = min(max(rov.clock.now() - t.stamp_ns / 1e9, 0.0), 0.5) + ahead_s
-            moved = moved + np.asarray(t.velocity_ned_m_s, float) * lead
-        moved_body = rot_zyx(t.roll_rad, t.pitch_rad, t.yaw_rad).T @ moved
-        return seen.arm_m - R_ARM_FROM_BODY @ moved_body
+            measured_s = t.stamp_ns / 1e9 - (t.local_position_age_s or 0.0)
+            lead = min(max(rov.clock.now() - measured_s, 0.0), 0.5) + ahead_s
+            position = position + np.asarray(t.velocity_ned_m_s, float) * lead
+        return body_to_arm(ned_to_body(seen.ned_m, position, t.roll_rad, t.pitch_rad, t.yaw_rad))
 
     # -- pick ------------------------------------------------------------------------------
     async def pick(self, target: Target, tries: int) -> bool:
@@ -221,11 +224,48 @@ class Picker:
         """The arm over the basket: out of the top camera's view of the target."""
         await self.rov.arm.goto(self.basket_arm_m, TRAVEL_SPEED_M_S)
 
+    def settled_ns(self) -> int:
+        """Frames stamped after this show the arm where it now is (the camera draws it a
+        frame or two late)."""
+        return self.rov.clock.now_ns() + int(ARM_SETTLE_S * 1e9)
+
+    async def look_at_gripper(self, frames: int = 2) -> np.ndarray | None:
+        """What the top camera sees between the gripper's fingers (median of fresh frames)."""
+        rov = self.rov
+        after, patches = self.settled_ns(), []
+        for _ in range(frames):
+            msg = await rov.next_frame(after, timeout_s=3.0)
+            if msg is None:
+                break
+            after = msg.stamp_ns
+            if msg.gripper_patch:
+                patches.append(np.asarray(msg.gripper_patch, float))
+        return np.median(np.asarray(patches), axis=0) if patches else None
+
+    async def learn_empty_gripper(self) -> None:
+        """Close the empty gripper over the basket and remember how it looks (what is in the
+        basket shows behind it), to tell later whether a grasp holds something."""
+        rov = self.rov
+        self.arm_busy = True
+        try:
+            await self.park()
+            await rov.arm.grip("close")
+            self.empty_gripper = await self.look_at_gripper()
+            await rov.arm.grip("open")
+        finally:
+            self.arm_busy = False
+
+    def holds_something(self, patch: np.ndarray | None) -> bool | None:
+        """Whether the closed gripper looks different from empty (None: cannot tell)."""
+        if patch is None or self.empty_gripper is None or patch.shape != self.empty_gripper.shape:
+            return None
+        return float(np.abs(patch - self.empty_gripper).mean()) > HELD_DIFFERENCE
+
     async def _reacquire(self, target: Target, radius_m: float) -> Seen | None:
         """The target in fresh frames (medians over ``frames_to_confirm``), or None."""
         rov, s = self.rov, self.rov.settings
-        after = rov.clock.now_ns()
-        arm_pts, neds, sizes, poses = [], [], [], []
+        after = self.settled_ns()
+        arm_pts, neds, sizes = [], [], []
         looked = 0
         nearest = math.inf
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
@@ -246,24 +286,15 @@ class Picker:
                 arm_pts.append(best[0].position_arm_m)
                 neds.append(best[1])
                 sizes.append(best[0].size_m)
-                if msg.vehicle_position_ned_m is not None:
-                    poses.append(msg.vehicle_position_ned_m)
         if len(arm_pts) < 2 or 3 * len(arm_pts) < 2 * looked:  # seen in two thirds of the frames
             self.last_look = (f"{len(arm_pts)} of {looked} frames; nearest {target.species} "
                               + (f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"))
             return None
         known = [v for v in sizes if v is not None]
         ned = np.median(np.asarray(neds, float), axis=0)
-        # each frame's arm point moved back to the first frame's vehicle position
-        if rov.vehicle.has_dvl and len(poses) == len(arm_pts):
-            ref = np.asarray(poses[0], float)
-            yaw = rov.telemetry.yaw_rad if rov.telemetry else 0.0
-            back = [R_ARM_FROM_BODY @ (rot_zyx(0.0, 0.0, yaw).T @ (np.asarray(p, float) - ref)) for p in poses]
-            arm = np.median(np.asarray(arm_pts, float) + np.asarray(back), axis=0)
-            vehicle = ref
-        else:
-            arm, vehicle = np.median(np.asarray(arm_pts, float), axis=0), None
-        return Seen(arm, vehicle, statistics.median(known) if known else None,
+        return Seen(np.median(np.asarray(arm_pts, float), axis=0),
+                    ned if rov.vehicle.has_dvl else None,
+                    statistics.median(known) if known else None,
                     (float(ned[0]), float(ned[1])))
 
     def _plan(self, target: Target, seen: Seen, ahead_s: float = 0.0) -> GraspPlan:
@@ -304,9 +335,13 @@ class Picker:
         await rov.arm.grip("close")
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()
-        taken = await self._verify(target, spot)
+        gone = await self._verify(target, spot)
+        held = self.holds_something(await self.look_at_gripper()) if gone else None
+        taken = gone and held is not False
+        why = ("in the gripper" if taken else "still on the seabed" if not gone
+               else "gone from the seabed but not in the gripper")
         rt.event("pick_result", ok=taken, species=target.species, target_id=target.id, attempt=k,
-                 detail=f"#{target.id} {'in the gripper' if taken else 'still on the seabed'}")
+                 detail=f"#{target.id} {why}")
         if taken:
             target.status = "picked"
             rov.holding = target
@@ -320,7 +355,7 @@ class Picker:
         """True when the spot is empty in every one of ``frames_to_confirm + 1`` fresh frames
         (the animal left with the gripper); seen in any, the grasp failed."""
         rov, s = self.rov, self.rov.settings
-        after = rov.clock.now_ns()
+        after = self.settled_ns()
         empty = there = 0
         for _ in range(s.frames_to_confirm + 1):
             msg = await rov.next_frame(after, timeout_s=3.0)
@@ -357,6 +392,7 @@ class Picker:
         rov.holding = None
         rov.basket.add(held.species)
         rt.record.counts.placed += 1
+        await self.learn_empty_gripper()  # the basket behind the gripper has changed
         rt.record.species_placed[held.species] = rt.record.species_placed.get(held.species, 0) + 1
         rt.event("place", species=held.species, target_id=held.id,
                  detail=f"#{held.id} in the basket ({rov.basket.count}/{rov.basket.capacity})")

@@ -271,7 +271,7 @@ class Rov:
 
     async def next_frame(self, after_ns: int, timeout_s: float = 2.0) -> Targets | None:
         """The next perception frame stamped after ``after_ns`` (None if none in time)."""
-        deadline = self.clock.now() + timeout_s
+        deadline = max(self.clock.now(), after_ns / 1e9) + timeout_s
         while True:
             for msg in self.frames:
                 if msg.stamp_ns > after_ns:
@@ -429,8 +429,9 @@ class Rov:
         return placed
 
     async def park_arm(self) -> None:
-        """Move the arm over the basket, out of the top camera's view of the seabed."""
-        await self._picker.park()
+        """Move the arm over the basket, out of the top camera's view of the seabed (and learn
+        how the closed, empty gripper looks there)."""
+        await self._picker.learn_empty_gripper()
 
     async def surface(self) -> None:
         """Stow the arm and go up (ArduSub's SURFACE mode); disarm at the surface."""

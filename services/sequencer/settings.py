@@ -23,7 +23,7 @@ PARAMS = Params(
               help="height above the seabed while searching (downward rangefinder)"),
         param("pick_altitude_m", float, 0.33, unit="m", min=0.2, max=0.6,
               help="height above the seabed while the arm reaches (the vehicle settles there)"),
-        param("retries", int, 3, min=0, max=10, help="a failed grasp is retried this many times"),
+        param("retries", int, 4, min=0, max=10, help="a failed grasp is retried this many times"),
         param("basket_capacity", int, 8, min=1, max=100, help="animals the basket holds"),
         param("lane_spacing_m", float, 0.0, unit="m", min=0.0, max=20.0,
               help="lawnmower lane spacing (0: the top camera's swath less the overlap)"),
@@ -74,7 +74,7 @@ class Settings:
     require_perception: bool = True
     search_altitude_m: float = 0.6
     pick_altitude_m: float = 0.33
-    retries: int = 3
+    retries: int = 4
     basket_capacity: int = 8
     lane_spacing_m: float = 0.0
     lane_overlap: float = 0.25

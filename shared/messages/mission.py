@@ -176,5 +176,7 @@ class Targets(Message):
     altitude_m: float | None = None
     vehicle_position_ned_m: Vec3 | None = None
     vehicle_yaw_rad: float | None = None
+    # the image between the gripper's fingers (a few pixels, BGR row-major): what it holds
+    gripper_patch: list[int] | None = None
     detections: list[Detection] = []
     latency_ms: float = 0.0

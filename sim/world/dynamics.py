@@ -100,7 +100,8 @@ class WorldDynamics:
         closure = float(truth.gripper_closure)
         if not self.closed and closure >= CLOSED:
             self.closed = True
-            events.append(self._close(tip, closure, t_s, truth.stamp_ns))
+            if not self.over_basket(np.asarray(truth.tip_m, float)):  # closing over the basket grasps nothing
+                events.append(self._close(tip, closure, t_s, truth.stamp_ns))
         elif self.closed and closure < OPEN:
             self.closed = False
             event = self._open(tip, np.asarray(truth.tip_m, float), truth.stamp_ns)
