@@ -9,6 +9,7 @@ import argparse
 import json
 import math
 import os
+import queue
 import subprocess
 import sys
 import threading
@@ -81,7 +82,8 @@ class SimStack:
 
 @dataclass
 class Observer:
-    """Everything the sequencer, the vehicle and the arm say, with callbacks on events."""
+    """Everything the sequencer, the vehicle and the arm say, with callbacks on events (run on
+    a thread of their own: they may send requests, which must not wait on Zenoh's thread)."""
 
     bus: Bus
     events: list = field(default_factory=list)
@@ -92,6 +94,9 @@ class Observer:
     on_event: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        self._queue: queue.Queue = queue.Queue()
+        self.errors: list[BaseException] = []
+        threading.Thread(target=self._run_hooks, daemon=True).start()
         self.bus.subscribe(topic("sequencer/event"), self._event)
         self.bus.subscribe(topic("sequencer/state"), self.states.append)
         self.bus.subscribe(topic("sequencer/summary"), self._summary)
@@ -100,8 +105,20 @@ class Observer:
 
     def _event(self, e) -> None:
         self.events.append(e)
-        for hook in list(self.on_event):
-            hook(e)
+        self._queue.put(e)
+
+    def _run_hooks(self) -> None:
+        while True:
+            e = self._queue.get()
+            for hook in list(self.on_event):
+                try:
+                    hook(e)
+                except BaseException as exc:  # reported by the test (check_hooks)
+                    self.errors.append(exc)
+
+    def check_hooks(self) -> None:
+        if self.errors:
+            raise self.errors[0]
 
     def _summary(self, s) -> None:
         if self.summary is None:

@@ -67,6 +67,7 @@ def _seen_position(obs: Observer, target_id: int):
 def _finish(obs: Observer, proc) -> None:
     obs.wait(lambda: obs.summary, WALL_S, "the mission's summary")
     stop(proc)
+    obs.check_hooks()
 
 
 def test_a_failed_grasp_is_retried(stack, observer, tmp_path):
@@ -135,6 +136,7 @@ def test_abort_mid_pick_leaves_the_vehicle_safe(stack, observer, tmp_path):
     proc = stack.sequencer(write_mission(tmp_path, "abort", PICK_ONE))
     try:
         obs.wait(lambda: obs.summary, WALL_S, "the summary after the abort")
+        obs.check_hooks()
         assert obs.summary.outcome == "aborted" and obs.summary.reason == "test abort"
         assert obs.kinds("abort")
         assert obs.arm.motion == "vented"  # the arm stopped and vented
