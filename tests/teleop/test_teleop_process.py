@@ -252,10 +252,15 @@ def test_buttons_held_actions_and_arm_mode(stations, recorder, bus_factory):
     xs = [g.point_m[0] for g in gotos]
     assert xs == sorted(xs) and xs[-1] > 0.1, xs  # moved forward (arm_mount +x)
     assert all(bool(reachable(g.point_m)) for g in gotos), "a target outside the workspace"
-    status = recorder.wait_status("a", lambda s: s.arm_target_clamped, what="clamped at the edge")
-    assert status.arm_target_m is not None and status.arm_target_m[0] == pytest.approx(
-        xs[-1], abs=2e-3
+    # The status (2 Hz) may be older than the last goto: wait for one that has caught up.
+    status = recorder.wait_status(
+        "a",
+        lambda s: s.arm_target_clamped
+        and s.arm_target_m is not None
+        and abs(s.arm_target_m[0] - gotos[-1].point_m[0]) <= 2e-3,
+        what="clamped at the edge, as the last goto",
     )
+    assert status.arm_target_m[0] == pytest.approx(gotos[-1].point_m[0], abs=2e-3)
     a.pad(axes={"righttrigger": 1.0})
     wait_for(lambda: grips == ["close"], 3.0, what="gripper close")
     a.pad(axes={"righttrigger": 0.0, "lefttrigger": 1.0})
