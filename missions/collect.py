@@ -8,8 +8,9 @@ animal with the soft arm, place it in the basket; then come back up.
 async def mission(rov):
     """collect: search a 10 x 10 m patch, pick and place every animal found"""
     await rov.dive(to_altitude=0.6)
-    async for target in rov.search(area=rov.patch(10, 10), pattern="lawnmower",
-                                   species={"sea_cucumber", "urchin", "scallop"}):
+    async for target in rov.search(
+        area=rov.patch(10, 10), pattern="lawnmower", species={"sea_cucumber", "urchin", "scallop"}
+    ):
         if await rov.pick(target):
             await rov.place("basket")
         if rov.basket.full:

@@ -21,5 +21,9 @@ PARAMS = Params((
           help="basket length (x), width (y), depth (z), m"),
 ))  # fmt: skip
 
-COMPONENT = Component("perception", PARAMS, "services.perception.service:run",
-                      "detects animals in the top camera and places them in base_link/arm/ned")
+COMPONENT = Component(
+    "perception",
+    PARAMS,
+    "services.perception.service:run",
+    "detects animals in the top camera and places them in base_link/arm/ned",
+)

@@ -41,8 +41,9 @@ class Detector(Protocol):
 
     name: str
 
-    def detect(self, image_bgr: np.ndarray, m_per_px: float | None = None,
-               mask: np.ndarray | None = None) -> list[PixelDetection]:
+    def detect(
+        self, image_bgr: np.ndarray, m_per_px: float | None = None, mask: np.ndarray | None = None
+    ) -> list[PixelDetection]:
         """Animals in a BGR image; ``m_per_px`` the seabed scale at the image centre (None:
         unknown, sizes unchecked); ``mask`` (uint8, nonzero = ignore) the vehicle's parts."""
         ...
@@ -67,16 +68,23 @@ class ColourDetector:
         f = img.astype(np.int16)
         b, g, r = f[..., 0], f[..., 1], f[..., 2]
         grey = (b + 2 * g + r) // 4
-        packed = np.dstack([grey, np.clip(g - r + 128, 0, 255), np.clip(b - r + 128, 0, 255)]).astype(np.uint8)
+        packed = np.dstack(
+            [grey, np.clip(g - r + 128, 0, 255), np.clip(b - r + 128, 0, 255)]
+        ).astype(np.uint8)
         h, w = img.shape[:2]
         small = cv2.resize(packed, (max(w // 8, 8), max(h // 8, 8)), interpolation=cv2.INTER_AREA)
         med = cv2.medianBlur(small, max(self.background_px | 1, 3))
         bg = cv2.resize(med, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
         p = packed.astype(np.float32)
-        return (p[..., 0] + 8.0) / (bg[..., 0] + 8.0), p[..., 1] - bg[..., 1], p[..., 2] - bg[..., 2]
+        return (
+            (p[..., 0] + 8.0) / (bg[..., 0] + 8.0),
+            p[..., 1] - bg[..., 1],
+            p[..., 2] - bg[..., 2],
+        )
 
-    def detect(self, image_bgr: np.ndarray, m_per_px: float | None = None,
-               mask: np.ndarray | None = None) -> list[PixelDetection]:
+    def detect(
+        self, image_bgr: np.ndarray, m_per_px: float | None = None, mask: np.ndarray | None = None
+    ) -> list[PixelDetection]:
         img = np.asarray(image_bgr)
         if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
             raise ValueError(f"expected a BGR uint8 image, got shape {img.shape} {img.dtype}")
@@ -86,7 +94,9 @@ class ColourDetector:
         warm = (ratio > self.warm_ratio) & (br < self.warm_br) & (gr < self.warm_gr) & keep
         out: list[PixelDetection] = []
         for kind, binary in (("dark", dark), ("warm", warm)):
-            binary = cv2.morphologyEx(binary.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+            binary = cv2.morphologyEx(
+                binary.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)
+            )
             binary = cv2.morphologyEx(binary, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
             count, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
             for i in range(1, count):
@@ -97,22 +107,31 @@ class ColourDetector:
                     out.append(det)
         return out
 
-    def _classify(self, kind: str, labels: np.ndarray, index: int, stat: np.ndarray,
-                  ratio: np.ndarray, gr: np.ndarray, br: np.ndarray,
-                  m_per_px: float | None) -> PixelDetection | None:
+    def _classify(
+        self,
+        kind: str,
+        labels: np.ndarray,
+        index: int,
+        stat: np.ndarray,
+        ratio: np.ndarray,
+        gr: np.ndarray,
+        br: np.ndarray,
+        m_per_px: float | None,
+    ) -> PixelDetection | None:
         x, y, w, h = (int(v) for v in stat[:4])
-        region = labels[y:y + h, x:x + w] == index
+        region = labels[y : y + h, x : x + w] == index
         area = float(stat[cv2.CC_STAT_AREA])
-        contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL,
-                                       cv2.CHAIN_APPROX_NONE)
+        contours, _ = cv2.findContours(
+            region.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
+        )
         contour = max(contours, key=cv2.contourArea)
         (cx, cy), (rw, rh), _ = cv2.minAreaRect(contour)
         length, width = max(rw, rh), max(min(rw, rh), 1.0)
         aspect = length / width
         solidity = area / max(cv2.contourArea(cv2.convexHull(contour)), 1.0)
-        blue = float(br[y:y + h, x:x + w][region].mean())
-        green = float(gr[y:y + h, x:x + w][region].mean())
-        level = float(ratio[y:y + h, x:x + w][region].mean())
+        blue = float(br[y : y + h, x : x + w][region].mean())
+        green = float(gr[y : y + h, x : x + w][region].mean())
+        level = float(ratio[y : y + h, x : x + w][region].mean())
         cut = x <= 0 or y <= 0 or x + w >= labels.shape[1] or y + h >= labels.shape[0]
         if kind == "dark":
             if level > self.body_ratio:
@@ -123,7 +142,11 @@ class ColourDetector:
                 cx, cy = _centroid(region)
             else:
                 species = "sea_cucumber"
-                conf = 0.5 + 0.25 * min((aspect - self.round_aspect) / 1.5, 1.0) + 0.25 * (solidity > 0.8)
+                conf = (
+                    0.5
+                    + 0.25 * min((aspect - self.round_aspect) / 1.5, 1.0)
+                    + 0.25 * (solidity > 0.8)
+                )
                 cx, cy = _ends_midpoint(contour)  # a bowed body: its centre is between its ends
         else:
             if aspect > 1.8 or solidity < 0.75 or blue > self.shell_br or green > self.shell_gr:
@@ -136,7 +159,9 @@ class ColourDetector:
             if not lo <= length * m_per_px <= hi:
                 return None
         conf = max(min(conf, 1.0), 0.0) * (0.7 if cut else 1.0)
-        return PixelDetection(species, round(conf, 3), (x, y, w, h), (x + cx, y + cy), length, width)
+        return PixelDetection(
+            species, round(conf, 3), (x, y, w, h), (x + cx, y + cy), length, width
+        )
 
 
 def _ends_midpoint(contour: np.ndarray) -> tuple[float, float]:

@@ -24,12 +24,17 @@ GRIPPER_PATCH_PX = 6
 
 
 class SelfMask:
-    def __init__(self, k: np.ndarray, width: int, height: int,
-                 camera_m: tuple[float, float, float] = DEFAULT_MOUNTS.camera_top_m,
-                 pitch_rad: float = DEFAULT_MOUNTS.camera_top_pitch_rad,
-                 basket_mouth_m: tuple[float, float, float] = BASKET_MOUTH_M,
-                 basket_size_m: tuple[float, float, float] = BASKET_SIZE_M,
-                 mount_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m) -> None:
+    def __init__(
+        self,
+        k: np.ndarray,
+        width: int,
+        height: int,
+        camera_m: tuple[float, float, float] = DEFAULT_MOUNTS.camera_top_m,
+        pitch_rad: float = DEFAULT_MOUNTS.camera_top_pitch_rad,
+        basket_mouth_m: tuple[float, float, float] = BASKET_MOUTH_M,
+        basket_size_m: tuple[float, float, float] = BASKET_SIZE_M,
+        mount_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m,
+    ) -> None:
         self.k = np.asarray(k, float).reshape(3, 3)
         self.width, self.height = int(width), int(height)
         self.camera_m = np.asarray(camera_m, float)
@@ -54,8 +59,9 @@ class SelfMask:
         cv2.fillConvexPoly(mask, hull, 255)
         return cv2.dilate(mask, np.ones((9, 9), np.uint8))
 
-    def gripper_patch(self, image: np.ndarray, backbone_arm_m: np.ndarray | None,
-                      side: int = GRIPPER_PATCH_PX) -> list[int] | None:
+    def gripper_patch(
+        self, image: np.ndarray, backbone_arm_m: np.ndarray | None, side: int = GRIPPER_PATCH_PX
+    ) -> list[int] | None:
         """What the gripper holds, as the camera sees it: the image around the point between
         its fingers (70 % of the way from the tip to their ends), ``HELD_RADIUS_M`` across,
         resampled to ``side`` x ``side`` BGR (row-major, ints). None when out of view."""
@@ -93,6 +99,11 @@ class SelfMask:
             radius = GRIPPER_RADIUS_M if i == len(pts) - 2 else ARM_RADIUS_M
             thick = int(np.clip(2 * radius * f / max(min(z[i], z[i + 1]), 0.02), 2, 4 * self.width))
             a, b = np.round(uv[i]).astype(int), np.round(uv[i + 1]).astype(int)
-            cv2.line(mask, tuple(np.clip(a, -10 * self.width, 10 * self.width)),
-                     tuple(np.clip(b, -10 * self.width, 10 * self.width)), 255, thick)
+            cv2.line(
+                mask,
+                tuple(np.clip(a, -10 * self.width, 10 * self.width)),
+                tuple(np.clip(b, -10 * self.width, 10 * self.width)),
+                255,
+                thick,
+            )
         return mask

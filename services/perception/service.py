@@ -32,6 +32,8 @@ TARGETS = topic("perception/targets")
 def position_time_ns(t: VehicleTelemetry) -> int:
     """When the telemetry's local position was measured (its stamp less the position's age)."""
     return t.stamp_ns - int((t.local_position_age_s or 0.0) * 1e9)
+
+
 SEABED_MEMORY_S = 120.0
 
 
@@ -60,12 +62,21 @@ class Perception:
         self._mask: np.ndarray | None = None
 
     def on_calibration(self, cal: CameraCalibration) -> None:
-        if self.camera is not None and self.camera.width == cal.width and self.camera.height == cal.height \
-                and np.allclose(self.camera.k.ravel(), cal.K):
+        if (
+            self.camera is not None
+            and self.camera.width == cal.width
+            and self.camera.height == cal.height
+            and np.allclose(self.camera.k.ravel(), cal.K)
+        ):
             return
         self.camera = CameraModel.top(np.asarray(cal.K, float).reshape(3, 3), cal.width, cal.height)
-        self.selfmask = SelfMask(self.camera.k, cal.width, cal.height,
-                                 basket_mouth_m=self.basket_mouth, basket_size_m=self.basket_size)
+        self.selfmask = SelfMask(
+            self.camera.k,
+            cal.width,
+            cal.height,
+            basket_mouth_m=self.basket_mouth,
+            basket_size_m=self.basket_size,
+        )
         self._mask_key = None
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
@@ -121,48 +132,77 @@ class Perception:
         if img is None:
             raise ValueError(f"frame {frame.sequence}: not a decodable {frame.format} image")
         if img.shape[1] != self.camera.width or img.shape[0] != self.camera.height:
-            raise ValueError(f"frame {frame.sequence} is {img.shape[1]}x{img.shape[0]} px, the "
-                             f"calibration {self.camera.width}x{self.camera.height}")
+            raise ValueError(
+                f"frame {frame.sequence} is {img.shape[1]}x{img.shape[0]} px, the "
+                f"calibration {self.camera.width}x{self.camera.height}"
+            )
         t = self.pose_at(frame.stamp_ns)
         age_s = abs(t.stamp_ns - frame.stamp_ns) / 1e9 if t is not None else math.inf
-        fresh = age_s <= self.config.telemetry_max_age_s and time.monotonic() - self.telemetry_at <= (
-            self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3) + 1.0)
+        fresh = (
+            age_s <= self.config.telemetry_max_age_s
+            and time.monotonic() - self.telemetry_at
+            <= (self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3) + 1.0)
+        )
         altitude = self.altitude(t) if fresh and t is not None else None
         m_per_px = None
         if altitude is not None:
             height = altitude + DEFAULT_MOUNTS.rangefinder_m[2] - self.camera.position_body_m[2]
             m_per_px = seabed_m_per_px(self.camera.k, height)
-        found = [d for d in self.detector.detect(img, m_per_px, self.mask())
-                 if d.confidence >= self.config.min_confidence]
+        found = [
+            d
+            for d in self.detector.detect(img, m_per_px, self.mask())
+            if d.confidence >= self.config.min_confidence
+        ]
         detections = [self._place(d, t, altitude, m_per_px) for d in found]
         pose_ok = fresh and t is not None and t.local_position_valid
-        return Targets(stamp_ns=frame.stamp_ns, camera=self.config.camera, sequence=frame.sequence,
-                       detector=self.detector.name, altitude_m=altitude, detections=detections,
-                       vehicle_position_ned_m=t.position_ned_m if pose_ok else None,
-                       vehicle_yaw_rad=t.yaw_rad if pose_ok else None,
-                       gripper_patch=self.selfmask.gripper_patch(img, self.backbone),
-                       latency_ms=round((time.perf_counter() - started) * 1e3, 2))
+        return Targets(
+            stamp_ns=frame.stamp_ns,
+            camera=self.config.camera,
+            sequence=frame.sequence,
+            detector=self.detector.name,
+            altitude_m=altitude,
+            detections=detections,
+            vehicle_position_ned_m=t.position_ned_m if pose_ok else None,
+            vehicle_yaw_rad=t.yaw_rad if pose_ok else None,
+            gripper_patch=self.selfmask.gripper_patch(img, self.backbone),
+            latency_ms=round((time.perf_counter() - started) * 1e3, 2),
+        )
 
-    def _place(self, d, t: VehicleTelemetry | None, altitude: float | None,
-               m_per_px: float | None) -> Detection:
-        base = dict(species=d.species, confidence=d.confidence, box_px=d.box_px,
-                    center_px=(round(d.center_px[0], 2), round(d.center_px[1], 2)))
+    def _place(
+        self, d, t: VehicleTelemetry | None, altitude: float | None, m_per_px: float | None
+    ) -> Detection:
+        base = dict(
+            species=d.species,
+            confidence=d.confidence,
+            box_px=d.box_px,
+            center_px=(round(d.center_px[0], 2), round(d.center_px[1], 2)),
+        )
         if altitude is None or t is None:
             return Detection(**base)
         position = t.position_ned_m if t.local_position_valid else None
-        size = None if m_per_px is None or not math.isfinite(m_per_px) else round(d.length_px * m_per_px, 4)
-        placed = place_pixels(self.camera, np.array([d.center_px]),
-                              Pose(altitude, t.roll_rad, t.pitch_rad, t.yaw_rad, position),
-                              plane_height_m=visible_height_m(d.species, size) / 2)
+        size = (
+            None
+            if m_per_px is None or not math.isfinite(m_per_px)
+            else round(d.length_px * m_per_px, 4)
+        )
+        placed = place_pixels(
+            self.camera,
+            np.array([d.center_px]),
+            Pose(altitude, t.roll_rad, t.pitch_rad, t.yaw_rad, position),
+            plane_height_m=visible_height_m(d.species, size) / 2,
+        )
         body = placed.base_link_m[0]
         if not np.isfinite(body).all():
             return Detection(**base)
         arm = placed.arm_m[0]
         ned = None if placed.ned_m is None else placed.ned_m[0]
-        return Detection(**base, size_m=size,
-                         position_base_link_m=tuple(round(float(v), 4) for v in body),
-                         position_arm_m=tuple(round(float(v), 4) for v in arm),
-                         position_ned_m=None if ned is None else tuple(round(float(v), 4) for v in ned))
+        return Detection(
+            **base,
+            size_m=size,
+            position_base_link_m=tuple(round(float(v), 4) for v in body),
+            position_arm_m=tuple(round(float(v), 4) for v in arm),
+            position_ned_m=None if ned is None else tuple(round(float(v), 4) for v in ned),
+        )
 
 
 async def run(config: Config, bus, clock, health) -> None:

@@ -21,7 +21,8 @@ import os
 from collections.abc import AsyncIterator
 
 from services.sequencer.checks import MissionError
-from services.sequencer.rov import Basket, Rov
+from services.sequencer.odometry import Basket
+from services.sequencer.rov import Rov
 from services.sequencer.runtime import Aborted, StepTimeout
 from services.sequencer.search import Area
 from services.sequencer.settings import Settings
@@ -68,8 +69,9 @@ async def connect(
     """A ``Rov`` on a live stack: joins its Zenoh network (``SEAPICK_ZENOH_CONNECT`` by
     default), follows its clock, and waits until the vehicle (and arm) report."""
     loop = asyncio.get_running_loop()
-    bus = Bus.open(vehicle, name or f"mission-api-{os.getpid()}",
-                   zenoh or ZenohSettings.from_env(), loop=loop)
+    bus = Bus.open(
+        vehicle, name or f"mission-api-{os.getpid()}", zenoh or ZenohSettings.from_env(), loop=loop
+    )
     try:
         clock = await detect_clock(bus)
         rov = Rov(bus, clock, settings or Settings())

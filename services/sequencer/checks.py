@@ -21,8 +21,9 @@ class MissionError(RuntimeError):
     """A mission step that cannot be done; the message says why."""
 
 
-def number(value: Any, name: str, lo: float | None = None, hi: float | None = None,
-           unit: str = "") -> float:
+def number(
+    value: Any, name: str, lo: float | None = None, hi: float | None = None, unit: str = ""
+) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise MissionError(f"{name} must be a number, got {value!r}")
     value = float(value)

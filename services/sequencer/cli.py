@@ -1,8 +1,8 @@
 """``seapick mission``: check or run a mission file, and pause / resume / abort the running one.
 
-    seapick mission check missions/collect.py        # file:line: reason for each problem
-    seapick mission run missions/collect.py          # runs it against a live stack
-    seapick mission pause | resume | abort [--hold]  # the sequencer's surface commands
+seapick mission check missions/collect.py        # file:line: reason for each problem
+seapick mission run missions/collect.py          # runs it against a live stack
+seapick mission pause | resume | abort [--hold]  # the sequencer's surface commands
 """
 
 from __future__ import annotations
@@ -33,9 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--ready-timeout", type=float, default=30.0, help="wait for the stack (s)")
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     run.set_defaults(func=run_run)
-    for name, text in (("pause", "pause the running mission (the vehicle holds station)"),
-                       ("resume", "resume a paused mission"),
-                       ("abort", "abort: the arm vents, the vehicle surfaces")):
+    for name, text in (
+        ("pause", "pause the running mission (the vehicle holds station)"),
+        ("resume", "resume a paused mission"),
+        ("abort", "abort: the arm vents, the vehicle surfaces"),
+    ):
         p = sub.add_parser(name, help=text)
         _network(p)
         if name == "abort":
@@ -47,8 +49,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _network(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", default="rov1", help="vehicle id")
-    p.add_argument("--connect", action="append",
-                   help=f"Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or {DEFAULT_CONNECT})")
+    p.add_argument(
+        "--connect",
+        action="append",
+        help=f"Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or {DEFAULT_CONNECT})",
+    )
 
 
 def _settings(args: argparse.Namespace) -> ZenohSettings:
@@ -115,11 +120,17 @@ async def _run(args: argparse.Namespace, mission) -> int:
     loop = asyncio.get_running_loop()
     bus = Bus.open(args.vehicle, "sequencer", _settings(args), loop=loop)
     try:
-        alive = [r for r in bus.session.liveliness().get(alive_key(args.vehicle, "sequencer"),
-                                                         timeout=1.0) if r.ok]
+        alive = [
+            r
+            for r in bus.session.liveliness().get(alive_key(args.vehicle, "sequencer"), timeout=1.0)
+            if r.ok
+        ]
         if alive:
-            print(f"seapick mission run: a sequencer already runs on {args.vehicle}; "
-                  "stop it (or its launch) first", file=sys.stderr)
+            print(
+                f"seapick mission run: a sequencer already runs on {args.vehicle}; "
+                "stop it (or its launch) first",
+                file=sys.stderr,
+            )
             return 2
         bus.declare_alive()
         clock = await detect_clock(bus)
@@ -128,8 +139,9 @@ async def _run(args: argparse.Namespace, mission) -> int:
         if not args.json:
             bus.subscribe(EVENT, lambda e: print(f"[{e.state}] {e.kind}: {e.detail}", flush=True))
         try:
-            await host.rov.wait_ready(args.ready_timeout, settings.require_manipulator,
-                                      settings.require_perception)
+            await host.rov.wait_ready(
+                args.ready_timeout, settings.require_manipulator, settings.require_perception
+            )
         except MissionError as exc:
             print(f"seapick mission run: {exc}", file=sys.stderr)
             return 2

@@ -30,15 +30,25 @@ MAX_RESTARTS = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sim", action="store_true", help="dive in the simulator (the only kind here)")
+    parser.add_argument(
+        "--sim", action="store_true", help="dive in the simulator (the only kind here)"
+    )
     parser.add_argument("--launch", default="deploy/sim.toml", help="launch file of the stack")
-    parser.add_argument("--mission", help="mission file (default: the launch file's, missions/collect.py)")
+    parser.add_argument(
+        "--mission", help="mission file (default: the launch file's, missions/collect.py)"
+    )
     parser.add_argument("--seed", type=int, help="seed of the simulated world")
-    parser.add_argument("--speed", type=float, default=10.0, help="sim clock speed asked (x real time)")
+    parser.add_argument(
+        "--speed", type=float, default=10.0, help="sim clock speed asked (x real time)"
+    )
     parser.add_argument("--current", type=float, help="current 1 m above the seabed (m/s)")
     parser.add_argument("--depth", type=float, help="seabed depth (m)")
-    parser.add_argument("--timeout", type=float, default=900.0, help="give up after this many wall seconds")
-    parser.add_argument("--log-dir", help="write each component's output to DIR/<name>.log (default: a temp dir)")
+    parser.add_argument(
+        "--timeout", type=float, default=900.0, help="give up after this many wall seconds"
+    )
+    parser.add_argument(
+        "--log-dir", help="write each component's output to DIR/<name>.log (default: a temp dir)"
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run)
@@ -52,7 +62,10 @@ def _fail(message: str, code: int = 2) -> int:
 def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
     """The launch spec with the CLI's overrides and a private network (raises ConfigError)."""
     path = Path(args.launch)
-    if not path.exists() and (launchfile_repo := Path(__file__).resolve().parents[2] / args.launch).exists():
+    if (
+        not path.exists()
+        and (launchfile_repo := Path(__file__).resolve().parents[2] / args.launch).exists()
+    ):
         path = launchfile_repo
     try:
         data = tomllib.loads(path.read_text())
@@ -74,8 +87,11 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
             keys = comp.params.by_name
             section.update({k: v for k, v in world.items() if k in keys})
             if "mavlink" in keys:  # one private UDP port between the autopilot twin and the service
-                section["mavlink"] = (f"udpout:127.0.0.1:{mav_port}" if kind == "sim"
-                                      else f"udpin:127.0.0.1:{mav_port}")
+                section["mavlink"] = (
+                    f"udpout:127.0.0.1:{mav_port}"
+                    if kind == "sim"
+                    else f"udpin:127.0.0.1:{mav_port}"
+                )
             if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
                 section["port"] = pty
             if comp.name == "logger" and "resume_window_s" in keys:
@@ -84,19 +100,25 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
                 if args.mission:
                     section["mission"] = args.mission
                 if args.depth is not None and "max_depth_m" in keys:
-                    section["max_depth_m"] = max(section.get("max_depth_m", 40.0), min(args.depth + 2.0, 50.0))
+                    section["max_depth_m"] = max(
+                        section.get("max_depth_m", 40.0), min(args.depth + 2.0, 50.0)
+                    )
     return launchfile.parse(data, str(path), {"speed": args.speed, "duration_s": 0.0})
 
 
 def run(args: argparse.Namespace) -> int:
     if not args.sim:
-        return _fail("only --sim is available here (a real dive: seapick launch deploy/vehicle.toml "
-                     "and seapick mission run FILE)")
+        return _fail(
+            "only --sim is available here (a real dive: seapick launch deploy/vehicle.toml "
+            "and seapick mission run FILE)"
+        )
     try:
         spec = prepare(args)
     except ConfigError as exc:
         return _fail(str(exc))
-    mission = next((e.config.mission for e in spec.entries if e.component.name == "sequencer"), None)
+    mission = next(
+        (e.config.mission for e in spec.entries if e.component.name == "sequencer"), None
+    )
     if mission is None:
         return _fail(f"{spec.source} has no [services.sequencer] to run a mission")
     from services.sequencer.loader import check_mission
@@ -135,12 +157,20 @@ def run(args: argparse.Namespace) -> int:
         watch.freeze()
         launcher.stop()
         watch.close()
-    summary = watch.result(wall, spec.launch.speed, log_dir,
-                           {c.entry.instance: c.restarts for c in launcher.children}, reason)
+    summary = watch.result(
+        wall,
+        spec.launch.speed,
+        log_dir,
+        {c.entry.instance: c.restarts for c in launcher.children},
+        reason,
+    )
     _print(summary, args.json)
     if summary["outcome"] != "completed":
-        return _fail(f"the mission did not complete: {summary['outcome']}"
-                     f"{': ' + summary['reason'] if summary['reason'] else ''}", 1)
+        return _fail(
+            f"the mission did not complete: {summary['outcome']}"
+            f"{': ' + summary['reason'] if summary['reason'] else ''}",
+            1,
+        )
     return 0
 
 
@@ -150,13 +180,21 @@ def _print(summary: dict[str, Any], as_json: bool) -> None:
         return
     s = summary
     print(f"seapick dive: {s['outcome']} — {s['mission']}")
-    print(f"  animals      seen {s['seen']}, picked {s['picked']}, placed {s['placed']} "
-          f"({s['attempts']} tried, {s['grasps']} grasps)")
-    print(f"  success      {100 * s['success_rate']:.0f} % placed/tried, "
-          f"{100 * s['grasp_rate']:.0f} % per grasp")
-    print(f"  dive         {s['dive_time_s']:.0f} s, max depth {s['max_depth_m']:.2f} m, "
-          f"distance {s['distance_m']:.1f} m ({s['navigation']})")
-    print(f"  speed        {s['speed_factor']:.1f}x real time achieved ({s['requested_speed']:g}x asked), "
-          f"{s['wall_time_s']:.0f} s wall")
+    print(
+        f"  animals      seen {s['seen']}, picked {s['picked']}, placed {s['placed']} "
+        f"({s['attempts']} tried, {s['grasps']} grasps)"
+    )
+    print(
+        f"  success      {100 * s['success_rate']:.0f} % placed/tried, "
+        f"{100 * s['grasp_rate']:.0f} % per grasp"
+    )
+    print(
+        f"  dive         {s['dive_time_s']:.0f} s, max depth {s['max_depth_m']:.2f} m, "
+        f"distance {s['distance_m']:.1f} m ({s['navigation']})"
+    )
+    print(
+        f"  speed        {s['speed_factor']:.1f}x real time achieved ({s['requested_speed']:g}x asked), "
+        f"{s['wall_time_s']:.0f} s wall"
+    )
     print(f"  log          {s['log'] or '(no logger)'}")
     print(f"  components   {s['component_logs']}")

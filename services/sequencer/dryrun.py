@@ -16,8 +16,8 @@ from typing import Any
 from services.sequencer import checks
 from services.sequencer.checks import MissionError
 from services.sequencer.loader import Mission, _line_in
+from services.sequencer.odometry import Basket
 from services.sequencer.plan import Issue, Limits
-from services.sequencer.rov import Basket
 from services.sequencer.search import Area
 from services.sequencer.tracker import Target
 from shared.messages import VehicleTelemetry
@@ -45,9 +45,15 @@ class CheckVehicle:
 
     def __init__(self, record: _Recorder, limits: Limits) -> None:
         self._r, self._limits = record, limits
-        self.telemetry = VehicleTelemetry(link="connected", depth_m=0.0, altitude_m=10.0,
-                                          altitude_valid=True, local_position_valid=True,
-                                          position_ned_m=(0.0, 0.0, 0.0), heading_rad=0.0)
+        self.telemetry = VehicleTelemetry(
+            link="connected",
+            depth_m=0.0,
+            altitude_m=10.0,
+            altitude_valid=True,
+            local_position_valid=True,
+            position_ned_m=(0.0, 0.0, 0.0),
+            heading_rad=0.0,
+        )
 
     def link_up(self) -> bool:
         return True
@@ -63,35 +69,55 @@ class CheckVehicle:
             raise MissionError(f"set_mode: a mode name, got {mode!r}")
         self._r(f"vehicle.set_mode {mode}")
 
-    async def hold_depth(self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1,
-                         timeout_s: float = 60.0) -> None:
+    async def hold_depth(
+        self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1, timeout_s: float = 60.0
+    ) -> None:
         checks.depth(depth_m, self._limits.max_depth_m)
         self._r("vehicle.hold_depth")
 
-    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.1,
-                            timeout_s: float = 60.0) -> None:
+    async def hold_altitude(
+        self,
+        altitude_m: float,
+        wait: bool = True,
+        tolerance_m: float = 0.1,
+        timeout_s: float = 60.0,
+    ) -> None:
         checks.number(altitude_m, "altitude", 0.1, 50.0, "m")
         self._r("vehicle.hold_altitude")
 
-    async def hold_heading(self, heading_rad: float, wait: bool = True,
-                           tolerance_rad: float = 0.05, timeout_s: float = 30.0) -> None:
+    async def hold_heading(
+        self,
+        heading_rad: float,
+        wait: bool = True,
+        tolerance_rad: float = 0.05,
+        timeout_s: float = 30.0,
+    ) -> None:
         checks.number(heading_rad, "heading", -10.0, 10.0, "rad")
         self._r("vehicle.hold_heading")
 
-    async def move(self, x: int = 0, y: int = 0, z: int = 500, r: int = 0,
-                   duration_s: float = 1.0) -> None:
+    async def move(
+        self, x: int = 0, y: int = 0, z: int = 500, r: int = 0, duration_s: float = 1.0
+    ) -> None:
         for name, v, lo in (("x", x, -1000), ("y", y, -1000), ("z", z, 0), ("r", r, -1000)):
             checks.number(v, f"move {name}", lo, 1000)
         checks.number(duration_s, "move duration", 0.01, 600.0, "s")
         self._r("vehicle.move")
 
-    async def goto(self, north_m: float, east_m: float, tolerance_m: float = 0.25,
-                   hold: bool = True, timeout_s: float = 120.0) -> None:
+    async def goto(
+        self,
+        north_m: float,
+        east_m: float,
+        tolerance_m: float = 0.25,
+        hold: bool = True,
+        timeout_s: float = 120.0,
+    ) -> None:
         checks.number(north_m, "north", -1e4, 1e4, "m")
         checks.number(east_m, "east", -1e4, 1e4, "m")
         self._r("vehicle.goto")
 
-    async def release(self, depth: bool = False, heading: bool = False, motion: bool = True) -> None:
+    async def release(
+        self, depth: bool = False, heading: bool = False, motion: bool = True
+    ) -> None:
         self._r("vehicle.release")
 
     def require(self) -> VehicleTelemetry:
@@ -112,8 +138,14 @@ class CheckArm:
         checks.arm_point(point_m)
         self._r("arm.goto")
 
-    async def trajectory(self, kind: str, points_m: list[Any], speed_m_s: float,
-                         timeout_s: float = 60.0, **options: Any) -> None:
+    async def trajectory(
+        self,
+        kind: str,
+        points_m: list[Any],
+        speed_m_s: float,
+        timeout_s: float = 60.0,
+        **options: Any,
+    ) -> None:
         if kind not in ("line", "arc", "polyline"):
             raise MissionError(f"trajectory kind must be line, arc or polyline, got {kind!r}")
         for p in points_m:
@@ -173,14 +205,20 @@ class CheckRov:
         self._t += checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
         self._r("wait")
 
-    async def until(self, condition, timeout_s: float, poll_s: float = 0.1,
-                    wall_min_s: float = 1.0) -> bool:
+    async def until(
+        self, condition, timeout_s: float, poll_s: float = 0.1, wall_min_s: float = 1.0
+    ) -> bool:
         checks.timeout(timeout_s)
         self._r("until")
         return bool(condition())
 
-    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.08,
-                            timeout_s: float = 60.0) -> None:
+    async def hold_altitude(
+        self,
+        altitude_m: float,
+        wait: bool = True,
+        tolerance_m: float = 0.08,
+        timeout_s: float = 60.0,
+    ) -> None:
         await self.vehicle.hold_altitude(altitude_m, wait, tolerance_m, timeout_s)
 
     seabed_depth_m = property(lambda self: 10.0)
@@ -195,16 +233,29 @@ class CheckRov:
     def note(self, text: str) -> None:
         self._r("note")
 
-    def patch(self, length_m: float, width_m: float, center: tuple[float, float] = (0.0, 0.0),
-              heading_deg: float = 0.0) -> Area:
+    def patch(
+        self,
+        length_m: float,
+        width_m: float,
+        center: tuple[float, float] = (0.0, 0.0),
+        heading_deg: float = 0.0,
+    ) -> Area:
         try:
-            return Area(float(length_m), float(width_m), (float(center[0]), float(center[1])),
-                        math.radians(float(heading_deg)))
+            return Area(
+                float(length_m),
+                float(width_m),
+                (float(center[0]), float(center[1])),
+                math.radians(float(heading_deg)),
+            )
         except (TypeError, ValueError) as exc:
             raise MissionError(f"patch: {exc}") from None
 
-    async def dive(self, to_altitude: float | None = None, to_depth: float | None = None,
-                   timeout_s: float | None = None) -> None:
+    async def dive(
+        self,
+        to_altitude: float | None = None,
+        to_depth: float | None = None,
+        timeout_s: float | None = None,
+    ) -> None:
         if (to_altitude is None) == (to_depth is None):
             raise MissionError("dive: give exactly one of to_altitude or to_depth")
         if to_depth is not None:
@@ -213,9 +264,14 @@ class CheckRov:
             checks.altitude(to_altitude, "dive altitude")
         self._r("dive")
 
-    async def search(self, area: Area | None = None, pattern: str = "lawnmower",
-                     species: Any = SPECIES, altitude_m: float | None = None,
-                     spacing_m: float | None = None):
+    async def search(
+        self,
+        area: Area | None = None,
+        pattern: str = "lawnmower",
+        species: Any = SPECIES,
+        altitude_m: float | None = None,
+        spacing_m: float | None = None,
+    ):
         checks.pattern(pattern)
         wanted = checks.species(species)
         if altitude_m is not None:
@@ -253,9 +309,14 @@ class CheckRov:
         self._r("place")
         return True
 
-    async def collect(self, area: Area | None = None, species: Any = SPECIES,
-                      pattern: str = "lawnmower", max_animals: int = 1000,
-                      altitude_m: float | None = None) -> int:
+    async def collect(
+        self,
+        area: Area | None = None,
+        species: Any = SPECIES,
+        pattern: str = "lawnmower",
+        max_animals: int = 1000,
+        altitude_m: float | None = None,
+    ) -> int:
         placed = 0
         async for target in self.search(area, pattern, species, altitude_m):
             if await self.pick(target) and await self.place("basket"):

@@ -39,11 +39,14 @@ WALL_GRACE_S = 4.0  # and at least this long in wall time (a busy machine stalls
 
 
 class MissionHost:
-    def __init__(self, bus: Any, clock: Any, settings: Settings, mission_name: str,
-                 serve: bool = True) -> None:
+    def __init__(
+        self, bus: Any, clock: Any, settings: Settings, mission_name: str, serve: bool = True
+    ) -> None:
         self.bus, self.clock, self.settings = bus, clock, settings
         self.mission_name = mission_name
-        self.runtime = MissionRuntime(clock, self._context, self._publish_event, self._publish_state)
+        self.runtime = MissionRuntime(
+            clock, self._context, self._publish_event, self._publish_state
+        )
         self.rov = Rov(bus, clock, settings, self.runtime)
         self.runtime.on_pause = self._hold
         self.summary: MissionSummary | None = None
@@ -62,10 +65,17 @@ class MissionHost:
         start = rec.started_s
         end = rec.ended_s if rec.ended_s is not None else self.clock.now()
         return SequencerState(
-            stamp_ns=self.clock.now_ns(), state=rt.state, mission=self.mission_name,  # type: ignore[arg-type]
-            outcome=rec.outcome, paused=rt.paused, detail=rt.detail, target_id=rt.target_id,  # type: ignore[arg-type]
-            counts=rec.counts, elapsed_s=0.0 if start is None else max(end - start, 0.0),
-            navigation=self.rov.navigation)  # type: ignore[arg-type]
+            stamp_ns=self.clock.now_ns(),
+            state=rt.state,
+            mission=self.mission_name,  # type: ignore[arg-type]
+            outcome=rec.outcome,
+            paused=rt.paused,
+            detail=rt.detail,
+            target_id=rt.target_id,  # type: ignore[arg-type]
+            counts=rec.counts,
+            elapsed_s=0.0 if start is None else max(end - start, 0.0),
+            navigation=self.rov.navigation,
+        )  # type: ignore[arg-type]
 
     def _publish_state(self) -> None:
         with contextlib.suppress(Exception):
@@ -81,16 +91,24 @@ class MissionHost:
         start = rec.started_s or self.clock.now()
         end = rec.ended_s or self.clock.now()
         return MissionSummary(
-            stamp_ns=self.clock.now_ns(), mission=self.mission_name,
+            stamp_ns=self.clock.now_ns(),
+            mission=self.mission_name,
             outcome=rec.outcome if rec.outcome != "running" else "failed",  # type: ignore[arg-type]
-            reason=rec.reason, seen=c.seen, attempts=c.attempts, grasps=c.grasps, picked=c.picked,
-            placed=c.placed, lost=c.lost,
+            reason=rec.reason,
+            seen=c.seen,
+            attempts=c.attempts,
+            grasps=c.grasps,
+            picked=c.picked,
+            placed=c.placed,
+            lost=c.lost,
             success_rate=round(c.placed / c.attempts, 4) if c.attempts else 0.0,
             grasp_rate=round(c.picked / c.grasps, 4) if c.grasps else 0.0,
             dive_time_s=round(max(end - start, 0.0), 2),
             max_depth_m=round(rov.odometry.max_depth_m, 3),
-            distance_m=round(rov.odometry.distance_m, 2), navigation=rov.navigation,  # type: ignore[arg-type]
-            species_placed=dict(rec.species_placed))
+            distance_m=round(rov.odometry.distance_m, 2),
+            navigation=rov.navigation,  # type: ignore[arg-type]
+            species_placed=dict(rec.species_placed),
+        )
 
     async def publish_summary_forever(self, period_s: float = 1.0) -> None:
         while True:
@@ -162,7 +180,9 @@ class MissionHost:
             rt.mark_stopped("aborted", "aborted", reason)
         elif script.exception() is not None:
             exc = script.exception()
-            reason = f"{type(exc).__name__}: {exc}" if not isinstance(exc, MissionError) else str(exc)
+            reason = (
+                f"{type(exc).__name__}: {exc}" if not isinstance(exc, MissionError) else str(exc)
+            )
             rt.event("error", detail=f"mission failed: {reason}")
             await self._make_safe(True)
             rt.mark_stopped("failed", "failed", reason)
@@ -210,8 +230,9 @@ class MissionHost:
                 return
             fault = self.rov.arm.fault
             if arm.lasting(bool(fault) and self.settings.require_manipulator, now):
-                self.request_stop("failsafe", f"manipulator: {fault}",
-                                  self.settings.abort_vehicle == "surface")
+                self.request_stop(
+                    "failsafe", f"manipulator: {fault}", self.settings.abort_vehicle == "surface"
+                )
                 return
 
 

@@ -89,45 +89,81 @@ class VehicleLink(_Link):
     async def set_mode(self, mode: str) -> None:
         await self._call("vehicle/cmd/set_mode", SetModeRequest(mode=mode), 10.0)
 
-    async def hold_depth(self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1,
-                         timeout_s: float = 60.0) -> None:
+    async def hold_depth(
+        self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1, timeout_s: float = 60.0
+    ) -> None:
         d = depth(depth_m, self.max_depth_m)
-        req = HoldDepthRequest(depth_m=d, wait=wait, tolerance_m=tolerance_m,
-                               timeout_s=timeout_s, switch_mode=True)
+        req = HoldDepthRequest(
+            depth_m=d, wait=wait, tolerance_m=tolerance_m, timeout_s=timeout_s, switch_mode=True
+        )
         await self._call("vehicle/cmd/hold_depth", req, timeout_s + 5.0)
 
-    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.1,
-                            timeout_s: float = 60.0) -> None:
+    async def hold_altitude(
+        self,
+        altitude_m: float,
+        wait: bool = True,
+        tolerance_m: float = 0.1,
+        timeout_s: float = 60.0,
+    ) -> None:
         alt = number(altitude_m, "altitude", 0.1, 50.0, "m")
-        req = HoldAltitudeRequest(altitude_m=alt, wait=wait, tolerance_m=tolerance_m,
-                                  timeout_s=timeout_s, switch_mode=True)
+        req = HoldAltitudeRequest(
+            altitude_m=alt,
+            wait=wait,
+            tolerance_m=tolerance_m,
+            timeout_s=timeout_s,
+            switch_mode=True,
+        )
         await self._call("vehicle/cmd/hold_altitude", req, timeout_s + 5.0)
 
-    async def hold_heading(self, heading_rad: float, wait: bool = True,
-                           tolerance_rad: float = 0.05, timeout_s: float = 30.0) -> None:
+    async def hold_heading(
+        self,
+        heading_rad: float,
+        wait: bool = True,
+        tolerance_rad: float = 0.05,
+        timeout_s: float = 30.0,
+    ) -> None:
         h = number(heading_rad, "heading", -10.0, 10.0, "rad") % (2 * math.pi)
-        req = HoldHeadingRequest(heading_rad=h, wait=wait, tolerance_rad=tolerance_rad,
-                                 timeout_s=timeout_s, switch_mode=True)
+        req = HoldHeadingRequest(
+            heading_rad=h,
+            wait=wait,
+            tolerance_rad=tolerance_rad,
+            timeout_s=timeout_s,
+            switch_mode=True,
+        )
         await self._call("vehicle/cmd/hold_heading", req, timeout_s + 5.0)
 
-    async def move(self, x: int = 0, y: int = 0, z: int = 500, r: int = 0,
-                   duration_s: float = 1.0) -> None:
+    async def move(
+        self, x: int = 0, y: int = 0, z: int = 500, r: int = 0, duration_s: float = 1.0
+    ) -> None:
         """MANUAL_CONTROL axes (x forward, y right, r yaw: -1000..1000; z 0..1000, 500
         neutral) for ``duration_s``; returns when done."""
         req = MoveRequest(x=int(x), y=int(y), z=int(z), r=int(r), duration_s=duration_s)
         await self._call("vehicle/cmd/move", req, duration_s + 5.0)
 
-    async def goto(self, north_m: float, east_m: float, tolerance_m: float = 0.25,
-                   hold: bool = True, timeout_s: float = 120.0) -> None:
+    async def goto(
+        self,
+        north_m: float,
+        east_m: float,
+        tolerance_m: float = 0.25,
+        hold: bool = True,
+        timeout_s: float = 120.0,
+    ) -> None:
         """Go to a local NED position (needs a DVL) and, with ``hold``, keep station there."""
-        req = GotoRequest(north_m=number(north_m, "north", -1e4, 1e4, "m"),
-                          east_m=number(east_m, "east", -1e4, 1e4, "m"),
-                          tolerance_m=tolerance_m, timeout_s=timeout_s, hold=hold)
+        req = GotoRequest(
+            north_m=number(north_m, "north", -1e4, 1e4, "m"),
+            east_m=number(east_m, "east", -1e4, 1e4, "m"),
+            tolerance_m=tolerance_m,
+            timeout_s=timeout_s,
+            hold=hold,
+        )
         await self._call("vehicle/cmd/goto", req, timeout_s + 5.0)
 
-    async def release(self, depth: bool = False, heading: bool = False, motion: bool = True) -> None:
-        await self._call("vehicle/cmd/release", ReleaseRequest(depth=depth, heading=heading,
-                                                                motion=motion))
+    async def release(
+        self, depth: bool = False, heading: bool = False, motion: bool = True
+    ) -> None:
+        await self._call(
+            "vehicle/cmd/release", ReleaseRequest(depth=depth, heading=heading, motion=motion)
+        )
 
     # -- what the telemetry says ---------------------------------------------------------
     def link_up(self) -> bool:
@@ -158,8 +194,14 @@ class ArmLink(_Link):
         req = ArmGoto(point_m=list(p), speed_m_s=speed_m_s, wait=True)
         await self._call("manipulator/cmd/goto", req, timeout_s)
 
-    async def trajectory(self, kind: str, points_m: list[Any], speed_m_s: float,
-                         timeout_s: float = 60.0, **options: Any) -> None:
+    async def trajectory(
+        self,
+        kind: str,
+        points_m: list[Any],
+        speed_m_s: float,
+        timeout_s: float = 60.0,
+        **options: Any,
+    ) -> None:
         pts = [list(arm_point(p, self.geometry)) for p in points_m]
         req = ArmTrajectory(kind=kind, points_m=pts, speed_m_s=speed_m_s, wait=True, **options)  # type: ignore[arg-type]
         await self._call("manipulator/cmd/trajectory", req, timeout_s)

@@ -86,7 +86,11 @@ def _load_python(p: Path, text: str) -> Mission:
     if not inspect.iscoroutinefunction(fn):
         raise MissionFileError([Issue(file, line, "`mission` must be `async def mission(rov)`")])
     params = list(inspect.signature(fn).parameters.values())
-    required = [q for q in params if q.default is q.empty and q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)]
+    required = [
+        q
+        for q in params
+        if q.default is q.empty and q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)
+    ]
     if not params or len(required) > 1:
         raise MissionFileError([Issue(file, line, "`mission` must take exactly one argument: rov")])
     doc = (inspect.getdoc(fn) or "").splitlines()
@@ -111,7 +115,9 @@ def load_mission(path: str | Path, limits: Limits | None = None) -> Mission:
     raise MissionFileError([Issue(str(p), 0, "unknown mission file type (expected .py or .toml)")])
 
 
-def check_mission(path: str | Path, limits: Limits | None = None, timeout_s: float = 10.0) -> list[Issue]:
+def check_mission(
+    path: str | Path, limits: Limits | None = None, timeout_s: float = 10.0
+) -> list[Issue]:
     """Every problem of a mission file (empty: ready to dive)."""
     from services.sequencer.dryrun import dry_run
 

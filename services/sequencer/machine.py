@@ -166,7 +166,9 @@ def transition(current: str, new: str, ctx: Context, resume_to: str | None = Non
     elif current != new and current not in STATES[new].after:
         allowed = sorted(s for s, spec in STATES.items() if current in spec.after)
         raise TransitionRefused(
-            current, new, f"not allowed from {current} (allowed: {', '.join(allowed + sorted(SAFE))})"
+            current,
+            new,
+            f"not allowed from {current} (allowed: {', '.join(allowed + sorted(SAFE))})",
         )
     reason = STATES[new].guard(ctx)
     if reason is not None:

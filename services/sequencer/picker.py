@@ -4,9 +4,10 @@ approach: put the target under the arm's axis (a DVL goto; without a DVL, a time
 settle: sink to just above the seabed and hold depth and heading (the vehicle service keeps
 station); then, per try: re-find the target in fresh top-camera frames (the arm parked over
 the basket, out of the camera's way), plan the grasp from the new position, open, reach over
-it, lower, close, lift and carry to the basket, and look at the spot again: an animal still
-there means the grasp failed (retry); none means it is in the gripper. A target not re-found
-where it was is *lost*: ``pick`` returns False and the search yields it again when it is seen.
+it (re-aiming for the vehicle's drift), lower, close, lift and carry to the basket, and look
+twice: at the spot (an animal still there: the grasp failed, retry) and between the gripper's
+fingers (unchanged from the empty gripper: nothing held, retry). A target not re-found where
+it was is *lost*: ``pick`` returns False and the search yields it again when it is seen.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ if TYPE_CHECKING:
     from services.sequencer.rov import Rov
 
 MAX_REPOSITIONS = 2
+MAX_LOST = 2  # a target lost this many times is given up
+MAX_ERRORS = 2  # ... and one whose pick failed this many times (a refused move, a timeout)
+BASKET_IGNORE_M = 0.14  # detections this close to the basket's image on the seabed are its contents
 TRAVEL_SPEED_M_S = 0.08  # the arm's moves between park, hover and lift
 REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
@@ -49,9 +53,6 @@ class Seen:
     ned_m: np.ndarray | None
     size_m: float | None
     spot_ne: tuple[float, float]
-MAX_LOST = 2  # a target lost this many times is given up
-MAX_ERRORS = 2  # ... and one whose pick failed this many times (a refused move, a timeout)
-BASKET_IGNORE_M = 0.14  # detections this close to the basket's image on the seabed are its contents
 
 
 class Picker:
@@ -99,8 +100,13 @@ class Picker:
         if t is None or det.position_base_link_m is None:
             return None
         n, e = rov.position_ne()
-        return body_to_ned(np.asarray(det.position_base_link_m), (n, e, t.depth_m or 0.0),
-                           t.roll_rad, t.pitch_rad, t.yaw_rad)
+        return body_to_ned(
+            np.asarray(det.position_base_link_m),
+            (n, e, t.depth_m or 0.0),
+            t.roll_rad,
+            t.pitch_rad,
+            t.yaw_rad,
+        )
 
     def detection_ne(self, det: Detection) -> tuple[float, float] | None:
         ned = self.detection_ned(det)
@@ -140,7 +146,9 @@ class Picker:
         except MissionError as exc:  # one target's trouble (a refused move, a timeout)
             target.errors += 1
             target.status = "new" if target.errors < MAX_ERRORS else "failed"
-            rov.runtime.event("error", detail=f"pick #{target.id} failed: {exc}", target_id=target.id)
+            rov.runtime.event(
+                "error", detail=f"pick #{target.id} failed: {exc}", target_id=target.id
+            )
             # the vehicle's sensors or a link dropped out (a stalled process): wait for them
             await rov.until(rov.sensors_ok, 30.0, wall_min_s=2.0)
             with contextlib.suppress(MissionError):
@@ -171,7 +179,9 @@ class Picker:
                         break
             if plan is None:
                 moves += 1
-                rt.note(f"#{target.id} is {horizontal_offset_m(arm_point):.2f} m off the arm: moving")
+                rt.note(
+                    f"#{target.id} is {horizontal_offset_m(arm_point):.2f} m off the arm: moving"
+                )
                 await self._approach(target, arm_point)
                 await self._settle(target)
                 continue
@@ -179,8 +189,14 @@ class Picker:
             if await self._grasp(target, seen, tries):
                 return True
         target.status = "failed"
-        rt.event("pick_result", ok=False, species=target.species, target_id=target.id,
-                 attempt=target.attempts, detail=f"gave up #{target.id} after {target.attempts} tries")
+        rt.event(
+            "pick_result",
+            ok=False,
+            species=target.species,
+            target_id=target.id,
+            attempt=target.attempts,
+            detail=f"gave up #{target.id} after {target.attempts} tries",
+        )
         await self.park()
         return False
 
@@ -189,9 +205,13 @@ class Picker:
         target.lost += 1
         target.status = "lost" if target.lost < MAX_LOST else "failed"
         rt.record.counts.lost += 1
-        rt.event("target_lost", species=target.species, target_id=target.id,
-                 detail=f"#{target.id} not seen again near where it was ({self.last_look}): "
-                        "back to search")
+        rt.event(
+            "target_lost",
+            species=target.species,
+            target_id=target.id,
+            detail=f"#{target.id} not seen again near where it was ({self.last_look}): "
+            "back to search",
+        )
         return False
 
     async def _approach(self, target: Target, arm_point: np.ndarray | None = None) -> None:
@@ -201,8 +221,13 @@ class Picker:
         mount = DEFAULT_MOUNTS.arm_mount_m
         if rov.vehicle.has_dvl:
             goal = vehicle_goal_ned(target.position_ned_m, rov.heading_rad, (mount[0], mount[1]))
-            await rov.vehicle.goto(goal[0], goal[1], tolerance_m=s.goto_tolerance_m, hold=True,
-                                   timeout_s=min(s.step_timeout_s, 120.0))
+            await rov.vehicle.goto(
+                goal[0],
+                goal[1],
+                tolerance_m=s.goto_tolerance_m,
+                hold=True,
+                timeout_s=min(s.step_timeout_s, 120.0),
+            )
             return
         # No DVL: nudge by the offset seen in the body frame, with timed surge/sway.
         if arm_point is None:
@@ -287,15 +312,18 @@ class Picker:
                 neds.append(best[1])
                 sizes.append(best[0].size_m)
         if len(arm_pts) < 2 or 3 * len(arm_pts) < 2 * looked:  # seen in two thirds of the frames
-            self.last_look = (f"{len(arm_pts)} of {looked} frames; nearest {target.species} "
-                              + (f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"))
+            self.last_look = f"{len(arm_pts)} of {looked} frames; nearest {target.species} " + (
+                f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"
+            )
             return None
         known = [v for v in sizes if v is not None]
         ned = np.median(np.asarray(neds, float), axis=0)
-        return Seen(np.median(np.asarray(arm_pts, float), axis=0),
-                    ned if rov.vehicle.has_dvl else None,
-                    statistics.median(known) if known else None,
-                    (float(ned[0]), float(ned[1])))
+        return Seen(
+            np.median(np.asarray(arm_pts, float), axis=0),
+            ned if rov.vehicle.has_dvl else None,
+            statistics.median(known) if known else None,
+            (float(ned[0]), float(ned[1])),
+        )
 
     def _plan(self, target: Target, seen: Seen, ahead_s: float = 0.0) -> GraspPlan:
         return plan_grasp(self.arm_point_now(seen, ahead_s), target.species, seen.size_m)
@@ -311,8 +339,9 @@ class Picker:
         finally:
             self.arm_busy = False
 
-    async def _reach_and_grasp(self, target: Target, seen: Seen, tries: int, k: int,
-                               spot: tuple[float, float]) -> bool:
+    async def _reach_and_grasp(
+        self, target: Target, seen: Seen, tries: int, k: int, spot: tuple[float, float]
+    ) -> bool:
         rov, rt = self.rov, self.rov.runtime
         counts = rt.record.counts
         await rov.arm.grip("open")
@@ -329,19 +358,35 @@ class Picker:
         if target.attempts == 1:
             counts.attempts += 1
         drift = (self.arm_point_now(seen) - seen.arm_m) * 1e3
-        rt.event("pick_attempt", species=target.species, target_id=target.id, attempt=k,
-                 detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount, "
-                        f"drift ({drift[0]:.0f}, {drift[1]:.0f}) mm")
+        rt.event(
+            "pick_attempt",
+            species=target.species,
+            target_id=target.id,
+            attempt=k,
+            detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount, "
+            f"drift ({drift[0]:.0f}, {drift[1]:.0f}) mm",
+        )
         await rov.arm.grip("close")
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()
         gone = await self._verify(target, spot)
         held = self.holds_something(await self.look_at_gripper()) if gone else None
         taken = gone and held is not False
-        why = ("in the gripper" if taken else "still on the seabed" if not gone
-               else "gone from the seabed but not in the gripper")
-        rt.event("pick_result", ok=taken, species=target.species, target_id=target.id, attempt=k,
-                 detail=f"#{target.id} {why}")
+        why = (
+            "in the gripper"
+            if taken
+            else "still on the seabed"
+            if not gone
+            else "gone from the seabed but not in the gripper"
+        )
+        rt.event(
+            "pick_result",
+            ok=taken,
+            species=target.species,
+            target_id=target.id,
+            attempt=k,
+            detail=f"#{target.id} {why}",
+        )
         if taken:
             target.status = "picked"
             rov.holding = target
@@ -365,14 +410,19 @@ class Picker:
             near = False
             for det in msg.detections:
                 ne = self.detection_ne(det)
-                if det.species == target.species and ne is not None and math.dist(ne, spot) <= s.verify_radius_m:
+                if (
+                    det.species == target.species
+                    and ne is not None
+                    and math.dist(ne, spot) <= s.verify_radius_m
+                ):
                     near = True
             empty, there = empty + (not near), there + near
             if near:
                 break
         if empty + there == 0:
-            rov.runtime.event("error", detail="no perception frames to check the grasp",
-                              target_id=target.id)
+            rov.runtime.event(
+                "error", detail="no perception frames to check the grasp", target_id=target.id
+            )
             return False
         return there == 0 and empty >= min(2, s.frames_to_confirm + 1)
 
@@ -394,6 +444,10 @@ class Picker:
         rt.record.counts.placed += 1
         await self.learn_empty_gripper()  # the basket behind the gripper has changed
         rt.record.species_placed[held.species] = rt.record.species_placed.get(held.species, 0) + 1
-        rt.event("place", species=held.species, target_id=held.id,
-                 detail=f"#{held.id} in the basket ({rov.basket.count}/{rov.basket.capacity})")
+        rt.event(
+            "place",
+            species=held.species,
+            target_id=held.id,
+            detail=f"#{held.id} in the basket ({rov.basket.count}/{rov.basket.capacity})",
+        )
         return True

@@ -173,7 +173,13 @@ def parse_plan(text: str, file: str, limits: Limits = Limits()) -> Plan:
     headers, key_lines, top = _locate(text)
     for key in data:
         if key not in ("name", "max_depth_m", "step"):
-            issues.append(Issue(file, top.get(key, 1), f"unknown key {key!r} (expected name, max_depth_m, [[step]])"))
+            issues.append(
+                Issue(
+                    file,
+                    top.get(key, 1),
+                    f"unknown key {key!r} (expected name, max_depth_m, [[step]])",
+                )
+            )
     if "max_depth_m" in data:
         try:
             cap = checks.number(data["max_depth_m"], "max_depth_m", 0.5, limits.max_depth_m, "m")
@@ -195,8 +201,9 @@ def parse_plan(text: str, file: str, limits: Limits = Limits()) -> Plan:
     return Plan(file, name if isinstance(name, str) else Path(file).stem, steps, issues)
 
 
-def _check_step(raw: Any, file: str, line: int, lines: dict[str, int], limits: Limits,
-                issues: list[Issue]) -> Step | None:
+def _check_step(
+    raw: Any, file: str, line: int, lines: dict[str, int], limits: Limits, issues: list[Issue]
+) -> Step | None:
     if not isinstance(raw, dict):
         issues.append(Issue(file, line, "a step must be a table"))
         return None
@@ -216,7 +223,9 @@ def _check_step(raw: Any, file: str, line: int, lines: dict[str, int], limits: L
             continue
         if key not in spec:
             known = ", ".join(spec) or "none"
-            issues.append(Issue(file, lines.get(key, line), f"{do}: unknown key {key!r} (known: {known})"))
+            issues.append(
+                Issue(file, lines.get(key, line), f"{do}: unknown key {key!r} (known: {known})")
+            )
             ok = False
             continue
         try:
@@ -240,7 +249,9 @@ def _check_step(raw: Any, file: str, line: int, lines: dict[str, int], limits: L
 async def run_plan(plan: Plan, rov: Any) -> None:
     """Run a checked plan's steps with the mission API, in order."""
     if plan.issues:
-        raise MissionError(f"{plan.file}: the plan has {len(plan.issues)} problem(s): {plan.issues[0]}")
+        raise MissionError(
+            f"{plan.file}: the plan has {len(plan.issues)} problem(s): {plan.issues[0]}"
+        )
     for step in plan.steps:
         await _run_step(step, rov)
 
@@ -253,8 +264,11 @@ async def _run_step(step: Step, rov: Any) -> None:
         case "disarm":
             await rov.vehicle.disarm()
         case "dive":
-            await rov.dive(to_depth=a.get("to_depth"), to_altitude=a.get("to_altitude"),
-                           timeout_s=a.get("timeout_s"))
+            await rov.dive(
+                to_depth=a.get("to_depth"),
+                to_altitude=a.get("to_altitude"),
+                timeout_s=a.get("timeout_s"),
+            )
         case "heading":
             await rov.vehicle.hold_heading(math.radians(a["heading_deg"]))
         case "goto":
@@ -263,8 +277,13 @@ async def _run_step(step: Step, rov: Any) -> None:
             await rov.wait(a["seconds"])
         case "collect":
             area = rov.patch(*a["area"], center=tuple(a["center"]))
-            await rov.collect(area, species=set(a["species"]), pattern=a["pattern"],
-                              max_animals=int(a["max_animals"]), altitude_m=a.get("altitude_m"))
+            await rov.collect(
+                area,
+                species=set(a["species"]),
+                pattern=a["pattern"],
+                max_animals=int(a["max_animals"]),
+                altitude_m=a.get("altitude_m"),
+            )
         case "arm_goto":
             await rov.arm.goto(a["point_m"])
         case "grip":

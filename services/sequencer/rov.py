@@ -33,6 +33,7 @@ from services.sequencer import checks
 from services.sequencer.checks import MissionError
 from services.sequencer.links import ArmLink, VehicleLink
 from services.sequencer.machine import Context
+from services.sequencer.odometry import Basket, Odometry
 from services.sequencer.picker import Picker
 from services.sequencer.runtime import MissionRuntime
 from services.sequencer.search import Area
@@ -49,55 +50,6 @@ RANGE_MIN_M = 0.45  # hold altitudes below this as depths: a Ping's minimum rang
 SEABED_MEMORY_S = 120.0
 ASCEND_TRIES = 4
 SEABED_MEMORY_M = 3.0
-
-
-class Basket:
-    """The collecting basket: ``count``, ``capacity``, ``full``, ``species`` (counts)."""
-
-    def __init__(self, capacity: int) -> None:
-        self.capacity = capacity
-        self.species: dict[str, int] = {}
-
-    @property
-    def count(self) -> int:
-        return sum(self.species.values())
-
-    @property
-    def full(self) -> bool:
-        return self.count >= self.capacity
-
-    def add(self, species: str) -> None:
-        self.species[species] = self.species.get(species, 0) + 1
-
-
-class Odometry:
-    """Distance, deepest depth and (without a DVL) the dead-reckoned position."""
-
-    def __init__(self) -> None:
-        self.distance_m = 0.0
-        self.max_depth_m = 0.0
-        self.dead_reckoned_ne = (0.0, 0.0)
-        self._last: tuple[float, float, float] | None = None
-
-    def on_telemetry(self, t: VehicleTelemetry) -> None:
-        if t.depth_m is not None:
-            self.max_depth_m = max(self.max_depth_m, t.depth_m)
-        if t.local_position_valid and t.position_ned_m is not None:
-            p = t.position_ned_m
-            if self._last is not None:
-                step = math.dist(p, self._last)
-                if step < 2.0:  # a DVL reset is not distance travelled
-                    self.distance_m += step
-            self._last = p
-
-    def dead_reckon(self, heading_rad: float, distance_m: float) -> None:
-        n, e = self.dead_reckoned_ne
-        self.dead_reckoned_ne = (
-            n + distance_m * math.cos(heading_rad),
-            e + distance_m * math.sin(heading_rad),
-        )
-        if self._last is None:
-            self.distance_m += abs(distance_m)
 
 
 class Rov:
@@ -166,8 +118,13 @@ class Rov:
         near = math.dist(ne, self.position_ne()) <= SEABED_MEMORY_M
         return depth if near and self.clock.now() - at_s <= SEABED_MEMORY_S else None
 
-    async def hold_altitude(self, altitude_m: float, wait: bool = True, tolerance_m: float = 0.08,
-                            timeout_s: float = 60.0) -> None:
+    async def hold_altitude(
+        self,
+        altitude_m: float,
+        wait: bool = True,
+        tolerance_m: float = 0.08,
+        timeout_s: float = 60.0,
+    ) -> None:
         """Hold a height above the seabed: with the rangefinder while it is in range, else as
         a depth below the last seabed depth it measured."""
         t = self.telemetry
@@ -175,15 +132,17 @@ class Rov:
         ranged = t is not None and t.altitude_valid and altitude_m >= RANGE_MIN_M
         if ranged or seabed is None:
             try:
-                await self.vehicle.hold_altitude(altitude_m, wait=wait, tolerance_m=tolerance_m,
-                                                 timeout_s=timeout_s)
+                await self.vehicle.hold_altitude(
+                    altitude_m, wait=wait, tolerance_m=tolerance_m, timeout_s=timeout_s
+                )
                 return
             except MissionError:
                 seabed = self.seabed_depth_m
                 if seabed is None:
                     raise  # no rangefinder now and no seabed depth remembered
-        await self.vehicle.hold_depth(max(seabed - altitude_m, 0.0), wait=wait,
-                                      tolerance_m=tolerance_m, timeout_s=timeout_s)
+        await self.vehicle.hold_depth(
+            max(seabed - altitude_m, 0.0), wait=wait, tolerance_m=tolerance_m, timeout_s=timeout_s
+        )
         if altitude_m >= RANGE_MIN_M and wait and self.telemetry and self.telemetry.altitude_valid:
             await self.vehicle.hold_altitude(altitude_m, wait=False)
 
@@ -196,9 +155,14 @@ class Rov:
         """The autopilot link up and its attitude, depth, altitude (or a remembered seabed) and,
         if the vehicle has one, DVL readings current: what a search leg needs."""
         t = self.telemetry
-        return bool(t and t.link == "connected" and t.attitude_valid and t.depth_m is not None
-                    and self.altitude_m is not None
-                    and (self.vehicle.has_dvl or self.navigation != "dvl"))
+        return bool(
+            t
+            and t.link == "connected"
+            and t.attitude_valid
+            and t.depth_m is not None
+            and self.altitude_m is not None
+            and (self.vehicle.has_dvl or self.navigation != "dvl")
+        )
 
     def position_ne(self) -> tuple[float, float]:
         """Local north/east: the DVL's, else the dead-reckoned estimate (timed legs)."""
@@ -210,7 +174,11 @@ class Rov:
     def context(self) -> Context:
         """The snapshot the state machine's guards read."""
         t = self.telemetry
-        failsafes = tuple(t.failsafe) + (("leak",) if t.leak and "leak" not in t.failsafe else ()) if t else ()
+        failsafes = (
+            tuple(t.failsafe) + (("leak",) if t.leak and "leak" not in t.failsafe else ())
+            if t
+            else ()
+        )
         fault = self.arm.fault
         return Context(
             link=t.link if t else "waiting",
@@ -259,15 +227,22 @@ class Rov:
         for det in msg.detections:
             if det.position_base_link_m is None or self._picker.ignore(det.position_base_link_m):
                 continue
-            ned = body_to_ned(np.asarray(det.position_base_link_m), pos, t.roll_rad, t.pitch_rad, t.yaw_rad)
-            track = self.tracker.update(det.species, float(ned[0]), float(ned[1]), now,
-                                        det.size_m, det.confidence)
+            ned = body_to_ned(
+                np.asarray(det.position_base_link_m), pos, t.roll_rad, t.pitch_rad, t.yaw_rad
+            )
+            track = self.tracker.update(
+                det.species, float(ned[0]), float(ned[1]), now, det.size_m, det.confidence
+            )
             if track.hits == self.tracker.min_hits and not track.announced:
                 track.announced = True
                 self.runtime.record.counts.seen += 1
-                self.runtime.event("target_seen", species=track.species, target_id=track.id,
-                                   position_ned_m=(*track.position_ned_m, float(ned[2])),
-                                   detail=f"{track.species} #{track.id} ({det.confidence:.2f})")
+                self.runtime.event(
+                    "target_seen",
+                    species=track.species,
+                    target_id=track.id,
+                    position_ned_m=(*track.position_ned_m, float(ned[2])),
+                    detail=f"{track.species} #{track.id} ({det.confidence:.2f})",
+                )
 
     async def next_frame(self, after_ns: int, timeout_s: float = 2.0) -> Targets | None:
         """The next perception frame stamped after ``after_ns`` (None if none in time)."""
@@ -295,8 +270,9 @@ class Rov:
         s = checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
         await self.runtime.step("wait", lambda: self.clock.sleep(s))
 
-    async def until(self, condition, timeout_s: float, poll_s: float = 0.1,
-                    wall_min_s: float = 1.0) -> bool:
+    async def until(
+        self, condition, timeout_s: float, poll_s: float = 0.1, wall_min_s: float = 1.0
+    ) -> bool:
         """Wait until ``condition()`` is true; False if not within ``timeout_s`` of service
         time (and at least ``wall_min_s`` of wall time: a busy machine stalls processes)."""
         deadline = self.clock.now() + timeout_s
@@ -316,12 +292,21 @@ class Rov:
         self.runtime.event("info", detail=str(text)[:500])
 
     # -- high-level steps ------------------------------------------------------------------
-    def patch(self, length_m: float, width_m: float, center: tuple[float, float] = (0.0, 0.0),
-              heading_deg: float = 0.0) -> Area:
+    def patch(
+        self,
+        length_m: float,
+        width_m: float,
+        center: tuple[float, float] = (0.0, 0.0),
+        heading_deg: float = 0.0,
+    ) -> Area:
         """A rectangle on the seabed (m), centred on ``center`` (NED; default: the dive start)."""
         try:
-            return Area(float(length_m), float(width_m), (float(center[0]), float(center[1])),
-                        math.radians(float(heading_deg)))
+            return Area(
+                float(length_m),
+                float(width_m),
+                (float(center[0]), float(center[1])),
+                math.radians(float(heading_deg)),
+            )
         except (TypeError, ValueError) as exc:
             raise MissionError(f"patch: {exc}") from None
 
@@ -336,10 +321,12 @@ class Rov:
             return "perception targets"
         return ""
 
-    async def wait_ready(self, timeout_s: float, require_manipulator: bool = True,
-                         require_perception: bool = False) -> None:
+    async def wait_ready(
+        self, timeout_s: float, require_manipulator: bool = True, require_perception: bool = False
+    ) -> None:
         """Wait for vehicle telemetry with a live autopilot link (and the manipulator's state,
         and perception's first frame). ``timeout_s`` is wall time: processes start in it."""
+
         async def ready() -> None:
             while self.missing(require_manipulator, require_perception):
                 await asyncio.sleep(0.1)
@@ -348,10 +335,16 @@ class Rov:
             await asyncio.wait_for(ready(), timeout_s)
         except TimeoutError:
             missing = self.missing(require_manipulator, require_perception)
-            raise MissionError(f"the stack is not ready after {timeout_s:g} s: no {missing}") from None
+            raise MissionError(
+                f"the stack is not ready after {timeout_s:g} s: no {missing}"
+            ) from None
 
-    async def dive(self, to_altitude: float | None = None, to_depth: float | None = None,
-                   timeout_s: float | None = None) -> None:
+    async def dive(
+        self,
+        to_altitude: float | None = None,
+        to_depth: float | None = None,
+        timeout_s: float | None = None,
+    ) -> None:
         """Arm if needed and go down to a height above the seabed or to a depth; returns
         once there (holding depth and heading)."""
         if (to_altitude is None) == (to_depth is None):
@@ -368,7 +361,9 @@ class Rov:
             t = self.vehicle.require()
             if not t.armed:
                 await self.vehicle.arm()
-                if not await self.until(lambda: bool(self.telemetry and self.telemetry.armed), 10.0):
+                if not await self.until(
+                    lambda: bool(self.telemetry and self.telemetry.armed), 10.0
+                ):
                     raise MissionError("the autopilot accepted arming but does not report armed")
             await self.vehicle.hold_heading(self.heading_rad, wait=False)
             if to_depth is not None:
@@ -386,28 +381,44 @@ class Rov:
         while self.altitude_m is None:
             depth = (self.depth_m or 0.0) + 2.0
             if depth > self.settings.max_depth_m:
-                raise MissionError(f"no seabed seen down to the depth limit {self.settings.max_depth_m:g} m")
+                raise MissionError(
+                    f"no seabed seen down to the depth limit {self.settings.max_depth_m:g} m"
+                )
             self._depth_target = depth
             await self.vehicle.hold_depth(depth, wait=True, tolerance_m=0.3, timeout_s=limit_s)
         await self.hold_altitude(altitude_m, wait=True, tolerance_m=0.08, timeout_s=limit_s)
         self._depth_target = None
 
-    def search(self, area: Area | None = None, pattern: str = "lawnmower",
-               species: Any = SPECIES, altitude_m: float | None = None,
-               spacing_m: float | None = None) -> AsyncIterator[Target]:
+    def search(
+        self,
+        area: Area | None = None,
+        pattern: str = "lawnmower",
+        species: Any = SPECIES,
+        altitude_m: float | None = None,
+        spacing_m: float | None = None,
+    ) -> AsyncIterator[Target]:
         """Fly a search pattern over ``area`` (default: 10 x 10 m around the dive start) and
         yield each new target of the wanted species; a target lost during a pick is yielded
         again when it is seen again."""
-        return self._searcher.run(area or self.patch(10, 10), checks.pattern(pattern),
-                                  checks.species(species), altitude_m, spacing_m)
+        return self._searcher.run(
+            area or self.patch(10, 10),
+            checks.pattern(pattern),
+            checks.species(species),
+            altitude_m,
+            spacing_m,
+        )
 
     async def pick(self, target: Target, retries: int | None = None) -> bool:
         """Settle over ``target`` and grasp it, retrying a failed grasp; True if it is in the
         gripper. False when it was lost (the search will offer it again) or all tries failed."""
-        tries = 1 + int(checks.number(self.settings.retries if retries is None else retries,
-                                      "retries", 0, 10))
-        return await self.runtime.step(f"pick #{target.id}", lambda: self._picker.pick(target, tries),
-                                       self.settings.step_timeout_s)
+        tries = 1 + int(
+            checks.number(self.settings.retries if retries is None else retries, "retries", 0, 10)
+        )
+        return await self.runtime.step(
+            f"pick #{target.id}",
+            lambda: self._picker.pick(target, tries),
+            self.settings.step_timeout_s,
+        )
 
     async def place(self, where: str = "basket") -> bool:
         """Put what the gripper holds into the basket."""
@@ -415,9 +426,14 @@ class Rov:
             raise MissionError(f"place: only 'basket' is known, got {where!r}")
         return await self.runtime.step("place", self._picker.place, self.settings.step_timeout_s)
 
-    async def collect(self, area: Area | None = None, species: Any = SPECIES,
-                      pattern: str = "lawnmower", max_animals: int = 1000,
-                      altitude_m: float | None = None) -> int:
+    async def collect(
+        self,
+        area: Area | None = None,
+        species: Any = SPECIES,
+        pattern: str = "lawnmower",
+        max_animals: int = 1000,
+        altitude_m: float | None = None,
+    ) -> int:
         """Search and pick until the area is covered, the basket full or ``max_animals``
         placed; returns how many were placed."""
         placed = 0
@@ -435,6 +451,7 @@ class Rov:
 
     async def surface(self) -> None:
         """Stow the arm and go up (ArduSub's SURFACE mode); disarm at the surface."""
+
         async def run() -> None:
             self.runtime.enter("surface", "ascending")
             await self.safe_arm(vent=self.holding is None)
@@ -445,7 +462,7 @@ class Rov:
     # -- safety (also used by the service on abort and failsafe) ---------------------------
     async def safe_arm(self, vent: bool) -> None:
         """Stop the arm, then vent it (the safe state) or keep holding."""
-        for call in ((self.arm.stop, self.arm.vent) if vent else (self.arm.stop,)):
+        for call in (self.arm.stop, self.arm.vent) if vent else (self.arm.stop,):
             # a dead manipulator is as safe as it gets; the vehicle still goes up
             with contextlib.suppress(MissionError):
                 await call("mission safety")

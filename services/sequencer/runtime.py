@@ -89,8 +89,11 @@ class MissionRuntime:
         if target_id is not None or new in ("search", "descend", "surface"):
             self.target_id = target_id
         if old != new:
-            self.event("state", detail=f"{old} -> {new}" + (f": {detail}" if detail else ""),
-                       target_id=self.target_id)
+            self.event(
+                "state",
+                detail=f"{old} -> {new}" + (f": {detail}" if detail else ""),
+                target_id=self.target_id,
+            )
         self.on_state()
 
     def note(self, detail: str) -> None:
@@ -165,7 +168,9 @@ class MissionRuntime:
             finally:
                 self._current = None
 
-    async def with_timeout(self, awaitable: Awaitable[Any], timeout_s: float | None, name: str) -> Any:
+    async def with_timeout(
+        self, awaitable: Awaitable[Any], timeout_s: float | None, name: str
+    ) -> Any:
         """Await with a timeout on the service clock; ``StepTimeout`` names the step."""
         if timeout_s is None:
             return await awaitable

@@ -43,8 +43,14 @@ class Searcher:
             hfov = math.radians(s.camera_hfov_deg)
         return max(swath_m(altitude_m, hfov) * (1 - s.lane_overlap), 0.2)
 
-    async def run(self, area: Area, pattern: str, species: frozenset[str],
-                  altitude_m: float | None, spacing_m: float | None) -> AsyncIterator[Target]:
+    async def run(
+        self,
+        area: Area,
+        pattern: str,
+        species: frozenset[str],
+        altitude_m: float | None,
+        spacing_m: float | None,
+    ) -> AsyncIterator[Target]:
         rov, rt = self.rov, self.rov.runtime
         alt = altitude_m if altitude_m is not None else rov.settings.search_altitude_m
         spacing = spacing_m or self.lane_spacing_m(alt)
@@ -52,11 +58,17 @@ class Searcher:
         dvl = rov.vehicle.has_dvl
         rov.navigation = "dvl" if dvl else "timed"
         if dvl:
-            rt.event("navigation", detail=f"{pattern}: {len(waypoints) // 2} lanes {spacing:.2f} m "
-                     f"apart, {path_length_m(waypoints):.0f} m, DVL local position")
+            rt.event(
+                "navigation",
+                detail=f"{pattern}: {len(waypoints) // 2} lanes {spacing:.2f} m "
+                f"apart, {path_length_m(waypoints):.0f} m, DVL local position",
+            )
         else:
-            rt.event("navigation", detail=f"{pattern}: no DVL local position: timed legs at "
-                     f"{rov.settings.search_speed_m_s:.2f} m/s, position dead-reckoned")
+            rt.event(
+                "navigation",
+                detail=f"{pattern}: no DVL local position: timed legs at "
+                f"{rov.settings.search_speed_m_s:.2f} m/s, position dead-reckoned",
+            )
         if rov.arm.fault == "":  # the arm waits over the basket, out of the camera's view
             await rt.step("park the arm", rov.park_arm, rov.settings.step_timeout_s)
         leg, rejoin, failures = 0, None, 0
@@ -68,8 +80,11 @@ class Searcher:
                 try:
                     target = await rt.step(
                         f"search leg {leg + 1}/{len(waypoints)}",
-                        lambda leg=leg, rejoin=rejoin: self._fly(waypoints, leg, rejoin, alt, area, species),
-                        rov.settings.step_timeout_s)
+                        lambda leg=leg, rejoin=rejoin: self._fly(
+                            waypoints, leg, rejoin, alt, area, species
+                        ),
+                        rov.settings.step_timeout_s,
+                    )
                 except Aborted:
                     raise
                 except MissionError as exc:  # a refused command on one leg: try it again
@@ -94,15 +109,19 @@ class Searcher:
         rov = self.rov
         if rov.basket.full:
             return None
-        ready = [t for t in rov.tracker.ready(species)
-                 if area.contains(*t.position_ned_m, margin_m=AREA_MARGIN_M)]
+        ready = [
+            t
+            for t in rov.tracker.ready(species)
+            if area.contains(*t.position_ned_m, margin_m=AREA_MARGIN_M)
+        ]
         if not ready:
             return None
         here = rov.position_ne()
         return min(ready, key=lambda t: t.distance_to(*here))
 
-    async def _fly(self, waypoints, leg: int, rejoin, alt: float, area: Area,
-                   species: frozenset[str]) -> Target | None:
+    async def _fly(
+        self, waypoints, leg: int, rejoin, alt: float, area: Area, species: frozenset[str]
+    ) -> Target | None:
         """Fly towards waypoint ``leg`` (via ``rejoin``); a ready target ends it early."""
         rov = self.rov
         rov.runtime.enter("search", f"leg {leg + 1} of {len(waypoints)}")
@@ -134,15 +153,23 @@ class Searcher:
         else a timed leg."""
         rov = self.rov
         for attempt in range(GOTO_TRIES):
-            if not rov.vehicle.has_dvl and not await rov.until(lambda: rov.vehicle.has_dvl, 5.0,
-                                                                wall_min_s=3.0):
+            if not rov.vehicle.has_dvl and not await rov.until(
+                lambda: rov.vehicle.has_dvl, 5.0, wall_min_s=3.0
+            ):
                 rov.navigation = "timed"
-                rov.runtime.event("navigation", detail="no DVL local position: timed leg, position dead-reckoned")
+                rov.runtime.event(
+                    "navigation", detail="no DVL local position: timed leg, position dead-reckoned"
+                )
                 await self._timed(point)
                 return
             try:
-                await rov.vehicle.goto(point[0], point[1], tolerance_m=0.3, hold=True,
-                                       timeout_s=rov.settings.step_timeout_s)
+                await rov.vehicle.goto(
+                    point[0],
+                    point[1],
+                    tolerance_m=0.3,
+                    hold=True,
+                    timeout_s=rov.settings.step_timeout_s,
+                )
                 return
             except MissionError as exc:
                 if attempt == GOTO_TRIES - 1:

@@ -36,8 +36,9 @@ async def run(config: Config, bus, clock, health) -> None:
             await asyncio.Event().wait()
         health.degraded("waiting for the vehicle and the manipulator")
         try:
-            await host.rov.wait_ready(config.ready_timeout_s, settings.require_manipulator,
-                                      settings.require_perception)
+            await host.rov.wait_ready(
+                config.ready_timeout_s, settings.require_manipulator, settings.require_perception
+            )
         except MissionError as exc:
             health.error(str(exc))
             await host.fail_before_start(str(exc))

@@ -102,7 +102,9 @@ class Settings:
         for name in ("basket_m", "stow_arm_m"):
             if name in values:
                 if len(values[name]) != 3:
-                    raise ConfigError("<sequencer>", name, f"expected [x, y, z] in m, got {values[name]!r}")
+                    raise ConfigError(
+                        "<sequencer>", name, f"expected [x, y, z] in m, got {values[name]!r}"
+                    )
                 values[name] = tuple(float(v) for v in values[name])
         return cls(**values)
 

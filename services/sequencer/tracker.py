@@ -110,7 +110,9 @@ class Tracker:
         return [
             t
             for t in self.tracks
-            if t.status == "new" and t.hits >= self.min_hits and t.species in species
+            if t.status == "new"
+            and t.hits >= self.min_hits
+            and t.species in species
             and t.confidence >= self.min_confidence
         ]
 

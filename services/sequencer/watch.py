@@ -25,8 +25,11 @@ class DiveWatch:
         self._start: tuple[int, float] | None = None
         self._end: tuple[int, float] | None = None
         self._frozen = False
-        self.frames: dict[str, int] = {"camera/top/image": 0, "camera/side/image": 0,
-                                       "perception/targets": 0}
+        self.frames: dict[str, int] = {
+            "camera/top/image": 0,
+            "camera/side/image": 0,
+            "perception/targets": 0,
+        }
         self.health: dict[str, dict[str, float]] = {}
         self._state = ""
         b = self.bus
@@ -70,14 +73,19 @@ class DiveWatch:
 
     def _on_health(self, msg: Any, key: str) -> None:
         with self._lock:
-            self.health[msg.service] = dict(msg.figures) | {f"count.{k}": v for k, v in msg.counters.items()}
+            self.health[msg.service] = dict(msg.figures) | {
+                f"count.{k}": v for k, v in msg.counters.items()
+            }
 
     def _count(self, pattern: str):
         def on(msg: Any, key: str) -> None:
-            name = "perception/targets" if "perception" in key else pattern.format(key.split("/")[-2])
+            name = (
+                "perception/targets" if "perception" in key else pattern.format(key.split("/")[-2])
+            )
             with self._lock:
                 if self._start is not None and not self._frozen:
                     self.frames[name] = self.frames.get(name, 0) + 1
+
         return on
 
     # -- the result ------------------------------------------------------------------------
@@ -98,25 +106,51 @@ class DiveWatch:
         wall_s = self._end[1] - self._start[1]
         return (sim_s / wall_s if wall_s > 0 else 0.0), sim_s, wall_s
 
-    def result(self, wall_s: float, requested: float, log_dir: str, restarts: dict[str, int],
-               reason: str) -> dict[str, Any]:
+    def result(
+        self, wall_s: float, requested: float, log_dir: str, restarts: dict[str, int], reason: str
+    ) -> dict[str, Any]:
         factor, sim_s, mission_wall_s = self.speed()
         s = self.summary
-        base: dict[str, Any] = json.loads(encode(s)) if s is not None else {
-            "mission": "", "outcome": "failed", "reason": reason or "no summary from the sequencer",
-            "seen": 0, "attempts": 0, "grasps": 0, "picked": 0, "placed": 0, "lost": 0,
-            "success_rate": 0.0, "grasp_rate": 0.0, "dive_time_s": 0.0, "max_depth_m": 0.0,
-            "distance_m": 0.0, "navigation": "unknown", "species_placed": {}}
+        base: dict[str, Any] = (
+            json.loads(encode(s))
+            if s is not None
+            else {
+                "mission": "",
+                "outcome": "failed",
+                "reason": reason or "no summary from the sequencer",
+                "seen": 0,
+                "attempts": 0,
+                "grasps": 0,
+                "picked": 0,
+                "placed": 0,
+                "lost": 0,
+                "success_rate": 0.0,
+                "grasp_rate": 0.0,
+                "dive_time_s": 0.0,
+                "max_depth_m": 0.0,
+                "distance_m": 0.0,
+                "navigation": "unknown",
+                "species_placed": {},
+            }
+        )
         if reason and s is not None:
             base["reason"] = base.get("reason") or reason
         base.pop("stamp_ns", None)
         per_sim = {k: round(v / sim_s, 2) if sim_s > 0 else 0.0 for k, v in self.frames.items()}
         vehicle = self.health.get("sim.vehicle", {})
         base.update(
-            speed_factor=round(factor, 2), requested_speed=requested, sim_time_s=round(sim_s, 1),
-            wall_time_s=round(wall_s, 1), mission_wall_time_s=round(mission_wall_s, 1),
-            log=self.log_path, component_logs=log_dir, restarts=restarts,
-            keeping_up={"sim_vehicle_rtf": vehicle.get("rtf"),
-                        "sim_vehicle_skipped_s": vehicle.get("skipped_s"),
-                        "frames_per_sim_s": per_sim})
+            speed_factor=round(factor, 2),
+            requested_speed=requested,
+            sim_time_s=round(sim_s, 1),
+            wall_time_s=round(wall_s, 1),
+            mission_wall_time_s=round(mission_wall_s, 1),
+            log=self.log_path,
+            component_logs=log_dir,
+            restarts=restarts,
+            keeping_up={
+                "sim_vehicle_rtf": vehicle.get("rtf"),
+                "sim_vehicle_skipped_s": vehicle.get("skipped_s"),
+                "frames_per_sim_s": per_sim,
+            },
+        )
         return base

@@ -47,9 +47,18 @@ async def run(config, bus, clock, health) -> None:
             dyn.move(req.animal_id, n, e)
         except (KeyError, ValueError) as exc:
             raise Reject(str(exc).strip("'\"")) from None
-        bus.publish(EVENT, SimWorldEvent(stamp_ns=clock.now_ns(), kind="moved", animal_id=req.animal_id,
-                                         species=world.animals[req.animal_id].species, success=True,
-                                         north_m=float(n), east_m=float(e)))
+        bus.publish(
+            EVENT,
+            SimWorldEvent(
+                stamp_ns=clock.now_ns(),
+                kind="moved",
+                animal_id=req.animal_id,
+                species=world.animals[req.animal_id].species,
+                success=True,
+                north_m=float(n),
+                east_m=float(e),
+            ),
+        )
         publish()
         return Accepted(detail=f"animal {req.animal_id} now at ({n:.2f}, {e:.2f}) m")
 

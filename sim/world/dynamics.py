@@ -59,13 +59,19 @@ class Pose:
 
 
 class WorldDynamics:
-    def __init__(self, world: World, disturb_m: float = 0.03,
-                 mount_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m) -> None:
+    def __init__(
+        self,
+        world: World,
+        disturb_m: float = 0.03,
+        mount_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m,
+    ) -> None:
         self.world = world
         self.state = DynamicState(world)
         self.disturb_m = disturb_m
         self.mount_m = mount_m
-        self.rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([world.seed, GRASP_STREAM])))
+        self.rng = np.random.Generator(
+            np.random.PCG64(np.random.SeedSequence([world.seed, GRASP_STREAM]))
+        )
         self.pose: Pose | None = None
         self.closed = False
         self.tip_ned: np.ndarray | None = None
@@ -74,8 +80,16 @@ class WorldDynamics:
     # -- inputs ----------------------------------------------------------------------------
     def on_vehicle(self, truth: SimVehicleTruth) -> None:
         p = truth.position_ned_m
-        self.pose = Pose(p[0], p[1], p[2], truth.roll_rad, truth.pitch_rad, truth.yaw_rad,
-                         tuple(truth.velocity_ned_m_s), truth.stamp_ns / 1e9)
+        self.pose = Pose(
+            p[0],
+            p[1],
+            p[2],
+            truth.roll_rad,
+            truth.pitch_rad,
+            truth.yaw_rad,
+            tuple(truth.velocity_ned_m_s),
+            truth.stamp_ns / 1e9,
+        )
 
     def tip_ned_at(self, tip_arm_m: np.ndarray, t_s: float) -> np.ndarray | None:
         """The tip in NED at time ``t_s`` (the pose extrapolated with its velocity)."""
@@ -83,7 +97,10 @@ class WorldDynamics:
         if pose is None:
             return None
         dt = min(max(t_s - pose.stamp_s, 0.0), 0.5)
-        position = np.array([pose.north_m, pose.east_m, pose.depth_m]) + np.asarray(pose.velocity_ned_m_s) * dt
+        position = (
+            np.array([pose.north_m, pose.east_m, pose.depth_m])
+            + np.asarray(pose.velocity_ned_m_s) * dt
+        )
         body = arm_to_body(np.asarray(tip_arm_m, float), self.mount_m)
         return body_to_ned(body, position, pose.roll_rad, pose.pitch_rad, pose.yaw_rad)
 
@@ -100,7 +117,9 @@ class WorldDynamics:
         closure = float(truth.gripper_closure)
         if not self.closed and closure >= CLOSED:
             self.closed = True
-            if not self.over_basket(np.asarray(truth.tip_m, float)):  # closing over the basket grasps nothing
+            if not self.over_basket(
+                np.asarray(truth.tip_m, float)
+            ):  # closing over the basket grasps nothing
                 events.append(self._close(tip, closure, t_s, truth.stamp_ns))
         elif self.closed and closure < OPEN:
             self.closed = False
@@ -118,11 +137,18 @@ class WorldDynamics:
     # -- the gripper closes and opens ------------------------------------------------------
     def _close(self, tip: np.ndarray, closure: float, t_s: float, stamp_ns: int) -> SimWorldEvent:
         if self.state.held() is not None:
-            return SimWorldEvent(stamp_ns=stamp_ns, kind="grasp", reason="the gripper already holds an animal")
+            return SimWorldEvent(
+                stamp_ns=stamp_ns, kind="grasp", reason="the gripper already holds an animal"
+            )
         found = self.state.nearest_on_seabed(float(tip[0]), float(tip[1]), 0.02)
         if found is None:
-            return SimWorldEvent(stamp_ns=stamp_ns, kind="grasp", north_m=float(tip[0]),
-                                 east_m=float(tip[1]), reason="nothing under the gripper")
+            return SimWorldEvent(
+                stamp_ns=stamp_ns,
+                kind="grasp",
+                north_m=float(tip[0]),
+                east_m=float(tip[1]),
+                reason="nothing under the gripper",
+            )
         a, s = self.world.animals[found], self.state.animal(found)
         at_north, at_east = s.north_m, s.east_m  # where it lay when the gripper closed
         burial = 0.0 if self.state.moved(found) else a.burial
@@ -134,23 +160,38 @@ class WorldDynamics:
         error = math.hypot(horizontal, vertical)
         flow = self.world.current.velocity_ned_mps(s.north_m, s.east_m, top, t_s, seabed)
         current = float(np.hypot(flow[0], flow[1]))
-        outcome = grasp(error, a.width_m, stiffness_fraction(a.stiffness_pa), current, closure, self.rng)
+        outcome = grasp(
+            error, a.width_m, stiffness_fraction(a.stiffness_pa), current, closure, self.rng
+        )
         if outcome.success:
             self.state.grasp(found)
         elif self.disturb_m > 0:
             self._nudge(found, flow)
         self.changed = True
         return SimWorldEvent(
-            stamp_ns=stamp_ns, kind="grasp", animal_id=found, species=a.species,
-            success=outcome.success, probability=round(outcome.probability, 4),
-            position_error_m=round(error, 5), horizontal_error_m=round(horizontal, 5),
-            vertical_error_m=round(vertical, 5), current_m_s=round(current, 4),
-            reason=outcome.reason, north_m=at_north, east_m=at_east)
+            stamp_ns=stamp_ns,
+            kind="grasp",
+            animal_id=found,
+            species=a.species,
+            success=outcome.success,
+            probability=round(outcome.probability, 4),
+            position_error_m=round(error, 5),
+            horizontal_error_m=round(horizontal, 5),
+            vertical_error_m=round(vertical, 5),
+            current_m_s=round(current, 4),
+            reason=outcome.reason,
+            north_m=at_north,
+            east_m=at_east,
+        )
 
     def _nudge(self, animal_id: int, flow: np.ndarray) -> None:
         s = self.state.animal(animal_id)
         speed = math.hypot(float(flow[0]), float(flow[1]))
-        heading = math.atan2(float(flow[1]), float(flow[0])) if speed > 1e-6 else self.rng.uniform(-math.pi, math.pi)
+        heading = (
+            math.atan2(float(flow[1]), float(flow[0]))
+            if speed > 1e-6
+            else self.rng.uniform(-math.pi, math.pi)
+        )
         heading += self.rng.normal(0.0, 0.5)
         d = self.disturb_m * float(self.rng.uniform(0.2, 1.0))
         self.move(animal_id, s.north_m + d * math.cos(heading), s.east_m + d * math.sin(heading))
@@ -163,20 +204,36 @@ class WorldDynamics:
         self.changed = True
         if self.over_basket(tip_arm):
             self.state.drop_in_basket()
-            return SimWorldEvent(stamp_ns=stamp_ns, kind="basket", animal_id=held, species=species,
-                                 success=True, north_m=float(tip[0]), east_m=float(tip[1]))
+            return SimWorldEvent(
+                stamp_ns=stamp_ns,
+                kind="basket",
+                animal_id=held,
+                species=species,
+                success=True,
+                north_m=float(tip[0]),
+                east_m=float(tip[1]),
+            )
         self.state.release(float(tip[0]), float(tip[1]))
-        return SimWorldEvent(stamp_ns=stamp_ns, kind="release", animal_id=held, species=species,
-                             north_m=float(tip[0]), east_m=float(tip[1]),
-                             reason="let go away from the basket: it fell on the seabed")
+        return SimWorldEvent(
+            stamp_ns=stamp_ns,
+            kind="release",
+            animal_id=held,
+            species=species,
+            north_m=float(tip[0]),
+            east_m=float(tip[1]),
+            reason="let go away from the basket: it fell on the seabed",
+        )
 
     def over_basket(self, tip_arm_m: np.ndarray) -> bool:
         """True when the gripper hangs in the basket's mouth (base_link box test)."""
         b = self.world.basket
         x, y, z = arm_to_body(np.asarray(tip_arm_m, float), self.mount_m)
         (cx, cy, cz), (lx, ly, dz) = b.mouth_m, b.size_m
-        return (abs(x - cx) <= lx / 2 + BASKET_MARGIN_M and abs(y - cy) <= ly / 2 + BASKET_MARGIN_M
-                and cz - BASKET_ABOVE_M <= z <= cz + dz)
+        return (
+            abs(x - cx) <= lx / 2 + BASKET_MARGIN_M
+            and abs(y - cy) <= ly / 2 + BASKET_MARGIN_M
+            and cz - BASKET_ABOVE_M <= z <= cz + dz
+        )
 
     # -- tests' hand -----------------------------------------------------------------------
     def move(self, animal_id: int, north_m: float, east_m: float) -> None:

@@ -64,16 +64,36 @@ def perception_figures() -> str:
     from tests.perception.dataset import frames, score
 
     s = score(ColourDetector(), frames(96, seed=101))
-    return (f"perception (colour detector, 96 rendered frames): precision {s.precision:.3f}, "
-            f"recall {s.recall:.3f} (TP {s.true_pos}, FP {s.false_pos}, FN {s.false_neg})")
+    return (
+        f"perception (colour detector, 96 rendered frames): precision {s.precision:.3f}, "
+        f"recall {s.recall:.3f} (TP {s.true_pos}, FP {s.false_pos}, FN {s.false_neg})"
+    )
 
 
 def dive(seed: int, speed: float, timeout_s: float) -> dict:
     logs = tempfile.mkdtemp(prefix=f"seapick-bench-{seed}-")
     started = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "shared.cli", "dive", "--sim", "--json", "--seed",
-                        str(seed), "--speed", str(speed), "--timeout", str(timeout_s),
-                        "--log-dir", logs], cwd=REPO, capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "shared.cli",
+            "dive",
+            "--sim",
+            "--json",
+            "--seed",
+            str(seed),
+            "--speed",
+            str(speed),
+            "--timeout",
+            str(timeout_s),
+            "--log-dir",
+            logs,
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     wall = time.monotonic() - started
     try:
         s = json.loads(r.stdout.strip().splitlines()[-1])
@@ -94,9 +114,11 @@ def main() -> int:
     args = ap.parse_args()
     if not args.no_perception:
         print(perception_figures(), flush=True)
-    head = (f"{'seed':>4} {'outcome':>10} {'seen':>4} {'tried':>5} {'grasps':>6} {'picked':>6} "
-            f"{'placed':>6} | {'held':>4} {'basket':>6} | {'success':>7} {'dive s':>7} {'speed':>6} "
-            f"{'wall s':>6}")
+    head = (
+        f"{'seed':>4} {'outcome':>10} {'seen':>4} {'tried':>5} {'grasps':>6} {'picked':>6} "
+        f"{'placed':>6} | {'held':>4} {'basket':>6} | {'success':>7} {'dive s':>7} {'speed':>6} "
+        f"{'wall s':>6}"
+    )
     print(head)
     print("-" * len(head))
     rows = []
@@ -105,12 +127,15 @@ def main() -> int:
         rows.append(s)
         t = s["truth"]
         ok = s.get("outcome") == "completed"
-        print(f"{seed:>4} {s.get('outcome', '?')[:10]:>10} {s.get('seen', 0):>4} "
-              f"{s.get('attempts', 0):>5} {s.get('grasps', 0):>6} {s.get('picked', 0):>6} "
-              f"{s.get('placed', 0):>6} | {t['held']:>4} {t['in_basket']:>6} | "
-              f"{100 * s.get('success_rate', 0):>6.0f}% {s.get('dive_time_s', 0):>7.0f} "
-              f"{s.get('speed_factor', 0):>5.1f}x {s['bench_wall_s']:>6.0f}"
-              + ("" if ok else f"  ({s.get('reason', '')[:60]})"), flush=True)
+        print(
+            f"{seed:>4} {s.get('outcome', '?')[:10]:>10} {s.get('seen', 0):>4} "
+            f"{s.get('attempts', 0):>5} {s.get('grasps', 0):>6} {s.get('picked', 0):>6} "
+            f"{s.get('placed', 0):>6} | {t['held']:>4} {t['in_basket']:>6} | "
+            f"{100 * s.get('success_rate', 0):>6.0f}% {s.get('dive_time_s', 0):>7.0f} "
+            f"{s.get('speed_factor', 0):>5.1f}x {s['bench_wall_s']:>6.0f}"
+            + ("" if ok else f"  ({s.get('reason', '')[:60]})"),
+            flush=True,
+        )
     attempts = sum(r.get("attempts", 0) for r in rows)
     placed = sum(r.get("placed", 0) for r in rows)
     grasps = sum(r.get("grasps", 0) for r in rows)
@@ -121,15 +146,23 @@ def main() -> int:
     print("-" * len(head))
     print(f"dives completed: {completed}/{len(rows)}")
     if attempts:
-        print(f"grasp success (placed / attempts): {placed}/{attempts} = {100 * placed / attempts:.1f} % "
-              f"(target >= 95 %; the paper's field result > 80 %)")
-        print(f"  with the world's basket count:   {basket}/{attempts} = {100 * basket / attempts:.1f} %")
+        print(
+            f"grasp success (placed / attempts): {placed}/{attempts} = {100 * placed / attempts:.1f} % "
+            f"(target >= 95 %; the paper's field result > 80 %)"
+        )
+        print(
+            f"  with the world's basket count:   {basket}/{attempts} = {100 * basket / attempts:.1f} %"
+        )
     if grasps:
-        print(f"single closures that held (picked / grasps): {picked}/{grasps} = "
-              f"{100 * picked / grasps:.1f} % (a failed grasp is retried)")
+        print(
+            f"single closures that held (picked / grasps): {picked}/{grasps} = "
+            f"{100 * picked / grasps:.1f} % (a failed grasp is retried)"
+        )
     if speeds:
-        print(f"speed factor achieved: median {statistics.median(speeds):.1f}x, min {min(speeds):.1f}x "
-              f"(asked {args.speed:g}x; target >= 10x with both cameras)")
+        print(
+            f"speed factor achieved: median {statistics.median(speeds):.1f}x, min {min(speeds):.1f}x "
+            f"(asked {args.speed:g}x; target >= 10x with both cameras)"
+        )
     return 0
 
 

@@ -26,15 +26,29 @@ from sim.world import generate
 
 REPO = Path(__file__).resolve().parents[2]
 SPEED = 10.0
-WORLD = dict(world_seed=4, patch_size_m=4.0, sea_cucumbers=2, urchins=2, scallops=2, near_start=6,
-             start_radius_m=1.0, stones_per_m2=0.5)
+WORLD = dict(
+    world_seed=4,
+    patch_size_m=4.0,
+    sea_cucumbers=2,
+    urchins=2,
+    scallops=2,
+    near_start=6,
+    start_radius_m=1.0,
+    stones_per_m2=0.5,
+)
 LEAVE_OUT = ("sim.camera_side", "camera_side", "logger", "sequencer")
 
 
 class SimStack:
     def __init__(self, log_dir: str) -> None:
-        args = argparse.Namespace(launch=str(REPO / "deploy" / "sim.toml"), mission=None, seed=None,
-                                  current=None, depth=None, speed=SPEED)
+        args = argparse.Namespace(
+            launch=str(REPO / "deploy" / "sim.toml"),
+            mission=None,
+            seed=None,
+            current=None,
+            depth=None,
+            speed=SPEED,
+        )
         spec = prepare(args)
         spec.entries = [e for e in spec.entries if e.instance not in LEAVE_OUT]
         for e in spec.entries:
@@ -65,15 +79,31 @@ class SimStack:
 
     def sequencer(self, mission: Path, **config) -> subprocess.Popen:
         """A sequencer process running ``mission`` on this stack."""
-        common = Common(vehicle="rov1", zenoh=ZenohSettings(connect=(self.endpoint,)),
-                        sim_time=True, speed=SPEED)
-        spec = {"module": "services.sequencer", "instance": "sequencer",
-                "config": {"mission": str(mission), **config}, "common": common.to_json()}
-        env = dict(os.environ, SEAPICK_SIM_SPEED=repr(SPEED),
-                   PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+        common = Common(
+            vehicle="rov1",
+            zenoh=ZenohSettings(connect=(self.endpoint,)),
+            sim_time=True,
+            speed=SPEED,
+        )
+        spec = {
+            "module": "services.sequencer",
+            "instance": "sequencer",
+            "config": {"mission": str(mission), **config},
+            "common": common.to_json(),
+        }
+        env = dict(
+            os.environ,
+            SEAPICK_SIM_SPEED=repr(SPEED),
+            PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+        )
         log = open(os.path.join(self.log_dir, f"sequencer-{mission.stem}.log"), "ab")  # noqa: SIM115
-        return subprocess.Popen([sys.executable, "-m", "shared.runtime.child", json.dumps(spec)],
-                                env=env, cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            [sys.executable, "-m", "shared.runtime.child", json.dumps(spec)],
+            env=env,
+            cwd=REPO,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
 
     def animal_near(self, north_m: float, east_m: float, species: str | None = None):
         cands = [a for a in self.world.animals if species is None or a.species == species]
@@ -125,8 +155,11 @@ class Observer:
             self.summary = s
 
     def kinds(self, kind: str, **match) -> list:
-        return [e for e in self.events if e.kind == kind
-                and all(getattr(e, k) == v for k, v in match.items())]
+        return [
+            e
+            for e in self.events
+            if e.kind == kind and all(getattr(e, k) == v for k, v in match.items())
+        ]
 
     def wait(self, predicate, timeout_s: float, what: str):
         deadline = time.monotonic() + timeout_s
@@ -136,7 +169,9 @@ class Observer:
                 return value
             time.sleep(0.05)
         tail = "; ".join(f"{e.kind}: {e.detail}" for e in self.events[-8:])
-        raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what} (last events: {tail})")
+        raise AssertionError(
+            f"timed out after {timeout_s:g} s waiting for {what} (last events: {tail})"
+        )
 
 
 def write_mission(tmp_path: Path, name: str, body: str) -> Path:

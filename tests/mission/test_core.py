@@ -127,12 +127,21 @@ def _public(cls):
     return {n for n, _ in inspect.getmembers(cls) if not n.startswith("_")}
 
 
-@pytest.mark.parametrize("real,check", [(Rov, CheckRov), (VehicleLink, CheckVehicle), (ArmLink, CheckArm)])
+@pytest.mark.parametrize(
+    "real,check", [(Rov, CheckRov), (VehicleLink, CheckVehicle), (ArmLink, CheckArm)]
+)
 def test_the_dry_run_offers_every_call_of_the_real_api(real, check):
     # the service's own machinery need not be in the dry run; every call a script makes must
     missing = _public(real) - _public(check)
-    assert missing <= {"next_frame", "context", "wait_ready", "missing", "safe_arm", "ascend",
-                       "hold_here"}, missing
+    assert missing <= {
+        "next_frame",
+        "context",
+        "wait_ready",
+        "missing",
+        "safe_arm",
+        "ascend",
+        "hold_here",
+    }, missing
     for name in _public(real) & _public(check):
         a, b = getattr(real, name), getattr(check, name)
         if inspect.isfunction(a) and inspect.isfunction(b):

@@ -7,9 +7,22 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-KEYS = {"seen", "picked", "placed", "success_rate", "dive_time_s", "max_depth_m", "speed_factor",
-        "log", "attempts", "grasps", "distance_m", "outcome", "keeping_up"}
-ONE = '''name = "one animal near the start"
+KEYS = {
+    "seen",
+    "picked",
+    "placed",
+    "success_rate",
+    "dive_time_s",
+    "max_depth_m",
+    "speed_factor",
+    "log",
+    "attempts",
+    "grasps",
+    "distance_m",
+    "outcome",
+    "keeping_up",
+}
+ONE = """name = "one animal near the start"
 
 [[step]]
 do = "dive"
@@ -23,22 +36,37 @@ species = ["sea_cucumber", "urchin", "scallop"]
 
 [[step]]
 do = "surface"
-'''
+"""
 
 
 def dive(*args, timeout=400):
-    return subprocess.run([sys.executable, "-m", "shared.cli", "dive", *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "shared.cli", "dive", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def test_a_short_simulated_dive_prints_its_summary(tmp_path):
     plan = tmp_path / "one.toml"
     plan.write_text(ONE)
-    r = dive("--sim", "--json", "--mission", str(plan), "--speed", "10", "--timeout", "300",
-             "--log-dir", str(tmp_path / "logs"))
+    r = dive(
+        "--sim",
+        "--json",
+        "--mission",
+        str(plan),
+        "--speed",
+        "10",
+        "--timeout",
+        "300",
+        "--log-dir",
+        str(tmp_path / "logs"),
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     summary = json.loads(r.stdout.strip().splitlines()[-1])
-    assert KEYS <= summary.keys()
+    assert summary.keys() >= KEYS
     assert summary["outcome"] == "completed" and summary["mission"].endswith("one.toml")
     assert summary["placed"] >= 1 and summary["attempts"] >= 1
     assert summary["success_rate"] == round(summary["placed"] / summary["attempts"], 4)

@@ -26,7 +26,10 @@ def test_shipped_missions_check_clean():
 
 
 def test_plan_problems_name_line_and_reason(tmp_path):
-    p = write(tmp_path, "bad.toml", """\
+    p = write(
+        tmp_path,
+        "bad.toml",
+        """\
         name = "bad"
         colour = "red"
 
@@ -49,7 +52,8 @@ def test_plan_problems_name_line_and_reason(tmp_path):
         [[step]]
         do = "goto"
         north_m = 1.0
-        """)
+        """,
+    )
     issues = check_mission(p)
     got = [(i.line, i.reason) for i in issues]
     assert all(i.file == str(p) for i in issues)
@@ -74,7 +78,10 @@ def test_plan_limit_and_toml_errors(tmp_path):
 
 
 def test_python_mission_dry_run_finds_the_bad_call(tmp_path):
-    p = write(tmp_path, "reach.py", """\
+    p = write(
+        tmp_path,
+        "reach.py",
+        """\
         async def mission(rov):
             await rov.dive(to_altitude=0.6)
             async for target in rov.search(species={"urchin"}):
@@ -82,24 +89,36 @@ def test_python_mission_dry_run_finds_the_bad_call(tmp_path):
                     await rov.place("basket")
             await rov.arm.goto((0.0, 0.0, -0.30))
             await rov.arm.goto((0.3, 0.0, -0.1))
-        """)
+        """,
+    )
     issues = check_mission(p)
     assert len(issues) == 1 and issues[0].line == 7 and "unreachable" in issues[0].reason
 
 
-@pytest.mark.parametrize("body,line,reason", [
-    ("async def mission(rov)\n    pass\n", 1, "syntax error"),
-    ("def mission(rov):\n    pass\n", 1, "must be `async def mission(rov)`"),
-    ("async def mission():\n    pass\n", 1, "exactly one argument"),
-    ("import nonexistent_module_xyz\n", 1, "fails on import: ModuleNotFoundError"),
-    ("x = 1\n", 1, "no `async def mission(rov)`"),
-    ("async def mission(rov):\n    await rov.dive(to_depth=55)\n", 2, "beyond the limit 40 m"),
-    ("async def mission(rov):\n    async for t in rov.search(species=set()):\n        pass\n", 2, "species is empty"),
-    ("async def mission(rov):\n    await rov.place('bucket')\n", 2, "only 'basket'"),
-    ("async def mission(rov):\n    await rov.place('basket')\n", 2, "holds nothing"),
-    ("async def mission(rov):\n    await rov.vehicle.move(x=3000, duration_s=1)\n", 2, "beyond the limit 1000"),
-    ("async def mission(rov):\n    rov.fly()\n", 2, "AttributeError"),
-])
+@pytest.mark.parametrize(
+    "body,line,reason",
+    [
+        ("async def mission(rov)\n    pass\n", 1, "syntax error"),
+        ("def mission(rov):\n    pass\n", 1, "must be `async def mission(rov)`"),
+        ("async def mission():\n    pass\n", 1, "exactly one argument"),
+        ("import nonexistent_module_xyz\n", 1, "fails on import: ModuleNotFoundError"),
+        ("x = 1\n", 1, "no `async def mission(rov)`"),
+        ("async def mission(rov):\n    await rov.dive(to_depth=55)\n", 2, "beyond the limit 40 m"),
+        (
+            "async def mission(rov):\n    async for t in rov.search(species=set()):\n        pass\n",
+            2,
+            "species is empty",
+        ),
+        ("async def mission(rov):\n    await rov.place('bucket')\n", 2, "only 'basket'"),
+        ("async def mission(rov):\n    await rov.place('basket')\n", 2, "holds nothing"),
+        (
+            "async def mission(rov):\n    await rov.vehicle.move(x=3000, duration_s=1)\n",
+            2,
+            "beyond the limit 1000",
+        ),
+        ("async def mission(rov):\n    rov.fly()\n", 2, "AttributeError"),
+    ],
+)
 def test_python_mission_problems(tmp_path, body, line, reason):
     issues = check_mission(write(tmp_path, "m.py", body))
     assert len(issues) == 1, issues
@@ -107,11 +126,15 @@ def test_python_mission_problems(tmp_path, body, line, reason):
 
 
 def test_endless_loops_do_not_hang_the_check(tmp_path):
-    p = write(tmp_path, "loop.py", """\
+    p = write(
+        tmp_path,
+        "loop.py",
+        """\
         async def mission(rov):
             while True:
                 await rov.wait(1.0)
-        """)
+        """,
+    )
     assert check_mission(p) == []
 
 
@@ -125,9 +148,14 @@ def test_missing_file_and_unknown_type(tmp_path):
 
 def test_cli_exit_codes(tmp_path):
     bad = write(tmp_path, "bad.toml", "[[step]]\ndo = 'swim'\n")
+
     def run(f):
-        return subprocess.run([sys.executable, "-m", "shared.cli", "mission", "check", str(f)],
-                              capture_output=True, text=True, cwd=REPO)
+        return subprocess.run(
+            [sys.executable, "-m", "shared.cli", "mission", "check", str(f)],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+        )
 
     r = run(bad)
     assert r.returncode == 1 and f"{bad}:2: unknown step 'swim'" in r.stderr

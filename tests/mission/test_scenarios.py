@@ -79,7 +79,10 @@ def test_a_failed_grasp_is_retried(stack, observer, tmp_path):
             pos = _seen_position(obs, e.target_id)
             a = stack.animal_near(pos[0], pos[1])
             moved[e.target_id] = a.id
-            bus.request(topic("sim/world/cmd/inject"), SimWorldInject(animal_id=a.id, offset_ne_m=(0.05, 0.0)))
+            bus.request(
+                topic("sim/world/cmd/inject"),
+                SimWorldInject(animal_id=a.id, offset_ne_m=(0.05, 0.0)),
+            )
 
     obs.on_event.append(nudge)
     proc = stack.sequencer(write_mission(tmp_path, "retry", PICK_ONE))
@@ -103,9 +106,18 @@ def test_a_target_that_drifts_away_is_searched_again(stack, observer, tmp_path):
         if e.kind == "state" and "-> approach" in e.detail and not drifted:
             pos = _seen_position(obs, e.target_id)
             a = stack.animal_near(pos[0], pos[1], "urchin")
-            # out of the camera's view when settled to pick, in view again from search height
-            drifted.update(target=e.target_id, animal=a, to=(a.north_m + 0.45, a.east_m), at=e.stamp_ns)
-            bus.request(topic("sim/world/cmd/inject"), SimWorldInject(animal_id=a.id, to_ne_m=drifted["to"]))
+            # 0.7 m on along the lane the vehicle was flying: out of view when it settles to
+            # pick, ahead of the search when it goes on
+            v = obs.telemetry.velocity_ned_m_s
+            speed = math.hypot(v[0], v[1]) or 1.0
+            to = tuple(
+                max(-1.3, min(1.3, c + 0.7 * d / speed))
+                for c, d in zip((a.north_m, a.east_m), v[:2], strict=True)
+            )
+            drifted.update(target=e.target_id, animal=a, to=to, at=e.stamp_ns)
+            bus.request(
+                topic("sim/world/cmd/inject"), SimWorldInject(animal_id=a.id, to_ne_m=drifted["to"])
+            )
 
     obs.on_event.append(drift)
     proc = stack.sequencer(write_mission(tmp_path, "drift", URCHINS))
@@ -116,8 +128,13 @@ def test_a_target_that_drifts_away_is_searched_again(stack, observer, tmp_path):
     lost = obs.kinds("target_lost", target_id=drifted["target"])
     assert lost, "the drifted target was not reported lost"
     after = [e for e in obs.events if e.stamp_ns > drifted["at"]]
-    refound = [e for e in after if e.kind == "target_seen" and e.species == "urchin"
-               and math.dist(e.position_ned_m[:2], drifted["to"]) < 0.3]
+    refound = [
+        e
+        for e in after
+        if e.kind == "target_seen"
+        and e.species == "urchin"
+        and math.dist(e.position_ned_m[:2], drifted["to"]) < 0.3
+    ]
     assert refound, "the drifted animal was not found again where it went"
     again = refound[0].target_id
     assert again != drifted["target"]  # a new sighting at the new place, offered by the search
@@ -130,7 +147,9 @@ def test_abort_mid_pick_leaves_the_vehicle_safe(stack, observer, tmp_path):
 
     def abort(e) -> None:
         if e.kind == "state" and "-> pick" in e.detail and not asked:
-            asked.append(bus.request(topic("sequencer/cmd/abort"), AbortRequest(reason="test abort")))
+            asked.append(
+                bus.request(topic("sequencer/cmd/abort"), AbortRequest(reason="test abort"))
+            )
 
     obs.on_event.append(abort)
     proc = stack.sequencer(write_mission(tmp_path, "abort", PICK_ONE))
@@ -163,7 +182,8 @@ def test_pause_resume_and_a_leak_that_ends_the_mission(stack, observer, tmp_path
             bus.request(topic("sequencer/cmd/pause"), Empty())
         bus.request(topic("sequencer/cmd/resume"), Empty())
         obs.wait(lambda: obs.states[-1].state == "search", 10, "searching again")
-        assert obs.kinds("pause") and obs.kinds("resume")
+        obs.wait(lambda: obs.kinds("resume"), 5, "the resume event")
+        assert obs.kinds("pause")
         bus.request(topic("sim/vehicle/cmd/inject"), SimVehicleInject(leak=True))
         obs.wait(lambda: obs.summary, WALL_S, "the summary after the leak")
         assert obs.summary.outcome == "aborted" and "leak" in obs.summary.reason
@@ -172,3 +192,64 @@ def test_pause_resume_and_a_leak_that_ends_the_mission(stack, observer, tmp_path
     finally:
         bus.request(topic("sim/vehicle/cmd/inject"), SimVehicleInject(leak=False))
         stop(proc)
+
+
+def test_the_api_drives_the_stack_from_outside(stack):
+    """``services.sequencer.api.connect``: what tests outside the project use."""
+    import asyncio
+
+    from services.sequencer.api import connect
+    from shared.bus import ZenohSettings
+
+    async def drive():
+        async with connect(
+            "rov1", zenoh=ZenohSettings(connect=(stack.endpoint,)), name="outside"
+        ) as rov:
+            assert rov.telemetry.link == "connected" and rov.vehicle.has_dvl
+            await rov.dive(to_depth=1.5)
+            assert abs(rov.depth_m - 1.5) < 0.3
+            async with rov.timeout(5.0):
+                await rov.wait(1.0)  # 1 s of sim time, well within 5
+            with pytest.raises(TimeoutError):
+                async with rov.timeout(1.0):
+                    await rov.wait(10.0)
+            await rov.surface()
+            return rov.depth_m, rov.telemetry.armed
+
+    depth, armed = asyncio.run(drive())
+    assert depth < 0.5 and not armed
+
+
+def test_mission_run_from_the_command_line(stack, observer, tmp_path):
+    """``seapick mission run FILE`` hosts the mission in its own process, serves the surface
+    commands, and exits 0 when the mission completes."""
+    import subprocess
+    import sys
+
+    from tests.mission.simstack import REPO
+
+    plan = tmp_path / "down_up.toml"
+    plan.write_text(
+        '[[step]]\ndo = "dive"\nto_depth = 1.0\n\n[[step]]\ndo = "wait"\nseconds = 5\n\n'
+        '[[step]]\ndo = "surface"\n'
+    )
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "shared.cli",
+            "mission",
+            "run",
+            str(plan),
+            "--json",
+            "--connect",
+            stack.endpoint,
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=WALL_S,
+    )
+    assert r.returncode == 0, r.stderr[-1500:]
+    assert '"outcome":"completed"' in r.stdout.replace(" ", "")
+    assert any(s.state == "descend" for s in observer.states)

@@ -15,7 +15,9 @@ def test_lawnmower_covers_the_patch_with_swaths():
     assert wp.shape == (20, 2)
     lanes = wp[::2, 1]
     assert np.allclose(np.diff(lanes), spacing)  # equally spaced lanes
-    assert lanes.min() - spacing / 2 == pytest.approx(-5.0) and lanes.max() + spacing / 2 == pytest.approx(5.0)
+    assert lanes.min() - spacing / 2 == pytest.approx(
+        -5.0
+    ) and lanes.max() + spacing / 2 == pytest.approx(5.0)
     assert np.allclose(np.abs(wp[:, 0]), 5.0)  # lanes run edge to edge
     # boustrophedon: each lane reverses the previous one
     assert all(wp[2 * k, 0] == -wp[2 * k + 1, 0] for k in range(10))
@@ -37,8 +39,14 @@ def test_rotated_area_and_contains():
     assert area.contains(1.2, 0.0, margin_m=0.5)
 
 
-@pytest.mark.parametrize("bad", [dict(length_m=0.0, width_m=1.0), dict(length_m=float("nan"), width_m=1.0),
-                                 dict(length_m=5.0, width_m=-1.0)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(length_m=0.0, width_m=1.0),
+        dict(length_m=float("nan"), width_m=1.0),
+        dict(length_m=5.0, width_m=-1.0),
+    ],
+)
 def test_bad_areas_are_refused(bad):
     with pytest.raises(ValueError, match="area"):
         Area(**bad)
@@ -49,6 +57,8 @@ def test_swath_and_timed_legs():
     wp = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 1.0]])
     legs = timed_legs(wp, 0.5)
     assert [round(leg.duration_s, 6) for leg in legs] == [20.0, 2.0]
-    assert legs[0].heading_rad == pytest.approx(0.0) and legs[1].heading_rad == pytest.approx(math.pi / 2)
+    assert legs[0].heading_rad == pytest.approx(0.0) and legs[1].heading_rad == pytest.approx(
+        math.pi / 2
+    )
     with pytest.raises(ValueError, match="speed"):
         timed_legs(wp, 0.0)

@@ -10,17 +10,27 @@ from shared.messages import ArmTruth, SimVehicleTruth
 from sim.world import generate
 from sim.world.dynamics import PALM_ABOVE_M, WorldDynamics, stiffness_fraction
 
-WORLD = dict(world_seed=5, patch_size_m=10.0, sea_cucumbers=3, urchins=2, scallops=2, current_mps=0.2)
+WORLD = dict(
+    world_seed=5, patch_size_m=10.0, sea_cucumbers=3, urchins=2, scallops=2, current_mps=0.2
+)
 
 
 def vehicle_over(n, e, depth, t_s=0.0, yaw=0.0):
-    return SimVehicleTruth(stamp_ns=int(t_s * 1e9), position_ned_m=(n, e, depth),
-                           velocity_ned_m_s=(0.0, 0.0, 0.0), yaw_rad=yaw)
+    return SimVehicleTruth(
+        stamp_ns=int(t_s * 1e9),
+        position_ned_m=(n, e, depth),
+        velocity_ned_m_s=(0.0, 0.0, 0.0),
+        yaw_rad=yaw,
+    )
 
 
 def arm(tip, closure, t_s=0.0):
-    return ArmTruth(stamp_ns=int(t_s * 1e9), tip_m=list(tip), gripper_closure=closure,
-                    gripper_closed=closure > 0.9)
+    return ArmTruth(
+        stamp_ns=int(t_s * 1e9),
+        tip_m=list(tip),
+        gripper_closure=closure,
+        gripper_closed=closure > 0.9,
+    )
 
 
 def grasp_once(dyn, animal, offset_m=0.0, palm_above_m=0.005, t_s=1.0):
@@ -56,7 +66,9 @@ def test_a_good_grasp_uses_the_contact_model_and_carries_the_animal():
     held = dyn.state.animal(animal.id)
     mount_x = DEFAULT_MOUNTS.arm_mount_m[0]
     assert held.place == "gripper"
-    assert (held.north_m, held.east_m) == pytest.approx((animal.north_m + 1.0 + mount_x, animal.east_m))
+    assert (held.north_m, held.east_m) == pytest.approx(
+        (animal.north_m + 1.0 + mount_x, animal.east_m)
+    )
 
 
 def test_success_rate_follows_the_position_error():
@@ -124,7 +136,11 @@ def test_same_seed_same_outcomes_and_a_failed_grasp_nudges():
                 dyn.on_arm(arm((0.0, 0.0, -0.29), 0.0, 10.0 * k + 5))
             else:
                 moved = dyn.state.animal(a.id)
-                assert 0 < math.hypot(moved.north_m - a.north_m, moved.east_m - a.east_m) <= 0.03 + 1e-9
+                assert (
+                    0
+                    < math.hypot(moved.north_m - a.north_m, moved.east_m - a.east_m)
+                    <= 0.03 + 1e-9
+                )
         return out
 
     assert run(11) == run(11)

@@ -23,7 +23,9 @@ from sim.camera.truth import visible_animals
 from sim.world import generate
 
 PARK_BODY_M = (0.20, 0.16, 0.39)
-WORLD = dict(patch_size_m=6.0, sea_cucumbers=6, urchins=5, scallops=5, near_start=0, stones_per_m2=1.0)
+WORLD = dict(
+    patch_size_m=6.0, sea_cucumbers=6, urchins=5, scallops=5, near_start=0, stones_per_m2=1.0
+)
 
 
 def parked_arm() -> tuple[ArmView, np.ndarray]:
@@ -40,8 +42,14 @@ class Frame:
     mask: np.ndarray
 
 
-def frames(n: int, seed: int = 0, width: int = 320, height: int = 240, hfov_deg: float = 80.0,
-           altitudes=(0.33, 0.45, 0.6)) -> list[Frame]:
+def frames(
+    n: int,
+    seed: int = 0,
+    width: int = 320,
+    height: int = 240,
+    hfov_deg: float = 80.0,
+    altitudes=(0.33, 0.45, 0.6),
+) -> list[Frame]:
     """``n`` frames over seeded worlds, each centred near an animal (most frames show one)."""
     rng = np.random.default_rng(seed)
     rig = CameraRig.of("top", width, height, math.radians(hfov_deg))
@@ -64,8 +72,11 @@ def frames(n: int, seed: int = 0, width: int = 320, height: int = 240, hfov_deg:
             cam_e = a.east_m + off[1] - DEFAULT_MOUNTS.camera_top_m[0] * math.sin(yaw)
             pose = VehiclePose(north_m=cam_n, east_m=cam_e, depth_m=depth, yaw_rad=yaw)
             img = renderer.render(pose, arm=arm, frame_index=k)
-            truth = [v for v in visible_animals(world, rig, pose)
-                     if v.visible_fraction > 0.4 and not _masked(v, mask)]
+            truth = [
+                v
+                for v in visible_animals(world, rig, pose)
+                if v.visible_fraction > 0.4 and not _masked(v, mask)
+            ]
             height_m = alt + DEFAULT_MOUNTS.rangefinder_m[2] - DEFAULT_MOUNTS.camera_top_m[2]
             out.append(Frame(img, truth, alt, seabed_m_per_px(rig.K, height_m), mask))
     return out

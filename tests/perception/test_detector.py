@@ -18,9 +18,11 @@ def data():
 
 def test_precision_and_recall_on_rendered_frames(data):
     s = score(ColourDetector(), data)
-    print(f"\ncolour detector on {len(data)} frames: TP {s.true_pos} FP {s.false_pos} "
-          f"(wrong species {s.wrong_species}) FN {s.false_neg}: precision {s.precision:.3f} "
-          f"recall {s.recall:.3f}")
+    print(
+        f"\ncolour detector on {len(data)} frames: TP {s.true_pos} FP {s.false_pos} "
+        f"(wrong species {s.wrong_species}) FN {s.false_neg}: precision {s.precision:.3f} "
+        f"recall {s.recall:.3f}"
+    )
     assert s.true_pos >= 30  # the frames show animals
     assert s.precision >= MIN_PRECISION and s.recall >= MIN_RECALL
 
@@ -40,8 +42,14 @@ def test_empty_sand_and_the_masked_vehicle_give_nothing(data):
     assert det.detect(f.image, f.m_per_px, everything) == []
 
 
-@pytest.mark.parametrize("bad", [np.zeros((10, 10), np.uint8), np.zeros((10, 10, 3), np.float32),
-                                 np.zeros((10, 10, 4), np.uint8)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.zeros((10, 10), np.uint8),
+        np.zeros((10, 10, 3), np.float32),
+        np.zeros((10, 10, 4), np.uint8),
+    ],
+)
 def test_bad_images_are_refused(bad):
     with pytest.raises(ValueError, match="BGR uint8"):
         ColourDetector().detect(bad)

@@ -16,7 +16,9 @@ CAM = CameraModel.top(intrinsics(CAL), 640, 480)
 RIG = CameraRig.of("top", 640, 480, math.radians(90))
 
 
-@pytest.mark.parametrize("roll,pitch,yaw", [(0.0, 0.0, 0.0), (0.05, -0.04, 1.2), (-0.08, 0.06, -2.5)])
+@pytest.mark.parametrize(
+    "roll,pitch,yaw", [(0.0, 0.0, 0.0), (0.05, -0.04, 1.2), (-0.08, 0.06, -2.5)]
+)
 @pytest.mark.parametrize("altitude", [0.33, 0.6, 1.5])
 def test_seabed_points_round_trip_through_the_renderers_projection(roll, pitch, yaw, altitude):
     seabed = 10.0
@@ -27,10 +29,14 @@ def test_seabed_points_round_trip_through_the_renderers_projection(roll, pitch, 
     offset = (down @ r)[2]
     # depth + offset + range * beam_z = seabed
     depth = seabed - offset - altitude * beam[2]
-    pose = VehiclePose(north_m=3.0, east_m=-2.0, depth_m=depth, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw)
+    pose = VehiclePose(
+        north_m=3.0, east_m=-2.0, depth_m=depth, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw
+    )
     view = View(RIG, pose)
     rng = np.random.default_rng(1)
-    pts = np.column_stack([3.0 + rng.uniform(-0.3, 0.3, 20), -2.0 + rng.uniform(-0.3, 0.3, 20), np.full(20, seabed)])
+    pts = np.column_stack(
+        [3.0 + rng.uniform(-0.3, 0.3, 20), -2.0 + rng.uniform(-0.3, 0.3, 20), np.full(20, seabed)]
+    )
     cam = view.ned_to_camera(pts)
     keep = cam[:, 2] > 0.05
     pix = RIG.project(cam[keep])
@@ -42,9 +48,13 @@ def test_seabed_points_round_trip_through_the_renderers_projection(roll, pitch, 
 
 def test_the_point_under_the_arm_and_the_inverse():
     alt = 0.33
-    under_arm = np.array([DEFAULT_MOUNTS.arm_mount_m[0], 0.0, DEFAULT_MOUNTS.rangefinder_m[2] + alt])
+    under_arm = np.array(
+        [DEFAULT_MOUNTS.arm_mount_m[0], 0.0, DEFAULT_MOUNTS.rangefinder_m[2] + alt]
+    )
     px = pixel_of_body_point(CAM, under_arm)
-    assert px[0, 0] == pytest.approx(319.5) and px[0, 1] > 300  # below the image centre: behind the camera
+    assert (
+        px[0, 0] == pytest.approx(319.5) and px[0, 1] > 300
+    )  # below the image centre: behind the camera
     placed = place_pixels(CAM, px, Pose(alt))
     assert np.allclose(placed.base_link_m[0], under_arm)
     assert np.allclose(placed.arm_m[0], [0.0, 0.0, -alt])

@@ -39,15 +39,36 @@ def test_frames_become_targets_placed_in_ned(router, child_env, bus_factory):
         def feed(data=jpeg):
             nonlocal seq
             stamp = time.time_ns()
-            bus.publish(topic("vehicle/telemetry"), VehicleTelemetry(
-                stamp_ns=stamp, link="connected", depth_m=depth, altitude_m=ALT, altitude_valid=True,
-                seabed_depth_m=depth + ALT, attitude_valid=True, local_position_valid=True,
-                position_ned_m=(n, e, depth), heading_rad=0.0))
-            bus.publish(topic("manipulator/state"), ArmState(backbone_m=backbone.tolist(), link="connected"))
+            bus.publish(
+                topic("vehicle/telemetry"),
+                VehicleTelemetry(
+                    stamp_ns=stamp,
+                    link="connected",
+                    depth_m=depth,
+                    altitude_m=ALT,
+                    altitude_valid=True,
+                    seabed_depth_m=depth + ALT,
+                    attitude_valid=True,
+                    local_position_valid=True,
+                    position_ned_m=(n, e, depth),
+                    heading_rad=0.0,
+                ),
+            )
+            bus.publish(
+                topic("manipulator/state"), ArmState(backbone_m=backbone.tolist(), link="connected")
+            )
             bus.publish(topic("camera/{camera}/calibration"), cal, camera="top")
-            bus.publish(topic("camera/{camera}/image"), CompressedImage(
-                timestamp=Time.from_ns(stamp), frame_id="camera_top", data=data, format="jpeg",
-                sequence=seq), camera="top")
+            bus.publish(
+                topic("camera/{camera}/image"),
+                CompressedImage(
+                    timestamp=Time.from_ns(stamp),
+                    frame_id="camera_top",
+                    data=data,
+                    format="jpeg",
+                    sequence=seq,
+                ),
+                camera="top",
+            )
             seq += 1
 
         def placed():
@@ -57,7 +78,10 @@ def test_frames_become_targets_placed_in_ned(router, child_env, bus_factory):
         wait_for(placed, 30, interval=0.2, what="targets with detections")
         msg = next(t for t in targets if t.detections)
         assert msg.camera == "top" and msg.altitude_m == ALT and msg.detector == "colour"
-        det = min(msg.detections, key=lambda d: math.dist(d.position_ned_m[:2], (animal.north_m, animal.east_m)))
+        det = min(
+            msg.detections,
+            key=lambda d: math.dist(d.position_ned_m[:2], (animal.north_m, animal.east_m)),
+        )
         assert det.species == animal.species
         assert math.dist(det.position_ned_m[:2], (animal.north_m, animal.east_m)) < 0.03
         assert abs(det.position_ned_m[2] - world.depth_m) < 0.02  # on the seabed
@@ -65,11 +89,21 @@ def test_frames_become_targets_placed_in_ned(router, child_env, bus_factory):
         assert 0.5 * animal.length_m < det.size_m < 1.6 * animal.length_m
         # a frame that is not a JPEG is counted and survived
         feed(b"not a jpeg")
-        wait_for(lambda: health.get("perception") and health["perception"].counters.get("bad_frames", 0) >= 1,
-                 15, what="a bad frame counted")
+        wait_for(
+            lambda: (
+                health.get("perception") and health["perception"].counters.get("bad_frames", 0) >= 1
+            ),
+            15,
+            what="a bad frame counted",
+        )
         assert "not a decodable jpeg image" in health["perception"].last_error
         n_before = len(targets)
-        wait_for(lambda: (feed(), len(targets) > n_before)[1], 15, interval=0.2, what="targets after the bad frame")
+        wait_for(
+            lambda: (feed(), len(targets) > n_before)[1],
+            15,
+            interval=0.2,
+            what="targets after the bad frame",
+        )
         assert proc.poll() is None
     finally:
         stop(proc)
