@@ -39,8 +39,13 @@ REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
-HELD_DIFFERENCE = 9.0  # mean grey-level change between the fingers: something is held
+HELD_DIFFERENCE = 9.0
+MAX_DRIFT_M = 0.06  # a target that moved more under the arm (bad DVL data?) is looked at again  # mean grey-level change between the fingers: something is held
 REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
+
+
+class AimLost(MissionError):
+    """The target moved too far under the arm to trust the aim: settle and look again."""
 
 
 @dataclass(frozen=True)
@@ -186,8 +191,16 @@ class Picker:
                 await self._settle(target)
                 continue
             self.reachable = True
-            if await self._grasp(target, seen, tries):
-                return True
+            try:
+                if await self._grasp(target, seen, tries):
+                    return True
+            except AimLost as exc:
+                moves += 1
+                rt.event("error", detail=f"#{target.id}: {exc}: looking again", target_id=target.id)
+                await self.park()
+                if moves > MAX_REPOSITIONS:
+                    break
+                await self._settle(target)
         target.status = "failed"
         rt.event(
             "pick_result",
@@ -311,7 +324,7 @@ class Picker:
                 arm_pts.append(best[0].position_arm_m)
                 neds.append(best[1])
                 sizes.append(best[0].size_m)
-        if len(arm_pts) < 2 or 3 * len(arm_pts) < 2 * looked:  # seen in two thirds of the frames
+        if len(arm_pts) < max(2, s.frames_to_confirm // 2 + 1):
             self.last_look = f"{len(arm_pts)} of {looked} frames; nearest {target.species} " + (
                 f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"
             )
@@ -345,7 +358,8 @@ class Picker:
         rov, rt = self.rov, self.rov.runtime
         counts = rt.record.counts
         await rov.arm.grip("open")
-        await rov.arm.goto(self._plan(target, seen).hover_m, TRAVEL_SPEED_M_S)
+        first = self._plan(target, seen)
+        await rov.arm.goto(first.hover_m, TRAVEL_SPEED_M_S)
         # the vehicle drifted while the arm travelled: aim again, where the target will be
         plan = self._plan(target, seen, REACH_S + CLOSE_S)
         await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
@@ -353,6 +367,11 @@ class Picker:
         if math.dist(again.grasp_m[:2], plan.grasp_m[:2]) > CORRECT_M:
             plan = again
             await rov.arm.goto(plan.grasp_m, CORRECT_SPEED_M_S)
+        if math.dist(plan.grasp_m[:2], first.grasp_m[:2]) > MAX_DRIFT_M:
+            raise AimLost(
+                f"the vehicle drifted {math.dist(plan.grasp_m[:2], first.grasp_m[:2]):.2f} m "
+                "while the arm reached"
+            )
         target.attempts += 1
         counts.grasps += 1
         if target.attempts == 1:

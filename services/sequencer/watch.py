@@ -5,6 +5,7 @@ simulated parts kept pace (health figures, frame rates in sim time)."""
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 from typing import Any
@@ -68,8 +69,8 @@ class DiveWatch:
                 self._end = self._tick
 
     def _on_logger(self, msg: Any) -> None:
-        if msg.path:
-            self.log_path = msg.path
+        if msg.path:  # the components run in this process's directory
+            self.log_path = os.path.abspath(msg.path)
 
     def _on_health(self, msg: Any, key: str) -> None:
         with self._lock:
