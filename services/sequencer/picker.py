@@ -339,7 +339,11 @@ class Picker:
         )
 
     def _plan(self, target: Target, seen: Seen, ahead_s: float = 0.0) -> GraspPlan:
-        return plan_grasp(self.arm_point_now(seen, ahead_s), target.species, seen.size_m)
+        """The grasp where the target is now; AimLost when the drift took it out of reach."""
+        try:
+            return plan_grasp(self.arm_point_now(seen, ahead_s), target.species, seen.size_m)
+        except MissionError as exc:
+            raise AimLost(str(exc)) from None
 
     async def _grasp(self, target: Target, seen: Seen, tries: int) -> bool:
         rt = self.rov.runtime
