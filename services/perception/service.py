@@ -118,7 +118,8 @@ class Perception:
     def mask(self) -> np.ndarray | None:
         if self.selfmask is None:
             return None
-        key = None if self.backbone is None else tuple(np.round(self.backbone, 3).ravel())
+        # the measured backbone jitters: redraw the mask only when the arm moved a few mm
+        key = None if self.backbone is None else tuple(np.round(self.backbone / 0.004).astype(int).ravel())
         if key != self._mask_key or self._mask is None:
             self._mask, self._mask_key = self.selfmask.mask(self.backbone), key
         return self._mask

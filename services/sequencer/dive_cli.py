@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
 import time
@@ -131,6 +132,9 @@ def run(args: argparse.Namespace) -> int:
     from services.sequencer.watch import DiveWatch
 
     log_dir = args.log_dir or tempfile.mkdtemp(prefix="seapick-dive-")
+    # SIGTERM (and SIGINT, even where a shell set it to be ignored) stop the stack cleanly
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, _interrupt)
     launcher = Launcher(spec, log_dir=log_dir)
     launcher.open_network()
     watch = DiveWatch(launcher.session, spec.launch.vehicle, progress=not (args.json or args.quiet))
@@ -154,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
         reason = "interrupted"
     finally:
         wall = time.monotonic() - started
+        for sig in (signal.SIGTERM, signal.SIGINT):  # the stop itself must not be cut short
+            signal.signal(sig, signal.SIG_IGN)
         watch.freeze()
         launcher.stop()
         watch.close()
@@ -172,6 +178,10 @@ def run(args: argparse.Namespace) -> int:
             1,
         )
     return 0
+
+
+def _interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _print(summary: dict[str, Any], as_json: bool) -> None:

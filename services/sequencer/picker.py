@@ -40,7 +40,9 @@ CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
 HELD_DIFFERENCE = 9.0
-MAX_DRIFT_M = 0.06  # a target that moved more under the arm (bad DVL data?) is looked at again  # mean grey-level change between the fingers: something is held
+MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
+DOUBLE_M = 0.4  # another track this close to a picked animal was likely the same animal
+MAX_DRIFT_M = 0.12  # a target that moved more under the arm (bad DVL data?) is looked at again  # mean grey-level change between the fingers: something is held
 REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
 
 
@@ -165,7 +167,7 @@ class Picker:
 
     async def _pick(self, target: Target, tries: int) -> bool:
         rt, s = self.rov.runtime, self.rov.settings
-        moves = 0
+        moves = aims = 0
         await self._approach(target)
         await self._settle(target)
         while target.attempts < tries:
@@ -194,12 +196,13 @@ class Picker:
             try:
                 if await self._grasp(target, seen, tries):
                     return True
-            except AimLost as exc:
-                moves += 1
+            except AimLost as exc:  # the vehicle wandered off (or its DVL fix jumped)
+                aims += 1
                 rt.event("error", detail=f"#{target.id}: {exc}: looking again", target_id=target.id)
                 await self.park()
-                if moves > MAX_REPOSITIONS:
-                    break
+                if aims > MAX_AIMS:
+                    return self._lost(target)  # offered again when the search sees it
+                await self._approach(target)
                 await self._settle(target)
         target.status = "failed"
         rt.event(
@@ -299,36 +302,53 @@ class Picker:
             return None
         return float(np.abs(patch - self.empty_gripper).mean()) > HELD_DIFFERENCE
 
+    def _nearest(self, detections, target: Target, radius_m: float):
+        """The detection nearest the target: of its species if one is within ``radius_m``,
+        else of any species within half of it (seen from higher up, a species can be
+        mistaken). Returns (detection, ned, distance) or None."""
+        best = None
+        for det in detections:
+            ned = self.detection_ned(det)
+            if ned is None or det.position_arm_m is None:
+                continue
+            d = target.distance_to(float(ned[0]), float(ned[1]))
+            limit = radius_m if det.species == target.species else radius_m / 2
+            rank = (det.species != target.species, d)
+            if d <= limit and (best is None or rank < best[3]):
+                best = (det, ned, d, rank)
+        return None if best is None else best[:3]
+
     async def _reacquire(self, target: Target, radius_m: float) -> Seen | None:
-        """The target in fresh frames (medians over ``frames_to_confirm``), or None."""
+        """The target in fresh frames (medians over ``frames_to_confirm``), or None. Close
+        up, its species is what most of these frames say."""
         rov, s = self.rov, self.rov.settings
         after = self.settled_ns()
-        arm_pts, neds, sizes = [], [], []
+        arm_pts, neds, sizes, kinds = [], [], [], []
         looked = 0
-        nearest = math.inf
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
             msg = await rov.next_frame(after, timeout_s=3.0)
             if msg is None:
                 break
             after, looked = msg.stamp_ns, looked + 1
-            best, best_d = None, radius_m
-            for det in msg.detections:
-                ned = self.detection_ned(det)
-                if det.species != target.species or ned is None or det.position_arm_m is None:
-                    continue
-                d = target.distance_to(float(ned[0]), float(ned[1]))
-                nearest = min(nearest, d)
-                if d <= best_d:
-                    best, best_d = (det, ned), d
-            if best is not None:
-                arm_pts.append(best[0].position_arm_m)
-                neds.append(best[1])
-                sizes.append(best[0].size_m)
+            found = self._nearest(msg.detections, target, radius_m)
+            if found is not None:
+                arm_pts.append(found[0].position_arm_m)
+                neds.append(found[1])
+                sizes.append(found[0].size_m)
+                kinds.append(found[0].species)
         if len(arm_pts) < max(2, s.frames_to_confirm // 2 + 1):
-            self.last_look = f"{len(arm_pts)} of {looked} frames; nearest {target.species} " + (
-                f"{nearest:.2f} m away" if math.isfinite(nearest) else "none"
-            )
+            self.last_look = f"{len(arm_pts)} of {looked} frames"
             return None
+        species = max(set(kinds), key=kinds.count)
+        if species != target.species:
+            rov.runtime.event(
+                "info",
+                target_id=target.id,
+                species=species,
+                detail=f"#{target.id} is a {species} up close, not a {target.species}",
+            )
+            target.species = species
+        sizes = [v for v, k in zip(sizes, kinds, strict=True) if k == species]
         known = [v for v in sizes if v is not None]
         ned = np.median(np.asarray(neds, float), axis=0)
         return Seen(
@@ -414,10 +434,22 @@ class Picker:
             target.status = "picked"
             rov.holding = target
             counts.picked += 1
+            self._forget_doubles(target)
             return True
         await rov.arm.grip("open")
         rt.enter("settle", f"retry #{target.id}", target.id)
         return False
+
+    def _forget_doubles(self, target: Target) -> None:
+        """Other tracks next to a picked animal were probably it, placed a little off from
+        higher up: they wait (lost) until they are seen again, which a real neighbour will be."""
+        for t in self.rov.tracker.tracks:
+            if (
+                t is not target
+                and t.status == "new"
+                and t.distance_to(*target.position_ned_m) < DOUBLE_M
+            ):
+                t.status = "lost"
 
     async def _verify(self, target: Target, spot: tuple[float, float]) -> bool:
         """True when the spot is empty in every one of ``frames_to_confirm + 1`` fresh frames
@@ -431,13 +463,9 @@ class Picker:
                 break
             after = msg.stamp_ns
             near = False
-            for det in msg.detections:
+            for det in msg.detections:  # any animal there: the grasp left it (or another)
                 ne = self.detection_ne(det)
-                if (
-                    det.species == target.species
-                    and ne is not None
-                    and math.dist(ne, spot) <= s.verify_radius_m
-                ):
+                if ne is not None and math.dist(ne, spot) <= s.verify_radius_m:
                     near = True
             empty, there = empty + (not near), there + near
             if near:

@@ -489,6 +489,7 @@ class Rov:
         t = self.telemetry
         if t is not None and t.armed:
             await self.vehicle.disarm()
+            await self.until(lambda: not (self.telemetry and self.telemetry.armed), 10.0)
 
     async def hold_here(self) -> None:
         """Hold depth (and station with a DVL) where the vehicle is now."""

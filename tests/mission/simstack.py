@@ -117,6 +117,7 @@ class Observer:
 
     bus: Bus
     events: list = field(default_factory=list)
+    world: list = field(default_factory=list)  # sim/world/event: what really happened
     states: list = field(default_factory=list)
     summary: object = None
     telemetry: object = None
@@ -130,6 +131,7 @@ class Observer:
         self.bus.subscribe(topic("sequencer/event"), self._event)
         self.bus.subscribe(topic("sequencer/state"), self.states.append)
         self.bus.subscribe(topic("sequencer/summary"), self._summary)
+        self.bus.subscribe(topic("sim/world/event"), self.world.append)
         self.bus.subscribe(topic("vehicle/telemetry"), lambda m: setattr(self, "telemetry", m))
         self.bus.subscribe(topic("manipulator/state"), lambda m: setattr(self, "arm", m))
 

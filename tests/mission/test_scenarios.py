@@ -27,9 +27,16 @@ async def mission(rov):
 '''
 URCHINS = '''
 async def mission(rov):
-    """the urchins of a 3 x 3 m patch"""
+    """the urchins of a 3 x 3 m patch, in close lanes, searched again for those that moved"""
     await rov.dive(to_altitude=0.6)
-    await rov.collect(rov.patch(3, 3), species={"urchin"}, max_animals=2)
+    for _ in range(2):
+        async for target in rov.search(area=rov.patch(3, 3), species={"urchin"}, spacing_m=0.5):
+            if await rov.pick(target):
+                await rov.place("basket")
+            if rov.basket.count >= 2:
+                break
+        if rov.basket.count >= 2:
+            break
     await rov.surface()
 '''
 SEARCH_LONG = '''
@@ -127,18 +134,14 @@ def test_a_target_that_drifts_away_is_searched_again(stack, observer, tmp_path):
         stop(proc)
     lost = obs.kinds("target_lost", target_id=drifted["target"])
     assert lost, "the drifted target was not reported lost"
-    after = [e for e in obs.events if e.stamp_ns > drifted["at"]]
-    refound = [
-        e
-        for e in after
-        if e.kind == "target_seen"
-        and e.species == "urchin"
-        and math.dist(e.position_ned_m[:2], drifted["to"]) < 0.3
-    ]
-    assert refound, "the drifted animal was not found again where it went"
-    again = refound[0].target_id
-    assert again != drifted["target"]  # a new sighting at the new place, offered by the search
-    assert obs.kinds("pick_attempt", target_id=again)
+    # the search found it again where it went, and it was picked and put in the basket
+    animal = drifted["animal"].id
+    assert any(e.kind == "basket" and e.animal_id == animal for e in obs.world), (
+        "the drifted animal did not end in the basket"
+    )
+    grasps = [e for e in obs.world if e.kind == "grasp" and e.animal_id == animal]
+    # where it went (failed grasps nudge it a few cm along the current)
+    assert grasps and all(math.dist((g.north_m, g.east_m), drifted["to"]) < 0.15 for g in grasps)
 
 
 def test_abort_mid_pick_leaves_the_vehicle_safe(stack, observer, tmp_path):
