@@ -20,7 +20,7 @@ PARAMS = Params((
           help="no READBACK for this long: the link is lost (handshake again)"),
     param("control_hz", float, 60.0, unit="Hz", min=50.0, max=200.0,
           help="setpoint stream to the driver and Eq. 15 re-compensation rate"),
-    param("state_hz", float, 25.0, unit="Hz", min=20.0, max=100.0, help="manipulator/state rate"),
+    param("state_hz", float, 25.0, unit="Hz", min=2.0, max=100.0, help="manipulator/state rate"),
     param("viz_hz", float, 5.0, unit="Hz", min=0.5, max=20.0,
           help="manipulator/scene and manipulator/tf rate (Foxglove)"),
     param("depth_max_age_s", float, 1.0, unit="s", min=0.1, max=10.0,
@@ -54,6 +54,9 @@ PARAMS = Params((
     param("calibration", str, "",
           help="calibration TOML (default: the shipped one of the simulated arm)"),
     param("backbone_points", int, 8, min=2, max=64, help="backbone points per bending segment"),
+    param("arm_on_tether_loss", str, "hold", choices=("hold", "vent"),
+          help="when vehicle/tether says the tether is lost: stop and hold the pressures, or vent "
+               "(lets go of a catch); goto/trajectory/gripper are refused until it is back"),
 ))  # fmt: skip
 
 COMPONENT = Component(

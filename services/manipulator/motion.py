@@ -92,6 +92,16 @@ class Planner:
         self.rest_lengths_m = np.array([g.bending_length_m] * 3 + [g.elongation_min_m])
         self.rest_point_m = forward(self.rest_lengths_m, g)
 
+    def _check_length(self, length_m: float, spacing_m: float) -> None:
+        """Refuse a path too long for ``max_points`` before sampling it: a far target (any
+        finite point decodes) would otherwise allocate billions of points first."""
+        n = math.ceil(length_m / spacing_m) + 1 if math.isfinite(length_m) else math.inf
+        if n > self.max_points:
+            raise ValueError(
+                f"path of {n:.0f} points ({length_m:.3g} m at {spacing_m * 1e3:g} mm spacing) "
+                f"exceeds the limit of {self.max_points}"
+            )
+
     def _timed(self, points: np.ndarray, speed_m_s: float, depth_m: float) -> Motion:
         if len(points) > self.max_points:
             raise ValueError(f"path of {len(points)} points exceeds the limit of {self.max_points}")
@@ -106,6 +116,7 @@ class Planner:
         """A straight line start -> end, or the chamber-length path when the line leaves the
         workspace (the end must be reachable)."""
         start, end = _point(start_m, "start"), _point(end_m, "target")
+        self._check_length(math.dist(start, end), spacing_m)
         try:
             return self._timed(line_points(start, end, spacing_m), speed_m_s, depth_m)
         except UnreachableError:
@@ -149,9 +160,13 @@ class Planner:
         if len(pts) < 2:
             raise ValueError("a path needs at least 2 points")
         if kind == "arc":
+            self._check_length(_arc_length_m(pts[0], pts[1], center_xy_m, clockwise), spacing_m)
             points = arc_points(pts[0], pts[1], spacing_m, center_xy_m=center_xy_m,
                                 clockwise=clockwise)  # fmt: skip
         else:
+            self._check_length(
+                sum(math.dist(p, q) for p, q in zip(pts[:-1], pts[1:], strict=True)), spacing_m
+            )
             parts = [line_points(a, b, spacing_m) for a, b in zip(pts[:-1], pts[1:], strict=True)]
             points = np.concatenate([parts[0], *(p[1:] for p in parts[1:])])
         try:
@@ -172,3 +187,15 @@ def _point(p, name: str) -> np.ndarray:
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be a finite point (x, y, z) in m, got {p!r}")
     return arr
+
+
+def _arc_length_m(a: np.ndarray, b: np.ndarray, center_xy_m, clockwise: bool) -> float:
+    """The arc's length from a few samples, spaced by its bound (a full turn at the larger
+    radius plus the radius and height changes) so they stay few however far the centre is."""
+    cx, cy = (float(v) for v in center_xy_m)
+    r0, r1 = math.hypot(a[0] - cx, a[1] - cy), math.hypot(b[0] - cx, b[1] - cy)
+    bound = 2 * math.pi * max(r0, r1) + abs(r1 - r0) + abs(float(b[2] - a[2]))
+    if not math.isfinite(bound) or bound <= 0.0:
+        return bound
+    coarse = arc_points(a, b, bound / 64, center_xy_m=(cx, cy), clockwise=clockwise)
+    return float(np.sum(np.linalg.norm(np.diff(coarse, axis=0), axis=1)))

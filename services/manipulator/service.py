@@ -31,6 +31,7 @@ from shared.messages import (
     ArmStop,
     ArmTrajectory,
     ArmVent,
+    TetherState,
     VehicleTelemetry,
 )
 from shared.runtime import Health
@@ -45,6 +46,7 @@ GRIPPER = topic("manipulator/cmd/gripper")
 STOP = topic("manipulator/cmd/stop")
 VENT = topic("manipulator/cmd/vent")
 TELEMETRY = topic("vehicle/telemetry")
+TETHER = topic("vehicle/tether")
 log = logging.getLogger("seapick.manipulator")
 
 
@@ -84,6 +86,7 @@ class Manipulator:
         self._next_open_s = 0.0
         self._link = "disconnected"
         self._estimate = None  # the model's tip and backbone, refreshed at state_hz
+        self.tether_lost = ""  # why, while vehicle/tether says the tether is lost
 
     # -- serial ------------------------------------------------------------------------------
     def _on_data(self, data: bytes) -> None:
@@ -182,7 +185,30 @@ class Manipulator:
         reply.detail, reply.motion, reply.stamp_ns = ev.detail, self.ctrl.mode, self.clock.now_ns()
         return reply
 
+    def _check_tether(self, what: str) -> None:
+        if self.tether_lost:
+            self.health.count("refused")
+            done = "vented" if self.config.arm_on_tether_loss == "vent" else "holding"
+            raise Reject(f"{what} refused: {self.tether_lost}; the arm is {done} until it is back")
+
+    def on_tether(self, msg: TetherState) -> None:
+        """The vehicle's tether state: on a loss hold or vent (``arm_on_tether_loss``)."""
+        lost = msg.link == "lost"
+        if lost and not self.tether_lost:
+            why = f"the tether is lost ({msg.reason or 'no surface heartbeat'})"
+            if self.config.arm_on_tether_loss == "vent":
+                self.on_vent(ArmVent(reason=why))
+            else:
+                self.ctrl.stop(why)
+                self._resolve()
+            log.warning("%s: arm %s", why, self.config.arm_on_tether_loss)
+            self.tether_lost = why
+        elif not lost and self.tether_lost:
+            log.warning("the tether is back: arm commands accepted again")
+            self.tether_lost = ""
+
     async def on_goto(self, req: ArmGoto) -> ArmCommandReply:
+        self._check_tether("goto")
         try:
             cid, motion = self.ctrl.goto(req.point_m, req.speed_m_s, self.clock.now())
         except Refused as exc:
@@ -193,6 +219,7 @@ class Manipulator:
         return await self._answer(cid, req.wait, reply)
 
     async def on_trajectory(self, req: ArmTrajectory) -> ArmCommandReply:
+        self._check_tether("trajectory")
         try:
             cid, motion = self.ctrl.trajectory(
                 req.kind, req.points_m, req.speed_m_s, self.clock.now(), spacing_m=req.spacing_m,
@@ -207,6 +234,7 @@ class Manipulator:
         return await self._answer(cid, req.wait, reply)
 
     async def on_gripper(self, req: ArmGripper) -> ArmCommandReply:
+        self._check_tether("gripper")
         try:
             cid = self.ctrl.gripper(req.action == "close", self.clock.now())
         except Refused as exc:
@@ -257,6 +285,7 @@ def _mm(p) -> str:
 async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     m = Manipulator(config, bus, clock, health)
     bus.subscribe(TELEMETRY, m.on_telemetry)
+    bus.subscribe(TETHER, m.on_tether)
     for t, handler in ((GOTO, m.on_goto), (TRAJECTORY, m.on_trajectory), (GRIPPER, m.on_gripper),
                        (STOP, m.on_stop), (VENT, m.on_vent)):  # fmt: skip
         bus.serve(t, handler)

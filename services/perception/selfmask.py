@@ -20,6 +20,9 @@ ARM_RADIUS_M = 0.03  # the 34 mm arm plus margin
 GRIPPER_M = 0.06  # the fingers below the tip
 GRIPPER_RADIUS_M = 0.05
 HELD_RADIUS_M = 0.05  # half the window around what the gripper holds
+# what the gripper may hold (the sim's largest animal is 15 cm): near the camera it looks big,
+# and placed on the seabed plane it would be reported as an animal still lying there
+HELD_MASK_RADIUS_M = 0.09
 GRIPPER_PATCH_PX = 6
 
 
@@ -68,10 +71,7 @@ class SelfMask:
         if backbone_arm_m is None or len(backbone_arm_m) < 2:
             return None
         pts = arm_to_body(np.asarray(backbone_arm_m, float).reshape(-1, 3), self.mount_m)
-        tip = pts[-2] if len(pts) > 2 else pts[-1]
-        end = pts[-1] if len(pts) > 2 else pts[-1] + np.array([0.0, 0.0, GRIPPER_M])
-        held = tip + 0.7 * (end - tip)
-        uv, z = self._project(held[None, :])
+        uv, z = self._project(self._held_point(pts)[None, :])
         if z[0] < 0.05:
             return None
         r = HELD_RADIUS_M * self.k[0, 0] / z[0]
@@ -82,6 +82,13 @@ class SelfMask:
             return None
         small = cv2.resize(image[y0:y1, x0:x1], (side, side), interpolation=cv2.INTER_AREA)
         return [int(v) for v in small.reshape(-1)]
+
+    @staticmethod
+    def _held_point(pts_body_m: np.ndarray) -> np.ndarray:
+        """Between the fingers: 70 % of the way from the tip to their ends (base_link)."""
+        tip = pts_body_m[-2] if len(pts_body_m) > 2 else pts_body_m[-1]
+        end = pts_body_m[-1] if len(pts_body_m) > 2 else tip + np.array([0.0, 0.0, GRIPPER_M])
+        return tip + 0.7 * (end - tip)
 
     def mask(self, backbone_arm_m: np.ndarray | None = None) -> np.ndarray:
         """uint8 (h, w), 255 where the basket or the arm (backbone in arm_mount) is."""
@@ -106,4 +113,10 @@ class SelfMask:
                 255,
                 thick,
             )
+        held_uv, held_z = self._project(self._held_point(pts[:-1]))
+        if held_z[0] > 0.02:
+            r = int(np.clip(HELD_MASK_RADIUS_M * f / held_z[0], 2, 4 * self.width))
+            lim = 10 * self.width
+            centre = tuple(int(c) for c in np.clip(np.round(held_uv[0]), -lim, lim))
+            cv2.circle(mask, centre, r, 255, -1)
         return mask

@@ -39,10 +39,12 @@ REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
-HELD_DIFFERENCE = 9.0
+HELD_DIFFERENCE = 9.0  # mean grey-level change between the fingers: something is held
 MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
 DOUBLE_M = 0.4  # another track this close to a picked animal was likely the same animal
-MAX_DRIFT_M = 0.12  # a target that moved more under the arm (bad DVL data?) is looked at again  # mean grey-level change between the fingers: something is held
+MAX_DRIFT_M = 0.12  # a target that moved more under the arm (bad DVL data?) is looked at again
+# a loaded machine can leave perception a few frames behind: wait this long (sim) for one
+FRAME_TIMEOUT_S = 6.0
 REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
 
 
@@ -275,7 +277,7 @@ class Picker:
         rov = self.rov
         after, patches = self.settled_ns(), []
         for _ in range(frames):
-            msg = await rov.next_frame(after, timeout_s=3.0)
+            msg = await rov.next_frame(after, timeout_s=FRAME_TIMEOUT_S)
             if msg is None:
                 break
             after = msg.stamp_ns
@@ -326,7 +328,7 @@ class Picker:
         arm_pts, neds, sizes, kinds = [], [], [], []
         looked = 0
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
-            msg = await rov.next_frame(after, timeout_s=3.0)
+            msg = await rov.next_frame(after, timeout_s=FRAME_TIMEOUT_S)
             if msg is None:
                 break
             after, looked = msg.stamp_ns, looked + 1
@@ -437,6 +439,9 @@ class Picker:
             self._forget_doubles(target)
             return True
         await rov.arm.grip("open")
+        # the gripper opened over the basket: what was held (a grasp the checks missed) is in
+        # it now, and the basket behind the empty gripper looks different
+        await self.learn_empty_gripper()
         rt.enter("settle", f"retry #{target.id}", target.id)
         return False
 
@@ -458,7 +463,7 @@ class Picker:
         after = self.settled_ns()
         empty = there = 0
         for _ in range(s.frames_to_confirm + 1):
-            msg = await rov.next_frame(after, timeout_s=3.0)
+            msg = await rov.next_frame(after, timeout_s=FRAME_TIMEOUT_S)
             if msg is None:
                 break
             after = msg.stamp_ns

@@ -32,6 +32,7 @@ from shared.messages import CompressedImage, Empty, Health, Log
 from shared.messages.arm import ArmGoto, ArmGripper
 from shared.messages.mission import AbortRequest
 from shared.messages.teleop import LeaseState, TeleopStatus
+from shared.messages.tether import SurfaceHeartbeat
 from shared.messages.vehicle import (
     ArmRequest,
     ManualInput,
@@ -47,6 +48,7 @@ MANUAL = topic("vehicle/manual")
 TELEMETRY = topic("vehicle/telemetry")
 STATUSTEXT = topic("vehicle/statustext")
 STATUS = topic("teleop/{station}/status")
+HEARTBEAT = topic("teleop/{station}/heartbeat")
 ARM_STATE = topic("manipulator/state")
 IMAGE = topic("camera/{camera}/image")
 SEQUENCER_STATE = topic("sequencer/state")
@@ -341,6 +343,19 @@ class Teleop:
             self.health.figures["gain"] = self.core.gain
             await asyncio.sleep(period)
 
+    async def heartbeat_loop(self) -> None:
+        """The surface heartbeat at ``status_hz``: without it the vehicle's tether-loss policy
+        acts (services/vehicle/tether.py)."""
+        period = 1.0 / self.config.status_hz
+        seq = 0
+        while True:
+            beat = SurfaceHeartbeat(
+                stamp_ns=self.clock.now_ns(), station=self.station, seq=seq, period_s=period
+            )
+            self.bus.publish(HEARTBEAT, beat, station=self.station)
+            seq += 1
+            await asyncio.sleep(period)
+
     # -- the page --------------------------------------------------------------------------
     def _lease_state(self, state: LeaseState) -> None:
         self.hud.on_lease(state)
@@ -427,7 +442,11 @@ async def run(config: Config, bus: Bus, clock: Clock, health: HealthReport) -> N
             ) from None
         log.warning("surface page: %s (station %s)", t.page.url, t.station)
     health.ok()
-    tasks = [asyncio.create_task(t.control()), asyncio.create_task(t.status_loop())]
+    tasks = [
+        asyncio.create_task(t.control()),
+        asyncio.create_task(t.status_loop()),
+        asyncio.create_task(t.heartbeat_loop()),
+    ]
     try:
         done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
         for task in done:

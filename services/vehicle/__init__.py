@@ -283,6 +283,41 @@ PARAMS = Params(
             help="for the Bar30 depth",
         ),
         param(
+            "tether_timeout_s",
+            float,
+            3.0,
+            unit="s",
+            min=0.5,
+            max=60.0,
+            help="no surface heartbeat (teleop/<station>/heartbeat) this long, wall time: the "
+            "tether is lost (the policy acts, GCS HEARTBEAT and MANUAL_CONTROL stop)",
+        ),
+        param(
+            "tether_policy",
+            str,
+            "hold_then_surface",
+            choices=("hold_then_surface", "hold", "surface"),
+            help="on tether loss: hold depth (ALT_HOLD, neutral sticks) then SURFACE after "
+            "surface_after_s, hold until it is back, or SURFACE at once",
+        ),
+        param(
+            "surface_after_s",
+            float,
+            60.0,
+            unit="s",
+            min=0.0,
+            max=3600.0,
+            help="hold_then_surface: hold this long (service clock) before surfacing",
+        ),
+        param(
+            "require_surface",
+            bool,
+            False,
+            help="true: no surface heard within tether_timeout_s of start is a tether loss; "
+            "false: the policy arms on the first surface heartbeat (as ArduSub's FS_GCS), so a "
+            "stack without a surface station (deploy/sim.toml) dives",
+        ),
+        param(
             "publish_mavlink",
             bool,
             True,

@@ -25,12 +25,15 @@ from services.vehicle.core import CoreSettings, Refused, VehicleCore, pose_trans
 from services.vehicle.goto import GotoGains
 from services.vehicle.link import Codec, Transport, TransportClosed, make_transport, parse_endpoint
 from services.vehicle.motion import NEUTRAL, Axes
+from services.vehicle.tether import MOTION_COMMANDS, TetherPolicy, TetherSettings
+from services.vehicle.tether import step as tether_step
 from shared.bus import Bus, CommandTimeout, Reject
 from shared.bus.ratelimit import RateLimitedLog
 from shared.clock import Clock
 from shared.config import Config
 from shared.messages import Accepted, Log, Time
 from shared.messages.teleop import LeaseState
+from shared.messages.tether import SurfaceHeartbeat
 from shared.messages.vehicle import ManualInput, MavlinkPacket, ParamReply, StatusText
 from shared.runtime import Health
 from shared.topics import LOG, topic
@@ -43,6 +46,9 @@ STATUSTEXT = topic("vehicle/statustext")
 MAVLINK = topic("vehicle/mavlink")
 MANUAL = topic("vehicle/manual")
 LEASE = topic("teleop/lease")
+TETHER = topic("vehicle/tether")
+SURFACE_HEARTBEAT = topic("teleop/{station}/heartbeat")
+TETHER_HZ = 2.0
 SUPERVISE_HZ = 20.0
 MAX_BACKOFF_S = 10.0
 # MAV_SEVERITY (0 EMERGENCY .. 7 DEBUG) -> foxglove.Log level (1 DEBUG .. 5 FATAL)
@@ -120,16 +126,24 @@ class VehicleService:
         self._change_sent = -float("inf")
         self._deferred: asyncio.TimerHandle | None = None
         self._stale_timer: asyncio.TimerHandle | None = None
+        # the tether-loss policy (services/vehicle/tether.py): surface heartbeats on wall time
+        self.tether = TetherPolicy(TetherSettings.of(config), clock.now(), time.monotonic())
+        self._tether_shown = ("", "")
 
     # -- life cycle ----------------------------------------------------------------------
     async def run(self) -> None:
         self._serve()
         self.bus.subscribe(MANUAL, self._on_manual)
         self.bus.subscribe(LEASE, self._on_lease)
+        self.bus.subscribe(SURFACE_HEARTBEAT, self._on_surface_heartbeat)
         self.health.degraded(f"waiting for the autopilot on {self.endpoint}")
         tasks = [
             self._maintain_link(),
-            self._every(self.config.heartbeat_hz, self.core.heartbeat),
+            # no surface: no GCS HEARTBEAT, so ArduSub's own FS_GCS stays meaningful
+            self._every(
+                self.config.heartbeat_hz, lambda: self.tether.gcs_alive and self.core.heartbeat()
+            ),
+            self._every(TETHER_HZ, self._publish_tether),
             self._manual_stream(),
             self._every(SUPERVISE_HZ, self._supervise),
             self._every(self.config.telemetry_rate_hz, self._publish_telemetry),
@@ -177,7 +191,8 @@ class VehicleService:
         """Send the MANUAL_CONTROL in force now; the stream's next tick is a period from now."""
         now = self.clock.now()
         try:
-            self.core.manual_tick(now, time.monotonic() if wall is None else wall)
+            if self.tether.gcs_alive:  # MANUAL_CONTROL counts as a GCS heartbeat too
+                self.core.manual_tick(now, time.monotonic() if wall is None else wall)
         except Exception:  # a bug in one tick must not stop the service
             self.health.count("errors")
             log.exception("manual tick failed")
@@ -350,9 +365,19 @@ class VehicleService:
         if tm.heartbeat_age_s is not None:
             self.health.figures["heartbeat_age_s"] = round(tm.heartbeat_age_s, 3)
 
+    def _publish_tether(self) -> None:
+        t = self.tether
+        self._tether_shown = (t.link, t.action)
+        self.bus.publish(TETHER, t.message(self.clock.now(), time.monotonic(), self.clock.now_ns()))
+        self.health.counters["tether.losses"] = t.losses
+
     def _supervise(self) -> None:
         now = self.clock.now()
         self.core.supervise(now)
+        for note in tether_step(self.tether, self.core, now, time.monotonic()):
+            log.warning(note)
+        if (self.tether.link, self.tether.action) != self._tether_shown:
+            self._publish_tether()
         link = self.core.state.link
         if link.state != self._link_state:
             self._link_state = link.state
@@ -375,8 +400,16 @@ class VehicleService:
             self.health.figures["lease.epoch"] = float(self.core.lease.state.epoch)
 
     # -- the bus -------------------------------------------------------------------------
+    def _on_surface_heartbeat(self, msg: SurfaceHeartbeat) -> None:
+        self.tether.on_heartbeat(msg.station, time.monotonic())
+
     def _on_manual(self, msg: ManualInput) -> None:
         wall = time.monotonic()
+        refused = self.tether.refusal("vehicle/manual")
+        if refused:
+            self.health.count("manual.tether_lost")
+            self._ratelog.warning("tether", refused)
+            return
         axes = Axes(msg.x, msg.y, msg.z, msg.r)
         verdict = self.core.on_pilot(axes, self.clock.now(), msg.source, wall)
         if verdict == "dropped":
@@ -403,6 +436,9 @@ class VehicleService:
             key = f"vehicle/cmd/{name}"
 
             async def answer(req: Any) -> Any:
+                refused = self.tether.refusal(key) if name in MOTION_COMMANDS else None
+                if refused:
+                    raise Reject(refused)
                 try:
                     result = work(req)
                     if asyncio.iscoroutine(result):

@@ -21,7 +21,7 @@ from shared.messages.codec import (
     json_schema_bytes,
     schema_name,
 )
-from shared.messages.core import Accepted, Clock, CommandError, Empty, Health
+from shared.messages.core import Accepted, Clock, ClockAck, CommandError, Empty, Health
 from shared.messages.foxglove import (
     CameraCalibration,
     CompressedImage,
@@ -34,12 +34,14 @@ from shared.messages.logger import *  # noqa: F403
 from shared.messages.mission import *  # noqa: F403
 from shared.messages.sim import *  # noqa: F403
 from shared.messages.teleop import *  # noqa: F403
+from shared.messages.tether import *  # noqa: F403
 from shared.messages.vehicle import *  # noqa: F403
 
 __all__ = [
     "Accepted",
     "CameraCalibration",
     "Clock",
+    "ClockAck",
     "CommandError",
     "CompressedImage",
     "DecodeError",

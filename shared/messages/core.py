@@ -33,6 +33,16 @@ class Clock(Message):
     __schema__ = "seapick.Clock"
     speed: Annotated[float, msgspec.Meta(gt=0)] = 1.0
     paused: bool = False
+    # paced: time waits for the slowest service (each acknowledges the ticks it handled on
+    # ``sim/clock/ack``), so a starved process is never left far behind
+    paced: bool = False
+
+
+class ClockAck(Message):
+    """A service's loop has handled the clock up to ``stamp_ns`` (only for a paced clock)."""
+
+    __schema__ = "seapick.ClockAck"
+    instance: Annotated[str, msgspec.Meta(min_length=1, max_length=200)]
 
 
 class Empty(Message):

@@ -14,16 +14,18 @@ import os
 import signal
 import sys
 import threading
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
 from shared.bus import Bus, ZenohSettings
 from shared.clock import SimClock, WallClock
 from shared.config import Config
+from shared.messages import Clock, ClockAck
 from shared.runtime.buslog import BusLogHandler
 from shared.runtime.component import Component
 from shared.runtime.health import Health
-from shared.topics import CLOCK, HEALTH, LOG
+from shared.topics import CLOCK, CLOCK_ACK, HEALTH, LOG
 
 log = logging.getLogger("seapick.runtime")
 
@@ -82,11 +84,27 @@ def setup_logging(name: str) -> None:
     )
 
 
-def make_clock(common: Common, component: Component, bus: Bus) -> WallClock | SimClock:
+ACK_PERIOD_S = 0.03  # wall time between acknowledgements of a paced clock
+
+
+def make_clock(
+    common: Common, component: Component, bus: Bus, instance: str = ""
+) -> WallClock | SimClock:
     if not (common.sim_time and component.sim_time):
         return WallClock()
     clock = SimClock()
-    bus.subscribe(CLOCK, lambda m: clock.on_tick(m.stamp_ns, m.speed, m.paused))
+    last_ack = [0.0]
+
+    def on_clock(m: Clock) -> None:
+        clock.on_tick(m.stamp_ns, m.speed, m.paused)
+        # Runs on the service's loop: a starved or blocked loop acknowledges late, and a
+        # paced clock waits for it.
+        now = time.monotonic()
+        if m.paced and instance and now - last_ack[0] >= ACK_PERIOD_S:
+            last_ack[0] = now
+            bus.publish(CLOCK_ACK, ClockAck(stamp_ns=m.stamp_ns, instance=instance))
+
+    bus.subscribe(CLOCK, on_clock)
     return clock
 
 
@@ -102,7 +120,7 @@ def run_component(component: Component, instance: str, config: Config, common: C
 async def _main(component: Component, instance: str, config: Config, common: Common) -> int:
     loop = asyncio.get_running_loop()
     bus = Bus.open(common.vehicle, instance, common.zenoh, loop=loop)
-    clock = make_clock(common, component, bus)
+    clock = make_clock(common, component, bus, instance)
     health = Health(instance)
     handler = BusLogHandler(lambda m: bus.publish(LOG, m, service=instance), clock, logging.WARNING)
     logging.getLogger().addHandler(handler)

@@ -7,7 +7,7 @@ from it (a test fails when they drift apart).
 
 from __future__ import annotations
 
-from shared.topics import arm, camera, core, logger, mission, sim, teleop, vehicle
+from shared.topics import arm, camera, core, logger, mission, sim, teleop, tether, vehicle
 from shared.topics.table import Topic, alive_key, full_key
 
 TOPICS: list[Topic] = [
@@ -18,6 +18,7 @@ TOPICS: list[Topic] = [
     *mission.TOPICS,
     *logger.TOPICS,
     *teleop.TOPICS,
+    *tether.TOPICS,
     *sim.TOPICS,
 ]
 
@@ -37,5 +38,6 @@ def topic(key: str) -> Topic:
 HEALTH = topic("{service}/health")
 LOG = topic("{service}/log")
 CLOCK = topic("sim/clock")
+CLOCK_ACK = topic("sim/clock/ack")
 
-__all__ = ["CLOCK", "HEALTH", "LOG", "TOPICS", "Topic", "alive_key", "full_key", "topic"]
+__all__ = ["CLOCK", "CLOCK_ACK", "HEALTH", "LOG", "TOPICS", "Topic", "alive_key", "full_key", "topic"]

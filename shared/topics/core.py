@@ -1,6 +1,6 @@
 """Topics every service has: health, logs, and the simulator's clock."""
 
-from shared.messages import Clock, Health, Log
+from shared.messages import Clock, ClockAck, Health, Log
 from shared.topics.table import Topic
 
 TOPICS = [
@@ -29,5 +29,14 @@ TOPICS = [
         publisher="sim.clock",
         subscribers=("every service in sim time",),
         description="simulated time (like ROS /clock); published at a fixed wall rate",
+    ),
+    Topic(
+        "sim/clock/ack",
+        ClockAck,
+        qos="telemetry",
+        rate_hz=20.0,
+        publisher="every service in sim time (paced clock only)",
+        subscribers=("sim.clock",),
+        description="the sim time a service's loop has handled: a paced clock waits for the slowest",
     ),
 ]

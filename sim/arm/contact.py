@@ -4,8 +4,9 @@ A deliberately simple, documented model for the simulated world and the mission 
 
 - position: the gripper tolerates an offset between its axis and the animal's centre at
   closing; the paper (after Hao et al. 2018) grasped reliably within 13.4 mm for its animals.
-  The tolerance scales with the animal's size (sqrt(size / 80 mm), within 0.6..1.4 x) and the
-  success falls off logistically past it (half at the tolerance, ~5 % at 1.5 x);
+  The tolerance scales with the animal's size (sqrt(size / 80 mm), within 0.6..1.4 x); within
+  it the position costs little (>= 92 % at the tolerance), past it the success falls off
+  logistically (half at 1.25 x the tolerance, ~8 % at 1.5 x);
 - size: the open gripper spans ``MAX_SIZE_M``; bigger animals do not fit, very small ones slip;
 - stiffness (0 soft, e.g. a sea cucumber .. 1 rigid, e.g. a scallop or an urchin): the soft
   fingers conform around soft bodies, rigid round ones slip a little more;
@@ -61,7 +62,7 @@ def grasp_factors(
     else:
         size = 1.0
     return {
-        "position": 1.0 / (1.0 + math.exp((position_error_m - tol) / (0.17 * tol))),
+        "position": 1.0 / (1.0 + math.exp((position_error_m - 1.25 * tol) / (0.1 * tol))),
         "size": size,
         "stiffness": 1.0 - 0.15 * stiffness,
         "current": 1.0 / (1.0 + (current_m_s / 0.4) ** 2),

@@ -15,6 +15,30 @@ PARAMS = Params(
             help="wall-clock rate of clock messages (services extrapolate between them)",
         ),
         param("start_paused", bool, False, help="start with time stopped"),
+        param(
+            "pace",
+            bool,
+            False,
+            help="time waits for the slowest service (each acknowledges the ticks it handled)",
+        ),
+        param(
+            "max_lag_wall_s",
+            float,
+            0.25,
+            unit="s",
+            min=0.02,
+            max=10.0,
+            help="paced: how far (in wall time at the speed) time may run ahead of the slowest",
+        ),
+        param(
+            "ack_timeout_s",
+            float,
+            1.0,
+            unit="s",
+            min=0.1,
+            max=30.0,
+            help="paced: a service silent this long (wall) no longer holds time back",
+        ),
     )
 )
 

@@ -2,6 +2,14 @@
 
 t0 is the launch's start, so a restarted clock carries on from where time would be, never
 backwards.
+
+Paced (``pace = true``, as Gazebo's lockstep but looser): every service's loop acknowledges
+the ticks it handled (``sim/clock/ack``), and time never runs more than ``max_lag_wall_s``
+(times the speed) ahead of the slowest one that acknowledged within ``ack_timeout_s``. On an
+overloaded machine the whole simulation slows down together, instead of a starved process
+falling behind everything else (a pneumatic driver's watchdog tripping, stale telemetry);
+the achieved factor is what the clock then publishes over wall time. A service silent for
+longer than ``ack_timeout_s`` (killed, restarting) stops holding time back.
 """
 
 from __future__ import annotations
@@ -13,9 +21,9 @@ import time
 from shared.bus import Bus
 from shared.clock import WallClock
 from shared.config import Config
-from shared.messages import Clock
+from shared.messages import Clock, ClockAck
 from shared.runtime import Health
-from shared.topics import CLOCK
+from shared.topics import CLOCK, CLOCK_ACK
 
 # Set by the launcher: the launch's speed and start, shared by a restarted clock.
 ENV_EPOCH = "SEAPICK_SIM_EPOCH_NS"
@@ -23,7 +31,7 @@ ENV_SPEED = "SEAPICK_SIM_SPEED"
 
 
 class SimTime:
-    """Pure: the sim time for a wall time."""
+    """Pure: the sim time for a wall time (free running)."""
 
     def __init__(self, epoch_ns: int, wall_epoch: float, speed: float) -> None:
         self.epoch_ns, self.wall_epoch, self.speed = epoch_ns, wall_epoch, speed
@@ -32,15 +40,82 @@ class SimTime:
         return self.epoch_ns + int((wall - self.wall_epoch) * self.speed * 1e9)
 
 
+class PacedTime:
+    """Pure: sim time that advances at ``speed`` but waits for the slowest acknowledger.
+
+    ``ack(instance, stamp_ns, wall)`` records what a service has handled; ``advance(wall)``
+    moves time on by ``speed`` × the wall time elapsed, capped at the oldest fresh
+    acknowledgement plus ``max_lag_ns``; time never goes backwards.
+    """
+
+    def __init__(
+        self, start_ns: int, wall: float, speed: float, max_lag_wall_s: float, ack_timeout_s: float
+    ) -> None:
+        self.now_ns, self._wall, self.speed = start_ns, wall, speed
+        self.max_lag_ns = round(max_lag_wall_s * speed * 1e9)
+        self.ack_timeout_s = ack_timeout_s
+        self.acks: dict[str, tuple[int, float]] = {}
+        self.held_s = 0.0  # wall time spent waiting (a figure for `seapick status`)
+
+    def ack(self, instance: str, stamp_ns: int, wall: float) -> None:
+        self.acks[instance] = (stamp_ns, wall)
+
+    def slowest(self, wall: float) -> tuple[str, int] | None:
+        fresh = [(t, name) for name, (t, w) in self.acks.items() if wall - w <= self.ack_timeout_s]
+        if not fresh:
+            return None
+        t, name = min(fresh)
+        return name, t
+
+    def advance(self, wall: float) -> int:
+        dt = max(wall - self._wall, 0.0)
+        self._wall = wall
+        target = self.now_ns + round(dt * self.speed * 1e9)
+        slow = self.slowest(wall)
+        if slow is not None and target > slow[1] + self.max_lag_ns:
+            target = max(slow[1] + self.max_lag_ns, self.now_ns)
+            self.held_s += dt
+        self.now_ns = max(self.now_ns, target)
+        return self.now_ns
+
+
 async def run(config: Config, bus: Bus, clock: WallClock, health: Health) -> None:
     speed = float(os.environ.get(ENV_SPEED, "1.0"))
     epoch_ns = int(os.environ.get(ENV_EPOCH, "0") or 0) or time.time_ns()
-    sim = SimTime(epoch_ns, epoch_ns / 1e9, speed)
+    free = SimTime(epoch_ns, epoch_ns / 1e9, speed)
+    paced = None
+    if config.pace:
+        paced = PacedTime(
+            free.at(time.time()),
+            time.monotonic(),
+            speed,
+            config.max_lag_wall_s,
+            config.ack_timeout_s,
+        )
+
+        def on_ack(m: ClockAck) -> None:
+            paced.ack(m.instance, m.stamp_ns, time.monotonic())
+
+        bus.subscribe(CLOCK_ACK, on_ack)
     period = 1.0 / config.rate_hz
     health.ok()
     health.figures["speed"] = speed
+    started_wall, started_ns = time.monotonic(), None
     async for _ in clock.every(period):
-        now = sim.at(time.time())
-        bus.publish(CLOCK, Clock(stamp_ns=now, speed=speed, paused=config.start_paused))
+        if paced is None:
+            now = free.at(time.time())
+        else:
+            wall = time.monotonic()
+            now = paced.advance(wall)
+            started_ns = now if started_ns is None else started_ns
+            elapsed = wall - started_wall
+            if elapsed > 1.0:
+                health.figures["achieved_speed"] = round((now - started_ns) / 1e9 / elapsed, 3)
+            health.figures["held_s"] = round(paced.held_s, 3)
+            slow = paced.slowest(wall)
+            if slow is not None:
+                health.figures["slowest_lag_s"] = round((now - slow[1]) / 1e9, 3)
+        msg = Clock(stamp_ns=now, speed=speed, paused=config.start_paused, paced=paced is not None)
+        bus.publish(CLOCK, msg)
         health.count("ticks")
         await asyncio.sleep(0)

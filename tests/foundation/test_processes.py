@@ -98,3 +98,42 @@ def test_sim_clock_timer_runs_speed_times_faster(router, child_env, bus_factory)
         assert isinstance(Clock, type)
     finally:
         stop(pinger), stop(clock)
+
+
+def test_a_paced_clock_waits_for_a_stalled_service_and_not_for_a_dead_one(
+    router, child_env, bus_factory
+):
+    """SIGSTOP stands for a process the OS does not schedule: paced time holds for it (at most
+    max_lag ahead), runs on when it resumes, and stops waiting once it is silent too long."""
+    obs = bus_factory("observer")
+    clocks = []
+    obs.subscribe(CLOCK, lambda m: clocks.append((time.monotonic(), m.stamp_ns, m.paced)))
+    config = {"rate_hz": 50, "pace": True, "max_lag_wall_s": 0.1, "ack_timeout_s": 2.5}
+    clock = spawn_component("sim.clock", "sim.clock", router, child_env, config, speed=10)
+    pinger = spawn_component(
+        "tests.components.pinger", "pinger", router, child_env, sim_time=True, speed=10
+    )
+
+    def sim_s_over(wall_s: float) -> float:
+        start = clocks[-1]
+        time.sleep(wall_s)
+        return (clocks[-1][1] - start[1]) / 1e9
+
+    try:
+        wait_for(lambda: len(clocks) > 50, 20, what="clock ticks")
+        time.sleep(1.0)  # the pinger is up and acknowledging
+        assert all(paced for _, _, paced in clocks)
+        assert 7.0 <= sim_s_over(1.0) <= 13.0  # ~10x while everyone keeps up
+        pinger.send_signal(signal.SIGSTOP)
+        held = sim_s_over(1.5)
+        assert held <= 10 * 0.1 + 0.6, f"time ran {held:.2f} s while the pinger was stopped"
+        pinger.send_signal(signal.SIGCONT)
+        time.sleep(0.3)
+        assert sim_s_over(1.0) >= 7.0  # running again
+        pinger.kill()
+        pinger.wait(5)
+        time.sleep(2.7)  # past ack_timeout_s: the dead pinger no longer holds time
+        assert sim_s_over(1.0) >= 7.0
+    finally:
+        pinger.send_signal(signal.SIGCONT) if pinger.poll() is None else None
+        stop(pinger), stop(clock)

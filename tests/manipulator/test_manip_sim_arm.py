@@ -63,7 +63,10 @@ def test_grasp_probability_falls_off_past_the_papers_tolerance():
     p = [grasp_probability(e, 0.08, 0.3) for e in (0.0, 0.005, TOLERANCE_M, 0.02, 0.03)]
     assert p == sorted(p, reverse=True)
     assert p[0] > 0.8 and p[-1] < 0.02
-    assert grasp_probability(TOLERANCE_M, 0.08, 0.0) == pytest.approx(BASE_SUCCESS / 2, rel=0.01)
+    # "tolerated up to 13.4 mm": still >= 92 % of a perfect grasp there, half at 1.25 x
+    assert grasp_probability(TOLERANCE_M, 0.08, 0.0) > 0.92 * BASE_SUCCESS
+    assert grasp_probability(1.25 * TOLERANCE_M, 0.08, 0.0) == pytest.approx(BASE_SUCCESS / 2)
+    assert grasp_probability(1.5 * TOLERANCE_M, 0.08, 0.0) < 0.1 * BASE_SUCCESS
 
 
 def test_grasp_factors_size_stiffness_current_closure():
