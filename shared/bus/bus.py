@@ -53,6 +53,18 @@ def _encoding(msg_type: type) -> zenoh.Encoding:
     return zenoh.Encoding(encoding_of(msg_type))
 
 
+def _check_schema(encoding: zenoh.Encoding | None, msg_type: type) -> None:
+    """A request whose encoding names another schema is refused (valid JSON of the wrong type
+    must not be read as this one); a plain encoding (``zenoh/bytes``, ``application/json``,
+    as tools like ``z_get`` send) is decoded as the key's type."""
+    if encoding is None:
+        return
+    text = str(encoding)
+    base, _, schema = text.partition(";")
+    if schema and base == "application/json" and schema != msg_type.__schema__:
+        raise DecodeError(f"request encoded as {schema}, this key takes {msg_type.__schema__}")
+
+
 @dataclass(frozen=True, slots=True)
 class _Call:
     """One command being answered; replies carry the queryable's own key."""
@@ -265,6 +277,7 @@ class Bus:
             call = _Call(query, topic, key)
             payload = query.payload.to_bytes() if query.payload is not None else b"{}"
             try:
+                _check_schema(query.encoding, topic.type)
                 request = decode(payload, topic.type)
             except DecodeError as exc:
                 self._dropped(key, topic, str(exc))

@@ -63,7 +63,7 @@ class KeyResult:
 
 def classify(topic: Topic, payload: Payload, reply: zenoh.Reply | None) -> tuple[str, str]:
     """The class of one answer (see the module doc) and a note for the report."""
-    invalid_expected = expect_invalid(payload.data, topic.type)
+    invalid_expected = expect_invalid(payload.data, topic.type, payload.encoding)
     if reply is None:
         return "no_reply", "no service answered"
     assert topic.reply is not None
@@ -195,7 +195,7 @@ def run_typed(
     for req in requests:
         result.sent += 1
         payload = Payload("typed_bus", encode(req), "")
-        invalid_expected = expect_invalid(payload.data, topic.type)
+        invalid_expected = expect_invalid(payload.data, topic.type, payload.encoding)
         try:
             bus.request(topic, req, timeout=10.0, **p)
         except CommandUnavailable as exc:

@@ -88,8 +88,12 @@ class Payload:
     encoding: str
 
 
-def expect_invalid(data: bytes, request_type: type) -> bool:
-    """True when the shared codec refuses ``data`` (the service must answer ``invalid``)."""
+def expect_invalid(data: bytes, request_type: type, encoding: str = "") -> bool:
+    """True when the shared codec refuses ``data``, or its encoding names another schema (the
+    service must answer ``invalid``)."""
+    base, _, schema = encoding.partition(";")
+    if schema and base == "application/json" and schema != request_type.__schema__:
+        return True
     try:
         decode(data, request_type)
     except DecodeError:

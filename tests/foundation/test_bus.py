@@ -71,6 +71,21 @@ def test_invalid_request_is_answered_as_invalid(bus_factory):
     assert srv.dropped[srv.key(PING)] == 1
 
 
+def test_a_request_encoded_as_another_schema_is_invalid(bus_factory):
+    """Valid JSON of another type (say a {} Empty sent to a key that takes Ping) is refused by
+    its encoding's schema name; a plain JSON encoding is read as the key's type."""
+    srv, cli = bus_factory("srv"), bus_factory("cli")
+    srv.serve(PING, lambda req: Accepted(detail=req.text))
+    time.sleep(0.3)
+    key = cli.key(PING)
+    wrong = list(cli.session.get(key, payload=b"{}", encoding="application/json;seapick.Empty"))
+    err = decode(wrong[0].err.payload.to_bytes(), CommandError)
+    assert err.code == "invalid" and "seapick.Empty" in err.reason
+    plain = list(cli.session.get(key, payload=b'{"text": "hi"}', encoding="application/json"))
+    assert plain[0].ok is not None
+    assert decode(plain[0].ok.payload.to_bytes(), Accepted).detail == "hi"
+
+
 def test_callbacks_run_on_the_service_loop_thread(bus_factory, loop_thread):
     seen_threads = set()
     done = threading.Event()
