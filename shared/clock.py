@@ -94,7 +94,10 @@ class SimClock(_Timers):
 
     def on_tick(self, stamp_ns: int, speed: float, paused: bool = False) -> None:
         with self._lock:
-            self._tick_ns = max(stamp_ns, self._last_ns)
+            # extrapolate from the tick itself, never from what was extrapolated before: a
+            # clock that stands still (paced, waiting for a slow service) keeps publishing the
+            # same stamp, and time here must stand still with it (``now_ns`` never goes back)
+            self._tick_ns = stamp_ns
             self._tick_wall = time.monotonic()
             self._speed = speed
             self._paused = paused

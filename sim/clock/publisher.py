@@ -114,7 +114,10 @@ async def run(config: Config, bus: Bus, clock: WallClock, health: Health) -> Non
             health.figures["held_s"] = round(paced.held_s, 3)
             slow = paced.slowest(wall)
             if slow is not None:
-                health.figures["slowest_lag_s"] = round((now - slow[1]) / 1e9, 3)
+                lag_ns = now - slow[1]
+                health.figures["slowest_lag_s"] = round(lag_ns / 1e9, 3)
+                if lag_ns >= paced.max_lag_ns:  # who holds time back, for `seapick status`
+                    health.count(f"held_by.{slow[0]}")
         msg = Clock(stamp_ns=now, speed=speed, paused=config.start_paused, paced=paced is not None)
         bus.publish(CLOCK, msg)
         health.count("ticks")

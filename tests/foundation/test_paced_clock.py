@@ -38,3 +38,18 @@ def test_a_silent_service_stops_holding_time_and_time_never_goes_back():
     now = p.now_ns
     p.ack("late", 50 * S, 1.2)  # a service far behind cannot pull time backwards
     assert p.advance(1.3) == now
+
+
+def test_a_service_clock_stands_still_with_a_held_clock():
+    """Ticks that repeat one stamp (the paced clock waiting) must not let a service's clock
+    creep ahead by an extrapolation per tick."""
+    import time
+
+    from shared.clock import SimClock
+
+    clock = SimClock(horizon_s=0.02)
+    for _ in range(10):
+        clock.on_tick(100 * S, speed=10.0)
+        time.sleep(0.03)  # past the horizon: each extrapolates the full 0.2 s of sim time
+        now = clock.now_ns()
+    assert 100 * S <= now <= 100 * S + 0.2 * S + 1
