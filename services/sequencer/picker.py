@@ -45,6 +45,9 @@ DOUBLE_M = 0.4  # another track this close to a picked animal was likely the sam
 MAX_DRIFT_M = 0.12  # a target that moved more under the arm (bad DVL data?) is looked at again
 # a loaded machine can leave perception a few frames behind: wait this long (sim) for one
 FRAME_TIMEOUT_S = 6.0
+# the DVL fix an aim is computed from must be this fresh (sim s): a stale one (a busy machine
+# held the vehicle's messages back) puts the gripper where the vehicle was, not where it is
+FRESH_POSITION_S = 0.35
 REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
 
 
@@ -360,8 +363,27 @@ class Picker:
             (float(ned[0]), float(ned[1])),
         )
 
-    def _plan(self, target: Target, seen: Seen, ahead_s: float = 0.0) -> GraspPlan:
-        """The grasp where the target is now; AimLost when the drift took it out of reach."""
+    def position_age_s(self) -> float | None:
+        """How old the vehicle's DVL fix is now (None without one)."""
+        rov, t = self.rov, self.rov.telemetry
+        if t is None or t.position_ned_m is None or not rov.vehicle.has_dvl:
+            return None
+        return rov.clock.now() - (t.stamp_ns / 1e9 - (t.local_position_age_s or 0.0))
+
+    async def _fresh_position(self) -> None:
+        """Wait for a fresh DVL fix to aim with; AimLost when none comes."""
+        if self.position_age_s() is None:
+            return  # no DVL: the aim does not follow the vehicle
+        fresh = await self.rov.until(
+            lambda: (self.position_age_s() or 0.0) <= FRESH_POSITION_S, 3.0, poll_s=0.05
+        )
+        if not fresh:
+            raise AimLost(f"the vehicle's position is {self.position_age_s():.1f} s old")
+
+    async def _plan(self, target: Target, seen: Seen, ahead_s: float = 0.0) -> GraspPlan:
+        """The grasp where the target is now (from a fresh DVL fix); AimLost when the drift
+        took it out of reach."""
+        await self._fresh_position()
         try:
             return plan_grasp(self.arm_point_now(seen, ahead_s), target.species, seen.size_m)
         except MissionError as exc:
@@ -384,12 +406,12 @@ class Picker:
         rov, rt = self.rov, self.rov.runtime
         counts = rt.record.counts
         await rov.arm.grip("open")
-        first = self._plan(target, seen)
+        first = await self._plan(target, seen)
         await rov.arm.goto(first.hover_m, TRAVEL_SPEED_M_S)
         # the vehicle drifted while the arm travelled: aim again, where the target will be
-        plan = self._plan(target, seen, REACH_S + CLOSE_S)
+        plan = await self._plan(target, seen, REACH_S + CLOSE_S)
         await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
-        again = self._plan(target, seen, CORRECT_S + CLOSE_S)
+        again = await self._plan(target, seen, CORRECT_S + CLOSE_S)
         if math.dist(again.grasp_m[:2], plan.grasp_m[:2]) > CORRECT_M:
             plan = again
             await rov.arm.goto(plan.grasp_m, CORRECT_SPEED_M_S)
@@ -457,12 +479,14 @@ class Picker:
                 t.status = "lost"
 
     async def _verify(self, target: Target, spot: tuple[float, float]) -> bool:
-        """True when the spot is empty in every one of ``frames_to_confirm + 1`` fresh frames
-        (the animal left with the gripper); seen in any, the grasp failed."""
+        """True when the spot is empty in every one of ``2 * frames_to_confirm`` fresh frames
+        (the animal left with the gripper); seen in any, the grasp failed. As many frames as
+        re-finding it looks at: an animal perception sees in only some frames must not pass
+        for gone."""
         rov, s = self.rov, self.rov.settings
         after = self.settled_ns()
         empty = there = 0
-        for _ in range(s.frames_to_confirm + 1):
+        for _ in range(2 * s.frames_to_confirm):
             msg = await rov.next_frame(after, timeout_s=FRAME_TIMEOUT_S)
             if msg is None:
                 break

@@ -222,8 +222,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"restarts {restarts}")
     if summary is not None:
         print(f"mission {summary.outcome}: {summary.reason}, placed {summary.placed}")
-    print(f"RSS growth <= 10 %: {'yes' if res['rss_ok'] else 'NO'}; "
-          f"no growing lag: {'yes' if res['lag_ok'] else 'NO'}")
+    print(
+        f"RSS growth <= 10 %: {'yes' if res['rss_ok'] else 'NO'}; "
+        f"no growing lag: {'yes' if res['lag_ok'] else 'NO'}"
+    )
     if args.json:
         print(json.dumps({"wall_s": wall, "dive_s": dive_s, "restarts": restarts, **res}))
     return 0 if res["rss_ok"] and res["lag_ok"] else 1

@@ -313,9 +313,7 @@ def read_log(directory: Path, scratch: Path) -> dict[str, Any]:
                 recovered.append(part.name)
         with source.open("rb") as f:
             for _schema, channel, message in make_reader(f).iter_messages():
-                times.setdefault(channel.topic, []).append(
-                    (message.log_time, message.publish_time)
-                )
+                times.setdefault(channel.topic, []).append((message.log_time, message.publish_time))
     for v in times.values():
         v.sort()
     return {"dive": dives[0], "parts": parts, "recovered": recovered, "times": times}

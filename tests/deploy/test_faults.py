@@ -26,13 +26,18 @@ LOG_LOSS_S = 1.0
 DIVE_WALL_S = 170.0  # a whole dive may take this long on a loaded two-core machine
 SURFACE_M = 0.5
 
+# Searches for a while whatever a search does when it is cut short, so the faults land in it.
 MISSION = '''
 async def mission(rov):
-    """faults: search a {size} x {size} m patch, pick and place what is found"""
+    """faults: search a {size} x {size} m patch for {dive_s} s, pick and place what is found"""
     await rov.dive(to_altitude=0.6)
-    async for target in rov.search(area=rov.patch({size}, {size})):
-        if await rov.pick(target):
-            await rov.place("basket")
+    start = rov.now()
+    while rov.now() - start < {dive_s}:
+        async for target in rov.search(area=rov.patch({size}, {size})):
+            if await rov.pick(target):
+                await rov.place("basket")
+            if rov.now() - start >= {dive_s}:
+                break
     await rov.surface()
 '''
 # The sequencer first: its replacement starts the mission again (it keeps no state across
@@ -47,9 +52,9 @@ def _live(stack: FaultStack) -> bool:
     return "-> search" in state or "-> approach" in state or "-> settle" in state
 
 
-def _start(tmp_path, size: float) -> FaultStack:
+def _start(tmp_path, size: float, dive_s: float) -> FaultStack:
     mission = tmp_path / "mission.py"
-    mission.write_text(MISSION.format(size=size))
+    mission.write_text(MISSION.format(size=size, dive_s=dive_s))
     stack = FaultStack(tmp_path, mission, speed=SPEED)
     stack.start()
     return stack
@@ -70,7 +75,7 @@ def _finish(stack: FaultStack) -> dict:
 def killed_dive(tmp_path_factory) -> dict:
     """One dive, each service killed in turn while the mission is live; what was seen."""
     tmp = tmp_path_factory.mktemp("killed")
-    stack = _start(tmp, size=5)
+    stack = _start(tmp, size=5, dive_s=240)
     out: dict = {"kills": {}, "outage": {}}
     try:
         for name in KILL_ORDER:
@@ -119,10 +124,13 @@ def test_the_vehicle_holds_and_the_arm_is_safe_while_a_service_is_down(killed_di
         assert max(depths) - min(depths) < 0.5, f"depth wandered while {name} was down: {depths}"
         assert not any(m.bottom_contact for m in during), f"hit the seabed while {name} was down"
         assert all(m.armed and m.autopilot_up for m in during), name
-    # the manipulator's death: the driver's watchdog vents the arm (docs/manipulator.md)
+    # the manipulator's death: no new command reaches the driver, which holds (its watchdog
+    # vents past watchdog_s of silence); its replacement starts vented (docs/manipulator.md)
     t0, t1 = killed_dive["outage"]["manipulator"]
-    driver = _samples(pneumatic, t0, t1 + 1.0)
-    assert driver and any(m.vented for m in driver), "the arm was not vented without its service"
+    driver = _samples(pneumatic, t0, t1 + 5.0)
+    assert driver, "no driver truth around the manipulator's kill"
+    vented = [m for m in driver if m.vented or max(m.setpoints_pa, default=0.0) < 1000.0]
+    assert vented, f"the arm was not vented after its service died: {driver[-1]}"
 
 
 def test_the_dive_goes_on_to_its_end_after_the_kills(killed_dive):
@@ -163,7 +171,7 @@ def test_the_log_spans_the_dive_in_two_parts(killed_dive):
 @pytest.fixture(scope="module")
 def hardware_dive(tmp_path_factory) -> dict:
     tmp = tmp_path_factory.mktemp("hardware")
-    stack = _start(tmp, size=4)
+    stack = _start(tmp, size=4, dive_s=200)
     out: dict = {}
     try:
         stack.wait(lambda: _live(stack), 90.0, "a live mission")
@@ -185,9 +193,7 @@ def _unplug(stack: FaultStack) -> dict:
     stack.wait(lambda: link() == "connected", 20.0, "the driver link up")
     stack.request("sim/pneumatic/inject", PneumaticInject(action="unplug"))
     lost = stack.wait(lambda: link() != "connected" and link(), 10.0, "the driver link lost")
-    stack.wait(
-        lambda: stack.pneumatic and stack.pneumatic[-1].msg.vented, 10.0, "the arm vented"
-    )
+    stack.wait(lambda: stack.pneumatic and stack.pneumatic[-1].msg.vented, 10.0, "the arm vented")
     time.sleep(2.0)
     stack.request("sim/pneumatic/inject", PneumaticInject(action="replug"))
     stack.wait(lambda: link() == "connected", 20.0, "the driver link back")
