@@ -28,6 +28,7 @@ from shared.runtime.launcher import Launcher
 
 WORLD_KEYS = {"seed": "world_seed", "current": "current_mps", "depth": "depth_m"}
 MAX_RESTARTS = 3
+RESUME_WINDOW_S = 10.0  # wall: the logger's heartbeat (its ACTIVE file) is touched every flush
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -96,7 +97,9 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
             if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
                 section["port"] = pty
             if comp.name == "logger" and "resume_window_s" in keys:
-                section["resume_window_s"] = 0.0  # each dive its own log, never the last one's
+                # a logger killed mid-dive and restarted (within ~3 s) writes part 2 of this
+                # dive; a dive left open by an earlier run (its heartbeat older) is not resumed
+                section["resume_window_s"] = RESUME_WINDOW_S
             if comp.name == "sequencer":
                 if args.mission:
                     section["mission"] = args.mission

@@ -93,7 +93,18 @@ def killed_dive(tmp_path_factory) -> dict:
     finally:
         stack.stop()
     out["log"] = read_log(stack.logs, tmp)
+    stamps = [t for t, _ in out["log"]["times"][f"seapick/{VEHICLE}/vehicle/telemetry"]]
+    t0, t1 = out["outage"]["logger"]
+    out["log_gap_s"] = largest_gap_s(stamps, _wall_ns(t0 - 5.0), _wall_ns(t1 + 5.0))
+    s = out["summary"]
+    print(f"\nkills: {out['kills']}\nlog gap around the logger kill: {out['log_gap_s']:.2f} s")
+    print(f"outcome {s.outcome} ({s.reason}), placed {s.placed}, dive {s.dive_time_s} s")
     return out
+
+
+def _wall_ns(monotonic_s: float) -> int:
+    """A time.monotonic() instant as wall-clock ns (the logger's log_time)."""
+    return time.time_ns() + int((monotonic_s - time.monotonic()) * 1e9)
 
 
 def _samples(records: list, t0: float, t1: float) -> list:
@@ -150,10 +161,7 @@ def test_the_dive_goes_on_to_its_end_after_the_kills(killed_dive):
 def test_the_log_loses_at_most_a_second_across_a_logger_kill(killed_dive):
     log = killed_dive["log"]
     assert len(log["parts"]) == 2 and log["recovered"], log  # part 2 after the restart
-    stamps = [t for t, _ in log["times"][f"seapick/{VEHICLE}/vehicle/telemetry"]]
-    t0, t1 = killed_dive["outage"]["logger"]
-    wall_to_ns = time.time_ns() - int(time.monotonic() * 1e9)  # log_time is wall clock
-    gap = largest_gap_s(stamps, int((t0 - 5) * 1e9) + wall_to_ns, int((t1 + 5) * 1e9) + wall_to_ns)
+    gap = killed_dive["log_gap_s"]
     assert gap <= LOG_LOSS_S, f"vehicle/telemetry has a {gap:.2f} s hole around the logger kill"
 
 
@@ -182,6 +190,9 @@ def hardware_dive(tmp_path_factory) -> dict:
         out["arm_final"] = stack.latest_arm()
     finally:
         stack.stop()
+    s = out["summary"]
+    print(f"\nhardware faults: {out['unplug']}, {out['reboot']}, {out['camera']}")
+    print(f"outcome {s.outcome} ({s.reason}), placed {s.placed}, dive {s.dive_time_s} s")
     return out
 
 
