@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shared.config import Param, param
+
 # body (FRD) -> arm_mount (z up, x forward, y port): a rotation of pi about x.
 R_ARM_FROM_BODY = np.diag([1.0, -1.0, -1.0])
 
@@ -37,10 +39,29 @@ class Mounts:
     # Side camera: at the bow, looking forward and 30 degrees down, for guiding.
     camera_side_m: tuple[float, float, float] = (0.30, 0.0, 0.0)
     camera_side_pitch_rad: float = -np.pi / 6
+    # Where the gripper opens over the basket (starboard bow) to drop an animal; the sequencer's
+    # basket_m and the simulated world's Basket.drop_m.
+    basket_drop_m: tuple[float, float, float] = (0.20, 0.16, 0.39)
     extra: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 
 
 DEFAULT_MOUNTS = Mounts()
+
+
+def mount_params(
+    prefix: str = "mount",
+    default_m: tuple[float, float, float] = DEFAULT_MOUNTS.arm_mount_m,
+    what: str = "arm mount",
+    limit_m: float = 2.0,
+) -> tuple[Param, ...]:
+    """The params ``{prefix}_x_m``, ``{prefix}_y_m``, ``{prefix}_z_m`` of a mount in base_link
+    (m, within ``limit_m``), defaulting to ``default_m`` (DEFAULT_MOUNTS')."""
+    notes = ("x forward", "y right", "z down: its depth is the vehicle's plus this")
+    return tuple(
+        param(f"{prefix}_{note[0]}_m", float, float(v), unit="m", min=-limit_m, max=limit_m,
+              help=f"{what} in base_link ({note})")
+        for note, v in zip(notes, default_m, strict=True)
+    )  # fmt: skip
 
 
 def body_to_arm(points_body_m: np.ndarray, mount_m=DEFAULT_MOUNTS.arm_mount_m) -> np.ndarray:

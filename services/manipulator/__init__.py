@@ -1,11 +1,9 @@
 """manipulator: arm commands -> chamber pressures -> the pneumatic driver (docs/manipulator.md)."""
 
 from shared.config import Params, param
-from shared.frames import DEFAULT_MOUNTS
+from shared.frames import DEFAULT_MOUNTS, mount_params
 from shared.messages.arm import arm_channels_problem
 from shared.runtime import Component
-
-_MOUNT = DEFAULT_MOUNTS.arm_mount_m
 
 PARAMS = Params((
     param("port", str, "/tmp/seapick-{vehicle}-pneumatic",
@@ -31,10 +29,7 @@ PARAMS = Params((
     param("depth_lead_s", float, 0.08, unit="s", min=0.0, max=0.5,
           help="predict the depth this far ahead with the vehicle's depth rate (the driver's "
                "response time), so an ascent does not lag the compensation"),
-    param("mount_x_m", float, _MOUNT[0], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
-    param("mount_y_m", float, _MOUNT[1], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
-    param("mount_z_m", float, _MOUNT[2], unit="m", min=-2.0, max=2.0,
-          help="arm mount in base_link (z down): the arm's depth is the vehicle's plus this"),
+    *mount_params("mount", DEFAULT_MOUNTS.arm_mount_m),
     param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=990.0, max=1050.0,
           help="water density for Eq. 15 (1025 sea water, 1000 a fresh-water tank)"),
     param("channels", list, [0, 1, 2, 3], item_type=int, validate=arm_channels_problem,

@@ -1,7 +1,8 @@
 """A dry run of a Python mission for ``seapick mission check``: the script runs against a
 ``CheckRov`` with the real API's surface whose calls only check their arguments (the same
-checks as the real API, services/sequencer/checks.py) and record them. Nothing moves and no
-time passes; ``search`` yields one made-up target of each wanted species.
+checks as the real API, services/sequencer/checks.py) and record them. ``rov.vehicle`` and
+``rov.arm`` are the real links (links.py) recording each command instead of sending it. Nothing
+moves and no time passes; ``search`` yields one made-up target of each wanted species.
 
 The first call that would fail becomes an ``Issue`` at the script's line that made it.
 """
@@ -10,14 +11,15 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import math
 from typing import Any
 
 from services.sequencer import checks
 from services.sequencer.checks import MissionError
+from services.sequencer.links import ArmLink, VehicleLink
 from services.sequencer.loader import Mission, _line_in
 from services.sequencer.odometry import Basket
 from services.sequencer.plan import Issue, Limits
+from services.sequencer.rov import Rov
 from services.sequencer.search import Area
 from services.sequencer.tracker import Target
 from shared.messages import VehicleTelemetry
@@ -40,11 +42,13 @@ class _Recorder:
             raise DryRunLimit(f"stopped after {MAX_CALLS} calls")
 
 
-class CheckVehicle:
-    has_dvl = True
+class CheckVehicle(VehicleLink):
+    """``rov.vehicle`` of the dry run: the real link's calls and checks, each command recorded
+    instead of sent, over the telemetry of a connected vehicle with a DVL."""
 
     def __init__(self, record: _Recorder, limits: Limits) -> None:
-        self._r, self._limits = record, limits
+        super().__init__(None, None, limits.max_depth_m)
+        self._r = record
         self.telemetry = VehicleTelemetry(
             link="connected",
             depth_m=0.0,
@@ -55,120 +59,25 @@ class CheckVehicle:
             heading_rad=0.0,
         )
 
-    def link_up(self) -> bool:
-        return True
-
-    async def arm(self) -> None:
-        self._r("vehicle.arm")
-
-    async def disarm(self) -> None:
-        self._r("vehicle.disarm")
-
-    async def set_mode(self, mode: str) -> None:
-        if not isinstance(mode, str) or not mode:
-            raise MissionError(f"set_mode: a mode name, got {mode!r}")
-        self._r(f"vehicle.set_mode {mode}")
-
-    async def hold_depth(
-        self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1, timeout_s: float = 60.0
-    ) -> None:
-        checks.depth(depth_m, self._limits.max_depth_m)
-        self._r("vehicle.hold_depth")
-
-    async def hold_altitude(
-        self,
-        altitude_m: float,
-        wait: bool = True,
-        tolerance_m: float = 0.1,
-        timeout_s: float = 60.0,
-    ) -> None:
-        checks.number(altitude_m, "altitude", 0.1, 50.0, "m")
-        self._r("vehicle.hold_altitude")
-
-    async def hold_heading(
-        self,
-        heading_rad: float,
-        wait: bool = True,
-        tolerance_rad: float = 0.05,
-        timeout_s: float = 30.0,
-    ) -> None:
-        checks.number(heading_rad, "heading", -10.0, 10.0, "rad")
-        self._r("vehicle.hold_heading")
-
-    async def move(
-        self, x: int = 0, y: int = 0, z: int = 500, r: int = 0, duration_s: float = 1.0
-    ) -> None:
-        for name, v, lo in (("x", x, -1000), ("y", y, -1000), ("z", z, 0), ("r", r, -1000)):
-            checks.number(v, f"move {name}", lo, 1000)
-        checks.number(duration_s, "move duration", 0.01, 600.0, "s")
-        self._r("vehicle.move")
-
-    async def goto(
-        self,
-        north_m: float,
-        east_m: float,
-        tolerance_m: float = 0.25,
-        hold: bool = True,
-        timeout_s: float = 120.0,
-    ) -> None:
-        checks.number(north_m, "north", -1e4, 1e4, "m")
-        checks.number(east_m, "east", -1e4, 1e4, "m")
-        self._r("vehicle.goto")
-
-    async def release(
-        self, depth: bool = False, heading: bool = False, motion: bool = True
-    ) -> None:
-        self._r("vehicle.release")
-
-    def require(self) -> VehicleTelemetry:
-        return self.telemetry
+    async def _call(self, key: str, request: Any, sim_timeout_s: float = 5.0) -> None:
+        self._r(key)
 
 
-class CheckArm:
+class CheckArm(ArmLink):
+    """``rov.arm`` of the dry run: the real link's calls and checks, each command recorded
+    instead of sent; the arm counts as connected (its ``state`` stays None)."""
+
     fault = ""
 
     def __init__(self, record: _Recorder) -> None:
+        super().__init__(None, None)
         self._r = record
-        self.state = None
 
     def link_up(self) -> bool:
         return True
 
-    async def goto(self, point_m: Any, speed_m_s: float = 0.0, timeout_s: float = 30.0) -> None:
-        checks.arm_point(point_m)
-        self._r("arm.goto")
-
-    async def trajectory(
-        self,
-        kind: str,
-        points_m: list[Any],
-        speed_m_s: float,
-        timeout_s: float = 60.0,
-        **options: Any,
-    ) -> None:
-        if kind not in ("line", "arc", "polyline"):
-            raise MissionError(f"trajectory kind must be line, arc or polyline, got {kind!r}")
-        for p in points_m:
-            checks.arm_point(p)
-        checks.number(speed_m_s, "speed", 1e-4, 1.0, "m/s")
-        self._r("arm.trajectory")
-
-    async def grip(self, action: str, timeout_s: float = 15.0) -> None:
-        if action not in ("open", "close"):
-            raise MissionError(f"grip takes 'open' or 'close', got {action!r}")
-        self._r(f"arm.grip {action}")
-
-    async def open(self) -> None:
-        await self.grip("open")
-
-    async def close(self) -> None:
-        await self.grip("close")
-
-    async def stop(self, reason: str = "") -> None:
-        self._r("arm.stop")
-
-    async def vent(self, reason: str = "") -> None:
-        self._r("arm.vent")
+    async def _call(self, key: str, request: Any, sim_timeout_s: float = 5.0) -> None:
+        self._r(key)
 
 
 class CheckRov:
@@ -202,7 +111,7 @@ class CheckRov:
         return self._t
 
     async def wait(self, seconds: float) -> None:
-        self._t += checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
+        self._t += checks.wait(seconds)
         self._r("wait")
 
     async def until(
@@ -212,15 +121,8 @@ class CheckRov:
         self._r("until")
         return bool(condition())
 
-    async def hold_altitude(
-        self,
-        altitude_m: float,
-        wait: bool = True,
-        tolerance_m: float = 0.08,
-        timeout_s: float = 60.0,
-    ) -> None:
-        await self.vehicle.hold_altitude(altitude_m, wait, tolerance_m, timeout_s)
-
+    # the same arguments and check as rov.vehicle's (Rov's also falls back to a depth hold)
+    hold_altitude = property(lambda self: self.vehicle.hold_altitude)
     seabed_depth_m = property(lambda self: 10.0)
 
     async def park_arm(self) -> None:
@@ -233,22 +135,9 @@ class CheckRov:
     def note(self, text: str) -> None:
         self._r("note")
 
-    def patch(
-        self,
-        length_m: float,
-        width_m: float,
-        center: tuple[float, float] = (0.0, 0.0),
-        heading_deg: float = 0.0,
-    ) -> Area:
-        try:
-            return Area(
-                float(length_m),
-                float(width_m),
-                (float(center[0]), float(center[1])),
-                math.radians(float(heading_deg)),
-            )
-        except (TypeError, ValueError) as exc:
-            raise MissionError(f"patch: {exc}") from None
+    # Rov's own: they only build an Area or call the steps below
+    patch = Rov.patch
+    collect = Rov.collect
 
     async def dive(
         self,
@@ -256,12 +145,7 @@ class CheckRov:
         to_depth: float | None = None,
         timeout_s: float | None = None,
     ) -> None:
-        if (to_altitude is None) == (to_depth is None):
-            raise MissionError("dive: give exactly one of to_altitude or to_depth")
-        if to_depth is not None:
-            checks.depth(to_depth, self._limits.max_depth_m, "dive depth")
-        else:
-            checks.altitude(to_altitude, "dive altitude")
+        checks.dive_target(to_altitude, to_depth, self._limits.max_depth_m)
         self._r("dive")
 
     async def search(
@@ -272,12 +156,7 @@ class CheckRov:
         altitude_m: float | None = None,
         spacing_m: float | None = None,
     ):
-        checks.pattern(pattern)
-        wanted = checks.species(species)
-        if altitude_m is not None:
-            checks.altitude(altitude_m, "search altitude")
-        if area is not None and not isinstance(area, Area):
-            raise MissionError(f"search area must be rov.patch(...), got {area!r}")
+        _, _, wanted, _ = checks.search(area, pattern, species, altitude_m)
         self._r("search")
         for name in sorted(wanted):
             target = Target(self._next_id, name, (0.0, 0.0))
@@ -286,10 +165,8 @@ class CheckRov:
             yield target
 
     async def pick(self, target: Target, retries: int | None = None) -> bool:
-        if not isinstance(target, Target):
-            raise MissionError(f"pick takes a target from rov.search, got {target!r}")
-        if retries is not None:
-            checks.number(retries, "retries", 0, 10)
+        checks.target(target)
+        checks.retries(retries, 0)
         if self.holding is not None:
             raise MissionError(f"the gripper holds #{self.holding.id}: place it first")
         if self.basket.full:
@@ -300,30 +177,13 @@ class CheckRov:
         return True
 
     async def place(self, where: str = "basket") -> bool:
-        if where != "basket":
-            raise MissionError(f"place: only 'basket' is known, got {where!r}")
+        checks.place(where)
         if self.holding is None:
             raise MissionError("place: the gripper holds nothing")
         self.basket.add(self.holding.species)
         self.holding = None
         self._r("place")
         return True
-
-    async def collect(
-        self,
-        area: Area | None = None,
-        species: Any = SPECIES,
-        pattern: str = "lawnmower",
-        max_animals: int = 1000,
-        altitude_m: float | None = None,
-    ) -> int:
-        placed = 0
-        async for target in self.search(area, pattern, species, altitude_m):
-            if await self.pick(target) and await self.place("basket"):
-                placed += 1
-            if self.basket.full or placed >= max_animals:
-                break
-        return placed
 
     async def surface(self) -> None:
         self._r("surface")

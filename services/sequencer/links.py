@@ -4,6 +4,9 @@
 manipulator service (shared/topics) and returns when it is answered; a refusal raises
 ``MissionError`` with the service's reason. Timeouts are in service time (sim time in a
 simulation); the bus request's own (wall) timeout is scaled by the clock's speed.
+
+Arguments are checked (checks.py) before anything is sent; ``_call`` is the one place that
+talks to the bus, so the dry run (dryrun.py) runs these very calls and only records there.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ import math
 import time
 from typing import Any
 
-from services.sequencer.checks import MissionError, arm_point, depth, number
+from services.sequencer import checks
+from services.sequencer.checks import MissionError
 from shared.bus import CommandFailed
 from shared.messages import (
     ArmGoto,
@@ -87,14 +91,17 @@ class VehicleLink(_Link):
         await self._call("vehicle/cmd/disarm", ArmRequest(), 10.0)
 
     async def set_mode(self, mode: str) -> None:
-        await self._call("vehicle/cmd/set_mode", SetModeRequest(mode=mode), 10.0)
+        await self._call("vehicle/cmd/set_mode", SetModeRequest(mode=checks.mode(mode)), 10.0)
 
     async def hold_depth(
         self, depth_m: float, wait: bool = True, tolerance_m: float = 0.1, timeout_s: float = 60.0
     ) -> None:
-        d = depth(depth_m, self.max_depth_m)
         req = HoldDepthRequest(
-            depth_m=d, wait=wait, tolerance_m=tolerance_m, timeout_s=timeout_s, switch_mode=True
+            depth_m=checks.depth(depth_m, self.max_depth_m),
+            wait=wait,
+            tolerance_m=tolerance_m,
+            timeout_s=timeout_s,
+            switch_mode=True,
         )
         await self._call("vehicle/cmd/hold_depth", req, timeout_s + 5.0)
 
@@ -105,9 +112,8 @@ class VehicleLink(_Link):
         tolerance_m: float = 0.1,
         timeout_s: float = 60.0,
     ) -> None:
-        alt = number(altitude_m, "altitude", 0.1, 50.0, "m")
         req = HoldAltitudeRequest(
-            altitude_m=alt,
+            altitude_m=checks.altitude(altitude_m),
             wait=wait,
             tolerance_m=tolerance_m,
             timeout_s=timeout_s,
@@ -122,9 +128,8 @@ class VehicleLink(_Link):
         tolerance_rad: float = 0.05,
         timeout_s: float = 30.0,
     ) -> None:
-        h = number(heading_rad, "heading", -10.0, 10.0, "rad") % (2 * math.pi)
         req = HoldHeadingRequest(
-            heading_rad=h,
+            heading_rad=checks.heading(heading_rad) % (2 * math.pi),
             wait=wait,
             tolerance_rad=tolerance_rad,
             timeout_s=timeout_s,
@@ -137,7 +142,8 @@ class VehicleLink(_Link):
     ) -> None:
         """MANUAL_CONTROL axes (x forward, y right, r yaw: -1000..1000; z 0..1000, 500
         neutral) for ``duration_s``; returns when done."""
-        req = MoveRequest(x=int(x), y=int(y), z=int(z), r=int(r), duration_s=duration_s)
+        x, y, z, r, duration_s = checks.move(x, y, z, r, duration_s)
+        req = MoveRequest(x=x, y=y, z=z, r=r, duration_s=duration_s)
         await self._call("vehicle/cmd/move", req, duration_s + 5.0)
 
     async def goto(
@@ -149,9 +155,10 @@ class VehicleLink(_Link):
         timeout_s: float = 120.0,
     ) -> None:
         """Go to a local NED position (needs a DVL) and, with ``hold``, keep station there."""
+        north_m, east_m = checks.north_east(north_m, east_m)
         req = GotoRequest(
-            north_m=number(north_m, "north", -1e4, 1e4, "m"),
-            east_m=number(east_m, "east", -1e4, 1e4, "m"),
+            north_m=north_m,
+            east_m=east_m,
             tolerance_m=tolerance_m,
             timeout_s=timeout_s,
             hold=hold,
@@ -190,7 +197,7 @@ class ArmLink(_Link):
 
     async def goto(self, point_m: Any, speed_m_s: float = 0.0, timeout_s: float = 30.0) -> None:
         """Move the tip to a point in arm_mount (m); returns on arrival."""
-        p = arm_point(point_m, self.geometry)
+        p = checks.arm_point(point_m, self.geometry)
         req = ArmGoto(point_m=list(p), speed_m_s=speed_m_s, wait=True)
         await self._call("manipulator/cmd/goto", req, timeout_s)
 
@@ -202,14 +209,13 @@ class ArmLink(_Link):
         timeout_s: float = 60.0,
         **options: Any,
     ) -> None:
-        pts = [list(arm_point(p, self.geometry)) for p in points_m]
-        req = ArmTrajectory(kind=kind, points_m=pts, speed_m_s=speed_m_s, wait=True, **options)  # type: ignore[arg-type]
+        kind, pts, speed = checks.trajectory(kind, points_m, speed_m_s, self.geometry)
+        req = ArmTrajectory(kind=kind, points_m=pts, speed_m_s=speed, wait=True, **options)  # type: ignore[arg-type]
         await self._call("manipulator/cmd/trajectory", req, timeout_s)
 
     async def grip(self, action: str, timeout_s: float = 15.0) -> None:
-        if action not in ("open", "close"):
-            raise MissionError(f"grip takes 'open' or 'close', got {action!r}")
-        await self._call("manipulator/cmd/gripper", ArmGripper(action=action, wait=True), timeout_s)  # type: ignore[arg-type]
+        req = ArmGripper(action=checks.grip(action), wait=True)  # type: ignore[arg-type]
+        await self._call("manipulator/cmd/gripper", req, timeout_s)
 
     async def open(self) -> None:
         await self.grip("open")

@@ -267,7 +267,7 @@ class Rov:
         return self.clock.now()
 
     async def wait(self, seconds: float) -> None:
-        s = checks.number(seconds, "wait", 0.0, 24 * 3600.0, "s")
+        s = checks.wait(seconds)
         await self.runtime.step("wait", lambda: self.clock.sleep(s))
 
     async def until(
@@ -275,7 +275,7 @@ class Rov:
     ) -> bool:
         """Wait until ``condition()`` is true; False if not within ``timeout_s`` of service
         time (and at least ``wall_min_s`` of wall time: a busy machine stalls processes)."""
-        deadline = self.clock.now() + timeout_s
+        deadline = self.clock.now() + checks.timeout(timeout_s)
         wall_deadline = time.monotonic() + wall_min_s
         while not condition():
             if self.clock.now() >= deadline and time.monotonic() >= wall_deadline:
@@ -300,15 +300,7 @@ class Rov:
         heading_deg: float = 0.0,
     ) -> Area:
         """A rectangle on the seabed (m), centred on ``center`` (NED; default: the dive start)."""
-        try:
-            return Area(
-                float(length_m),
-                float(width_m),
-                (float(center[0]), float(center[1])),
-                math.radians(float(heading_deg)),
-            )
-        except (TypeError, ValueError) as exc:
-            raise MissionError(f"patch: {exc}") from None
+        return checks.area(length_m, width_m, center, heading_deg)
 
     def missing(self, manipulator: bool = True, perception: bool = True) -> str:
         """What the mission still waits for ("" when the stack is ready)."""
@@ -347,12 +339,7 @@ class Rov:
     ) -> None:
         """Arm if needed and go down to a height above the seabed or to a depth; returns
         once there (holding depth and heading)."""
-        if (to_altitude is None) == (to_depth is None):
-            raise MissionError("dive: give exactly one of to_altitude or to_depth")
-        if to_depth is not None:
-            target = checks.depth(to_depth, self.settings.max_depth_m, "dive depth")
-        else:
-            target = checks.altitude(to_altitude, "dive altitude")
+        target = checks.dive_target(to_altitude, to_depth, self.settings.max_depth_m)
         limit = timeout_s or self.settings.step_timeout_s
 
         async def run() -> None:
@@ -400,20 +387,16 @@ class Rov:
         """Fly a search pattern over ``area`` (default: 10 x 10 m around the dive start) and
         yield each new target of the wanted species; a target lost during a pick is yielded
         again when it is seen again."""
+        area, pattern, wanted, altitude_m = checks.search(area, pattern, species, altitude_m)
         return self._searcher.run(
-            area or self.patch(10, 10),
-            checks.pattern(pattern),
-            checks.species(species),
-            altitude_m,
-            spacing_m,
+            area or self.patch(10, 10), pattern, wanted, altitude_m, spacing_m
         )
 
     async def pick(self, target: Target, retries: int | None = None) -> bool:
         """Settle over ``target`` and grasp it, retrying a failed grasp; True if it is in the
         gripper. False when it was lost (the search will offer it again) or all tries failed."""
-        tries = 1 + int(
-            checks.number(self.settings.retries if retries is None else retries, "retries", 0, 10)
-        )
+        checks.target(target)
+        tries = 1 + checks.retries(retries, self.settings.retries)
         return await self.runtime.step(
             f"pick #{target.id}",
             lambda: self._picker.pick(target, tries),
@@ -422,8 +405,7 @@ class Rov:
 
     async def place(self, where: str = "basket") -> bool:
         """Put what the gripper holds into the basket."""
-        if where != "basket":
-            raise MissionError(f"place: only 'basket' is known, got {where!r}")
+        checks.place(where)
         return await self.runtime.step("place", self._picker.place, self.settings.step_timeout_s)
 
     async def collect(

@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from shared.config import ConfigError, Params, param
+from shared.frames import DEFAULT_MOUNTS
 
 PARAMS = Params(
     (
@@ -55,9 +56,8 @@ PARAMS = Params(
               help="on abort/failsafe the arm stops, then vents (vent) or holds (stop)"),
         param("abort_vehicle", str, "surface", choices=("surface", "hold"),
               help="on abort (default) and failsafe the vehicle surfaces or holds its depth"),
-        param("basket_m", list, [0.20, 0.16, 0.39], item_type=float,
-              help="where the gripper opens over the basket, base_link (m); the sim's "
-                   "sim.world Basket.drop_m"),
+        param("basket_m", list, list(DEFAULT_MOUNTS.basket_drop_m), item_type=float,
+              help="where the gripper opens over the basket, base_link (m)"),
         param("stow_arm_m", list, [0.0, 0.0, -0.26], item_type=float,
               help="the arm's rest point between picks, arm_mount (m)"),
         param("state_rate_hz", float, 2.0, unit="Hz", min=0.2, max=20.0, help="sequencer/state rate"),
@@ -93,7 +93,7 @@ class Settings:
     surface_at_end: bool = True
     abort_arm: str = "vent"
     abort_vehicle: str = "surface"
-    basket_m: tuple[float, float, float] = (0.20, 0.16, 0.39)
+    basket_m: tuple[float, float, float] = DEFAULT_MOUNTS.basket_drop_m
     stow_arm_m: tuple[float, float, float] = (0.0, 0.0, -0.26)
 
     @classmethod

@@ -7,6 +7,9 @@
     [services.<name>]        a service; ``component = "camera"`` when the section name is an
                              instance name (two cameras), ``module = "pkg.mod"`` for a
                              component outside seapick
+    [services.<name>.sim]    keys that replace the service's own when simulation = true (the
+                             simulated twin's port, ``source = "sim"``): one launch graph, the
+                             hardware or its twins by one setting
 
 Sections start in file order, sim before services; they stop in reverse order. Errors name the
 file, the key and the reason.
@@ -164,7 +167,13 @@ def parse(data: dict[str, Any], source: str, overrides: dict[str, Any] | None = 
                 if key in comp.params.by_name:
                     used.add(key)
                     section.setdefault(key, value)
+            twin = section.pop("sim", None) if kind == "services" else None
+            if twin is not None and not isinstance(twin, dict):
+                raise ConfigError(source, f"{where}.sim", "expected a table of keys for the sim")
             config = comp.params.load(section, f"{source} [{where}]")
+            if twin:  # checked either way, used with the simulator
+                sim_config = comp.params.load({**section, **twin}, f"{source} [{where}.sim]")
+                config = sim_config if spec.launch.simulation else config
             spec.entries.append(
                 Entry(
                     instance if kind == "services" else f"sim.{instance}",

@@ -5,11 +5,9 @@ Also a library: :mod:`sim.arm.model` (the "true" calibration with gain error and
 """
 
 from shared.config import Params, param
-from shared.frames import DEFAULT_MOUNTS
+from shared.frames import DEFAULT_MOUNTS, mount_params
 from shared.messages.arm import arm_channels_problem
 from shared.runtime import Component
-
-_MOUNT = DEFAULT_MOUNTS.arm_mount_m
 
 PARAMS = Params((
     param("rate_hz", float, 50.0, unit="Hz", min=5.0, max=200.0, help="rate of sim/arm/truth"),
@@ -29,10 +27,7 @@ PARAMS = Params((
     param("depth_source", str, "auto", choices=("auto", "sim", "telemetry"),
           help="the arm's true depth from sim/vehicle/truth (sim), vehicle/telemetry, or auto: "
                "the simulated vehicle's truth while it is published, else the telemetry"),
-    param("mount_x_m", float, _MOUNT[0], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
-    param("mount_y_m", float, _MOUNT[1], unit="m", min=-2.0, max=2.0, help="arm mount in base_link"),
-    param("mount_z_m", float, _MOUNT[2], unit="m", min=-2.0, max=2.0,
-          help="arm mount in base_link (z down, below the vehicle's depth reference)"),
+    *mount_params("mount", DEFAULT_MOUNTS.arm_mount_m),
     param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=990.0, max=1050.0,
           help="density of the water around the arm"),
     param("backbone_points", int, 8, min=2, max=64, help="backbone points per bending segment"),

@@ -72,7 +72,11 @@ def test_vehicle_file_is_the_real_vehicle_with_security_and_a_twin():
     assert by_name["camera_top"].source.startswith("/dev/video")
     twin = launchfile.parse(data, "vehicle.toml", {"simulation": True})
     sims = {e.instance: e.config for e in twin.entries if e.kind == "sim"}
-    assert set(sims) >= {"sim.clock", "sim.vehicle"}
+    assert set(sims) >= {"sim.clock", "sim.vehicle", "sim.pneumatic", "sim.camera_top"}
+    # one setting swaps the hardware for its twins: the pty, the simulated cameras
+    served = {e.instance: e.config for e in twin.entries if e.kind == "services"}
+    assert served["manipulator"].port == sims["sim.pneumatic"].port
+    assert served["camera_top"].source == served["camera_side"].source == "sim"
     # the twin sends to the port the real vehicle service listens on
     port = by_name["vehicle"].mavlink.rsplit(":", 1)[1]
     assert sims["sim.vehicle"].mavlink == f"udpout:127.0.0.1:{port}"

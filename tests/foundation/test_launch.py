@@ -179,3 +179,25 @@ rate_hz = 30.0
         and "sim.rate_hzz" in out.stderr
         and "no [sim.*] component" in out.stderr
     )
+
+
+def test_a_services_sim_table_replaces_its_keys_only_with_the_simulator(tmp_path):
+    """One launch graph: [services.<name>.sim] keys apply when simulation = true, and are
+    checked either way (a bad twin key fails a real launch's check too)."""
+    from shared.config import ConfigError
+    from shared.runtime import launchfile
+
+    text = """
+[launch]
+simulation = {sim}
+[services.pinger]
+module = "tests.components.pinger"
+timer_hz = 5.0
+sim = {{ timer_hz = 50.0 }}
+"""
+    for sim, rate in (("true", 50.0), ("false", 5.0)):
+        spec = launchfile.load(write(tmp_path, text.format(sim=sim)))
+        assert spec.entries[0].config.timer_hz == rate
+    bad = text.format(sim="false").replace("timer_hz = 50.0", "timer_hz = -1.0")
+    with pytest.raises(ConfigError, match=r"services.pinger.sim"):
+        launchfile.load(write(tmp_path, bad))
