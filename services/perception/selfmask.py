@@ -90,7 +90,20 @@ class SelfMask:
         end = pts_body_m[-1] if len(pts_body_m) > 2 else tip + np.array([0.0, 0.0, GRIPPER_M])
         return tip + 0.7 * (end - tip)
 
-    def mask(self, backbone_arm_m: np.ndarray | None = None) -> np.ndarray:
+    def held_region(self, backbone_arm_m: np.ndarray | None) -> tuple[float, float, float] | None:
+        """Where what the gripper may hold shows in the image: (u, v, radius) in pixels, or None.
+        A detection touching it is not on the seabed (perception drops it): a held animal is
+        near the camera, only partly under the mask, and placed on the seabed plane it would
+        look like one still lying there."""
+        if backbone_arm_m is None or len(backbone_arm_m) < 2:
+            return None
+        pts = arm_to_body(np.asarray(backbone_arm_m, float).reshape(-1, 3), self.mount_m)
+        uv, z = self._project(self._held_point(pts)[None, :])
+        if z[0] < 0.02:
+            return None
+        return float(uv[0, 0]), float(uv[0, 1]), float(HELD_MASK_RADIUS_M * self.k[0, 0] / z[0])
+
+    def mask(self, backbone_arm_m: np.ndarray | None = None, holding: bool = True) -> np.ndarray:
         """uint8 (h, w), 255 where the basket or the arm (backbone in arm_mount) is."""
         mask = self._basket.copy()
         if backbone_arm_m is None or len(backbone_arm_m) < 2:
@@ -114,7 +127,7 @@ class SelfMask:
                 thick,
             )
         held_uv, held_z = self._project(self._held_point(pts[:-1]))
-        if held_z[0] > 0.02:
+        if holding and held_z[0] > 0.02:
             r = int(np.clip(HELD_MASK_RADIUS_M * f / held_z[0], 2, 4 * self.width))
             lim = 10 * self.width
             centre = tuple(int(c) for c in np.clip(np.round(held_uv[0]), -lim, lim))

@@ -58,6 +58,7 @@ class Perception:
         self.history: deque[VehicleTelemetry] = deque(maxlen=64)
         self.seabed: tuple[float, int] | None = None  # last seabed depth seen, its stamp
         self.backbone: np.ndarray | None = None
+        self.gripper_shut = False  # closing or closed: it may hold an animal
         self._mask_key: tuple | None = None
         self._mask: np.ndarray | None = None
 
@@ -114,14 +115,20 @@ class Perception:
     def on_arm(self, state: ArmState) -> None:
         if len(state.backbone_m) >= 2:
             self.backbone = np.asarray(state.backbone_m, float)
+        self.gripper_shut = state.gripper in ("closing", "closed")
 
     def mask(self) -> np.ndarray | None:
         if self.selfmask is None:
             return None
         # the measured backbone jitters: redraw the mask only when the arm moved a few mm
-        key = None if self.backbone is None else tuple(np.round(self.backbone / 0.004).astype(int).ravel())
+        key = (
+            None
+            if self.backbone is None
+            else (self.gripper_shut, *np.round(self.backbone / 0.004).astype(int).ravel())
+        )
         if key != self._mask_key or self._mask is None:
-            self._mask, self._mask_key = self.selfmask.mask(self.backbone), key
+            self._mask = self.selfmask.mask(self.backbone, holding=self.gripper_shut)
+            self._mask_key = key
         return self._mask
 
     def process(self, frame: CompressedImage) -> Targets | None:
@@ -149,10 +156,15 @@ class Perception:
         if altitude is not None:
             height = altitude + DEFAULT_MOUNTS.rangefinder_m[2] - self.camera.position_body_m[2]
             m_per_px = seabed_m_per_px(self.camera.k, height)
+        held = (
+            self.selfmask.held_region(self.backbone)
+            if self.selfmask is not None and self.gripper_shut
+            else None
+        )
         found = [
             d
             for d in self.detector.detect(img, m_per_px, self.mask())
-            if d.confidence >= self.config.min_confidence
+            if d.confidence >= self.config.min_confidence and not _touches(d.box_px, held)
         ]
         detections = [self._place(d, t, altitude, m_per_px) for d in found]
         pose_ok = fresh and t is not None and t.local_position_valid
@@ -232,3 +244,14 @@ async def run(config: Config, bus, clock, health) -> None:
     health.degraded("waiting for frames")
     while True:
         await clock.sleep(3600.0)
+
+
+def _touches(box_px: tuple[int, int, int, int], disc: tuple[float, float, float] | None) -> bool:
+    """Whether a detection's box (x, y, w, h) reaches into a disc (u, v, r) of the image."""
+    if disc is None:
+        return False
+    u, v, r = disc
+    x, y, w, h = box_px
+    du = u - min(max(u, x), x + w)
+    dv = v - min(max(v, y), y + h)
+    return du * du + dv * dv < r * r

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -45,7 +46,8 @@ async def mission(rov):
 '''
 RSS_LIMIT = 0.10  # growth after warm-up
 LAG_GROWTH = 1.5  # a lag figure this much larger at the end than after warm-up is "growing"
-LAG_FLOOR = {"tm_age_s": 0.5, "clock_lag_s": 0.5, "perc_ms": 20.0}  # below these: noise
+LAG_FLOOR = {"tm_age_s": 0.5, "clock_lag_s": 0.5}  # below these (s of sim time): noise
+COST_GROWTH = 1.25  # CPU per dive second this much larger at the end: work that grows
 
 
 def rss_kib(pid: int) -> int | None:
@@ -64,6 +66,19 @@ def rss_kib(pid: int) -> int | None:
     except OSError:
         return None
     return None
+
+
+def cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a process so far (/proc/<pid>/stat)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def load_average() -> float:
+    return float(Path("/proc/loadavg").read_text().split()[0])
 
 
 class ClockWatch:
@@ -94,7 +109,9 @@ def sample(stack: FaultStack, clock: ClockWatch, last: dict) -> dict:
         "clock_lag_s": clock_h.figures.get("slowest_lag_s") if clock_h else None,
         "perc_ms": perc.figures.get("latency_ms") if perc else None,
         "log_queue": logger.figures.get("queue_fill") if logger else None,
+        "load": load_average(),
         "rss": {c.entry.instance: rss_kib(c.pid) for c in stack.launcher.children if c.pid},
+        "cpu": {c.entry.instance: cpu_s(c.pid) for c in stack.launcher.children if c.pid},
         "pids": dict(stack.pids()),
     }
 
@@ -106,7 +123,7 @@ def _mean(values: list) -> float | None:
 
 def analyse(samples: list[dict], warmup: float) -> dict:
     start = max(1, int(len(samples) * warmup))
-    tail = max(1, len(samples) // 10)
+    tail = max(2, len(samples) // 10)
     early, late = samples[start : start + tail], samples[-tail:]
     rss = {}
     for name in samples[-1]["rss"]:
@@ -118,20 +135,43 @@ def analyse(samples: list[dict], warmup: float) -> dict:
         b = statistics.median(s["rss"][name] for s in same[-tail:] if s["rss"].get(name))
         rss[name] = {"after_warmup_mib": a / 1024, "end_mib": b / 1024, "growth": b / a - 1}
     lag = {}
-    for key in ("tm_age_s", "clock_lag_s", "perc_ms"):
+    for key in ("tm_age_s", "clock_lag_s"):  # the lags themselves: must not grow
         a, b = _mean([s[key] for s in early]), _mean([s[key] for s in late])
         growing = a is not None and b is not None and b > max(a * LAG_GROWTH, LAG_FLOOR[key])
         lag[key] = {"after_warmup": a, "end": b, "growing": growing}
+    # The work each process does per second of dive time: if it grows, the stack slows itself
+    # down; the achieved speed and perception's (wall) latency also follow the machine's load.
+    cost = {}
+    for name in samples[-1]["cpu"]:
+        a, b = _cost(early, name), _cost(late, name)
+        if a is not None and b is not None:
+            cost[name] = {"early_ms": a, "late_ms": b, "growing": b > max(a * COST_GROWTH, a + 2)}
+    context = {}
+    for key in ("speed", "perc_ms", "load"):
+        context[key] = {
+            "after_warmup": _mean([s[key] for s in early]),
+            "end": _mean([s[key] for s in late]),
+        }
     speeds = [s["speed"] for s in samples[start:] if s["speed"] is not None]
-    a, b = _mean([s["speed"] for s in early]), _mean([s["speed"] for s in late])
-    lag["speed"] = {"after_warmup": a, "end": b, "growing": bool(a and b and b < a / LAG_GROWTH)}
     return {
         "rss": rss,
         "lag": lag,
+        "cost": cost,
+        "context": context,
         "achieved_speed": _mean(speeds),
         "rss_ok": all(r["growth"] <= RSS_LIMIT for r in rss.values()),
-        "lag_ok": not any(v["growing"] for v in lag.values()),
+        "lag_ok": not any(v["growing"] for v in [*lag.values(), *cost.values()]),
     }
+
+
+def _cost(window: list[dict], name: str) -> float | None:
+    """CPU ms a process spent per second of dive time over a window of samples."""
+    first, last = window[0], window[-1]
+    a, b = first["cpu"].get(name), last["cpu"].get(name)
+    dive_s = (last["sim_ns"] - first["sim_ns"]) / 1e9
+    if a is None or b is None or dive_s <= 0 or first["pids"] != last["pids"]:
+        return None
+    return 1000.0 * (b - a) / dive_s
 
 
 def _fmt(v, spec: str) -> str:
@@ -141,14 +181,14 @@ def _fmt(v, spec: str) -> str:
 def print_table(samples: list[dict], names: list[str], rows: int = 16) -> None:
     step = max(1, len(samples) // rows)
     short = {n: n.replace("sim.", "s.").replace("camera_", "cam_")[:9] for n in names}
-    head = f"{'wall s':>7} {'dive s':>7} {'x':>5} {'tm age':>6} {'lag':>5} {'perc':>5} "
+    head = f"{'wall s':>7} {'dive s':>7} {'x':>5} {'tm age':>6} {'lag':>5} {'perc':>5} {'load':>5} "
     print(head + " ".join(f"{short[n]:>9}" for n in names) + "   (RSS MiB)")
     t0, s0 = samples[0]["wall"], samples[0]["sim_ns"]
     for s in samples[::step] + ([samples[-1]] if (len(samples) - 1) % step else []):
         line = (
             f"{s['wall'] - t0:7.0f} {(s['sim_ns'] - s0) / 1e9:7.0f} {_fmt(s['speed'], '5.1f')} "
             f"{_fmt(s['tm_age_s'], '6.2f')} {_fmt(s['clock_lag_s'], '5.2f')} "
-            f"{_fmt(s['perc_ms'], '5.1f')} "
+            f"{_fmt(s['perc_ms'], '5.1f')} {s['load']:5.1f} "
         )
         rss = [s["rss"].get(n) for n in names]
         print(line + " ".join(_fmt(r / 1024 if r else None, "9.1f") for r in rss))
@@ -218,6 +258,19 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"lag {key:<12} after warm-up {_fmt(v['after_warmup'], '.3f')}, "
             f"end {_fmt(v['end'], '.3f')}{'  GROWING' if v['growing'] else ''}"
+        )
+    print("CPU ms per dive second (after warm-up -> end):")
+    print(
+        "  "
+        + ", ".join(
+            f"{n} {c['early_ms']:.1f}->{c['late_ms']:.1f}{' GROWING' if c['growing'] else ''}"
+            for n, c in res["cost"].items()
+        )
+    )
+    for key, v in res["context"].items():
+        print(
+            f"{key:<8} after warm-up {_fmt(v['after_warmup'], '.2f')}, end {_fmt(v['end'], '.2f')}"
+            "  (follows the machine's load)"
         )
     print(f"restarts {restarts}")
     if summary is not None:
