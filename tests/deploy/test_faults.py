@@ -2,9 +2,11 @@
 launcher, paced sim time, a small world with animals near the start (tests/deploy/faultstack.py).
 
 1. One dive, every service killed with SIGKILL in turn: the launcher restarts each within 2 s,
-   the vehicle holds and the arm is vented while it is down, the dive goes on to its end and
-   surfaces, and the logger's MCAP (part 1 recovered, part 2 written by the restarted logger)
-   keeps the telemetry.
+   the vehicle holds its depth while any is down, the arm holds and is vented, the dive goes on
+   to its end and surfaces (a killed sequencer's replacement runs the mission again from its
+   start), and the logger's MCAP is read back (part 1 recovered, part 2 written by the
+   restarted logger). The log's loss across a logger kill (<= 1 s asked) is ~3 s today: that
+   test is an expected failure (strict) until the logger can fetch what it missed.
 2. One dive with the hardware faults of docs/manipulator.md, docs/vehicle.md and docs/camera.md
    mid-dive: the pneumatic driver unplugged and plugged back (link lost, arm vented, then
    reconnected), the autopilot rebooted (vehicle link lost, then back), the camera lost (its
@@ -107,10 +109,6 @@ def _wall_ns(monotonic_s: float) -> int:
     return time.time_ns() + int((monotonic_s - time.monotonic()) * 1e9)
 
 
-def _samples(records: list, t0: float, t1: float) -> list:
-    return [s.msg for s in records if t0 <= s.wall <= t1]
-
-
 def test_every_killed_service_is_restarted_within_2_s(killed_dive):
     kills = killed_dive["kills"]
     slow = {n: k for n, k in kills.items() if k["respawn_s"] > RESTART_S}
@@ -129,7 +127,7 @@ def test_every_killed_service_is_restarted_within_2_s(killed_dive):
 def test_the_vehicle_holds_and_the_arm_is_safe_while_a_service_is_down(killed_dive):
     truth, pneumatic = killed_dive["truth"], killed_dive["pneumatic"]
     for name, (t0, t1) in killed_dive["outage"].items():
-        during = _samples(truth, t0, t1)
+        during = FaultStack.between(truth, t0, t1)
         assert during, f"no vehicle truth while {name} was down"
         depths = [m.depth_m for m in during]
         assert max(depths) - min(depths) < 0.5, f"depth wandered while {name} was down: {depths}"
@@ -138,7 +136,7 @@ def test_the_vehicle_holds_and_the_arm_is_safe_while_a_service_is_down(killed_di
     # the manipulator's death: no new command reaches the driver, which holds (its watchdog
     # vents past watchdog_s of silence); its replacement starts vented (docs/manipulator.md)
     t0, t1 = killed_dive["outage"]["manipulator"]
-    driver = _samples(pneumatic, t0, t1 + 5.0)
+    driver = FaultStack.between(pneumatic, t0, t1 + 5.0)
     assert driver, "no driver truth around the manipulator's kill"
     vented = [m for m in driver if m.vented or max(m.setpoints_pa, default=0.0) < 1000.0]
     assert vented, f"the arm was not vented after its service died: {driver[-1]}"
