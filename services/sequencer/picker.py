@@ -40,6 +40,8 @@ CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
 HELD_DIFFERENCE = 9.0  # mean grey-level change between the fingers: something is held
+SEEN_AGAIN = 2  # frames with an animal at the spot after a grasp: it is still there (one can be
+# perception's false positive on the sand)
 MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
 DOUBLE_M = 0.4  # another track this close to a picked animal was likely the same animal
 MAX_DRIFT_M = 0.12  # a target that moved more under the arm (bad DVL data?) is looked at again
@@ -301,11 +303,16 @@ class Picker:
         finally:
             self.arm_busy = False
 
-    def holds_something(self, patch: np.ndarray | None) -> bool | None:
-        """Whether the closed gripper looks different from empty (None: cannot tell)."""
+    def gripper_difference(self, patch: np.ndarray | None) -> float | None:
+        """Mean grey-level change between the fingers from the empty gripper (None: unknown)."""
         if patch is None or self.empty_gripper is None or patch.shape != self.empty_gripper.shape:
             return None
-        return float(np.abs(patch - self.empty_gripper).mean()) > HELD_DIFFERENCE
+        return float(np.abs(patch - self.empty_gripper).mean())
+
+    def holds_something(self, patch: np.ndarray | None) -> bool | None:
+        """Whether the closed gripper looks different from empty (None: cannot tell)."""
+        diff = self.gripper_difference(patch)
+        return None if diff is None else diff > HELD_DIFFERENCE
 
     def _nearest(self, detections, target: Target, radius_m: float):
         """The detection nearest the target: of its species if one is within ``radius_m``,
@@ -437,7 +444,8 @@ class Picker:
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()
         gone = await self._verify(target, spot)
-        held = self.holds_something(await self.look_at_gripper()) if gone else None
+        diff = self.gripper_difference(await self.look_at_gripper()) if gone else None
+        held = None if diff is None else diff > HELD_DIFFERENCE
         taken = gone and held is not False
         why = (
             "in the gripper"
@@ -452,7 +460,8 @@ class Picker:
             species=target.species,
             target_id=target.id,
             attempt=k,
-            detail=f"#{target.id} {why}",
+            detail=f"#{target.id} {why}"
+            + ("" if diff is None else f" (the view between the fingers changed by {diff:.0f})"),
         )
         if taken:
             target.status = "picked"
@@ -497,14 +506,14 @@ class Picker:
                 if ne is not None and math.dist(ne, spot) <= s.verify_radius_m:
                     near = True
             empty, there = empty + (not near), there + near
-            if near:
+            if there >= SEEN_AGAIN:
                 break
         if empty + there == 0:
             rov.runtime.event(
                 "error", detail="no perception frames to check the grasp", target_id=target.id
             )
             return False
-        return there == 0 and empty >= min(2, s.frames_to_confirm + 1)
+        return there < SEEN_AGAIN and empty >= min(2, s.frames_to_confirm + 1)
 
     # -- place -----------------------------------------------------------------------------
     async def place(self) -> bool:

@@ -31,6 +31,10 @@ from shared.topics import HEALTH, topic
 REPO = Path(__file__).resolve().parents[2]
 VEHICLE = "rovft"
 SERVICES = ("vehicle", "manipulator", "camera_top", "perception", "sequencer", "logger")
+# The paced clock lets no service fall more than this much sim time behind (deploy/sim.toml:
+# 0.15 s of wall at 10x), whatever the speed: under the services' sim-time timeouts (a goto's
+# 2 s without local position) so a starved process does not turn into a lost sensor.
+MAX_LAG_SIM_S = 1.5
 
 LAUNCH = """
 [launch]
@@ -56,7 +60,7 @@ stones_per_m2 = 0.5
 [sim.clock]
 rate_hz = 25.0
 pace = true
-max_lag_wall_s = 0.15
+max_lag_wall_s = {max_lag_wall_s}
 
 [sim.vehicle]
 mavlink = "udpout:127.0.0.1:{mav_port}"
@@ -144,6 +148,7 @@ class FaultStack:
             logs=self.logs,
             mission=mission,
             sequencer_extra=sequencer_extra,
+            max_lag_wall_s=round(max(min(MAX_LAG_SIM_S / speed, 0.25), 0.02), 3),
         )
         path = self.workdir / "faults.toml"
         path.write_text(text)
