@@ -18,7 +18,7 @@ from typing import Any
 
 from services.sequencer import checks
 from services.sequencer.checks import MissionError
-from shared.bus import CommandFailed
+from shared.bus import CommandFailed, CommandUnavailable
 from shared.messages import (
     ArmGoto,
     ArmGripper,
@@ -50,6 +50,7 @@ def wall_timeout(clock: Any, sim_s: float) -> float:
 class _Link:
     def __init__(self, bus: Any, clock: Any) -> None:
         self.bus, self.clock = bus, clock
+        self.heard_at = 0.0  # monotonic time of the service's newest message
 
     def link_up(self) -> bool:
         """Whether the service's own link (autopilot, driver) is up now."""
@@ -57,20 +58,25 @@ class _Link:
 
     async def _call(self, key: str, request: Any, sim_timeout_s: float = 5.0) -> Any:
         """Send one command; if it failed while the link was down (a busy machine, a
-        reconnecting driver), send it once more when the link is back."""
+        reconnecting driver) or while nothing served it (the service crashed and is being
+        restarted), send it once more when the service is back with its link up."""
         for attempt in (1, 2):
+            failed_at = time.monotonic()
             try:
                 return await self.bus.arequest(
                     topic(key), request, timeout=wall_timeout(self.clock, sim_timeout_s)
                 )
             except CommandFailed as exc:
-                if attempt == 2 or self.link_up() or not await self._relink():
+                # the last message we have came from the process that died: wait for news
+                gone = isinstance(exc, CommandUnavailable)
+                retry = attempt == 1 and (gone or not self.link_up())
+                if not retry or not await self._relink(failed_at if gone else None):
                     raise MissionError(f"{key}: {exc.reason}") from None
 
-    async def _relink(self) -> bool:
+    async def _relink(self, heard_after: float | None = None) -> bool:
         deadline = time.monotonic() + RELINK_WALL_S
         while time.monotonic() < deadline:
-            if self.link_up():
+            if self.link_up() and (heard_after is None or self.heard_at > heard_after):
                 return True
             await asyncio.sleep(0.05)
         return False
@@ -82,7 +88,15 @@ class VehicleLink(_Link):
     def __init__(self, bus: Any, clock: Any, max_depth_m: float) -> None:
         super().__init__(bus, clock)
         self.max_depth_m = max_depth_m
-        self.telemetry: VehicleTelemetry | None = None
+        self._telemetry: VehicleTelemetry | None = None
+
+    @property
+    def telemetry(self) -> VehicleTelemetry | None:
+        return self._telemetry
+
+    @telemetry.setter
+    def telemetry(self, msg: VehicleTelemetry | None) -> None:
+        self._telemetry, self.heard_at = msg, time.monotonic()
 
     async def arm(self) -> None:
         await self._call("vehicle/cmd/arm", ArmRequest(), 10.0)
@@ -193,7 +207,15 @@ class ArmLink(_Link):
     def __init__(self, bus: Any, clock: Any, geometry: Any = None) -> None:
         super().__init__(bus, clock)
         self.geometry = geometry
-        self.state: ArmState | None = None
+        self._state: ArmState | None = None
+
+    @property
+    def state(self) -> ArmState | None:
+        return self._state
+
+    @state.setter
+    def state(self, msg: ArmState | None) -> None:
+        self._state, self.heard_at = msg, time.monotonic()
 
     async def goto(self, point_m: Any, speed_m_s: float = 0.0, timeout_s: float = 30.0) -> None:
         """Move the tip to a point in arm_mount (m); returns on arrival."""

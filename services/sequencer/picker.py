@@ -39,7 +39,7 @@ REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
-HELD_DIFFERENCE = 9.0  # mean grey-level change between the fingers: something is held
+HELD_DIFFERENCE = 15.0  # mean grey-level change between the fingers: something is held
 SEEN_AGAIN = 2  # frames with an animal at the spot after a grasp: it is still there (one can be
 # perception's false positive on the sand)
 MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
@@ -178,7 +178,7 @@ class Picker:
         await self._approach(target)
         await self._settle(target)
         while target.attempts < tries:
-            seen = await self._reacquire(target, s.reacquire_radius_m)
+            seen = await self._reacquire(target, s.reacquire_radius_m, first=target.attempts == 0)
             if seen is None:
                 return self._lost(target)
             target.position_ned_m = seen.spot_ne
@@ -330,12 +330,15 @@ class Picker:
                 best = (det, ned, d, rank)
         return None if best is None else best[:3]
 
-    async def _reacquire(self, target: Target, radius_m: float) -> Seen | None:
+    async def _reacquire(self, target: Target, radius_m: float, first: bool = False) -> Seen | None:
         """The target in fresh frames (medians over ``frames_to_confirm``), or None. Close
-        up, its species is what most of these frames say."""
+        up, its species is what most of these frames say. Before the first grasp it must be
+        seen in ``frames_to_confirm`` of them, surely (perception's ``min_confidence``): up
+        close a real animal shows in nearly every frame, a glint of sand that looked like
+        one from higher up does not, and the arm is not sent to close on it."""
         rov, s = self.rov, self.rov.settings
         after = self.settled_ns()
-        arm_pts, neds, sizes, kinds = [], [], [], []
+        arm_pts, neds, sizes, kinds, sure = [], [], [], [], []
         looked = 0
         while looked < 2 * s.frames_to_confirm and len(arm_pts) < s.frames_to_confirm:
             msg = await rov.next_frame(after, timeout_s=FRAME_TIMEOUT_S)
@@ -348,8 +351,13 @@ class Picker:
                 neds.append(found[1])
                 sizes.append(found[0].size_m)
                 kinds.append(found[0].species)
-        if len(arm_pts) < max(2, s.frames_to_confirm // 2 + 1):
+                sure.append(found[0].confidence)
+        need = s.frames_to_confirm if first else max(2, s.frames_to_confirm // 2 + 1)
+        if len(arm_pts) < need:
             self.last_look = f"{len(arm_pts)} of {looked} frames"
+            return None
+        if first and statistics.median(sure) < s.min_confidence:
+            self.last_look = f"seen, but only {statistics.median(sure):.2f} sure"
             return None
         species = max(set(kinds), key=kinds.count)
         if species != target.species:

@@ -45,9 +45,8 @@ async def mission(rov):
     await rov.surface()
 '''
 RSS_LIMIT = 0.10  # growth after warm-up
-LAG_GROWTH = 1.5  # a lag figure this much larger at the end than after warm-up is "growing"
+LAG_GROWTH = 1.5  # a lag figure this much worse at the end than after warm-up is "growing"
 LAG_FLOOR = {"tm_age_s": 0.5, "clock_lag_s": 0.5}  # below these (s of sim time): noise
-COST_GROWTH = 1.25  # CPU per dive second this much larger at the end: work that grows
 
 
 def rss_kib(pid: int) -> int | None:
@@ -135,32 +134,37 @@ def analyse(samples: list[dict], warmup: float) -> dict:
         b = statistics.median(s["rss"][name] for s in same[-tail:] if s["rss"].get(name))
         rss[name] = {"after_warmup_mib": a / 1024, "end_mib": b / 1024, "growth": b / a - 1}
     lag = {}
-    for key in ("tm_age_s", "clock_lag_s"):  # the lags themselves: must not grow
+    for key in ("tm_age_s", "clock_lag_s"):  # staleness in sim time: must not grow
         a, b = _mean([s[key] for s in early]), _mean([s[key] for s in late])
         growing = a is not None and b is not None and b > max(a * LAG_GROWTH, LAG_FLOOR[key])
         lag[key] = {"after_warmup": a, "end": b, "growing": growing}
-    # The work each process does per second of dive time: if it grows, the stack slows itself
-    # down; the achieved speed and perception's (wall) latency also follow the machine's load.
+    # Wall-clock figures (achieved speed, perception's latency per frame) also follow the
+    # machine's load (other work on the same cores): they count as growing only when they grow
+    # more than the load average did.
+    load_a, load_b = _mean([s["load"] for s in early]), _mean([s["load"] for s in late])
+    load_ratio = (load_b / load_a) if load_a and load_b else 1.0
+    for key, worse in (("perc_ms", lambda a, b: b / a), ("speed", lambda a, b: a / b)):
+        a, b = _mean([s[key] for s in early]), _mean([s[key] for s in late])
+        ratio = worse(a, b) if a and b else 1.0
+        growing = ratio > LAG_GROWTH * max(load_ratio, 1.0)
+        lag[key] = {"after_warmup": a, "end": b, "growing": growing, "worse_x": ratio}
+    lag["load"] = {"after_warmup": load_a, "end": load_b, "growing": False, "worse_x": load_ratio}
+    # The work each process does per second of dive time (informational: the parts that run
+    # at wall rates, the clock's ticks and everyone's 1 Hz health, cost more per dive second
+    # when the achieved speed drops).
     cost = {}
     for name in samples[-1]["cpu"]:
         a, b = _cost(early, name), _cost(late, name)
         if a is not None and b is not None:
-            cost[name] = {"early_ms": a, "late_ms": b, "growing": b > max(a * COST_GROWTH, a + 2)}
-    context = {}
-    for key in ("speed", "perc_ms", "load"):
-        context[key] = {
-            "after_warmup": _mean([s[key] for s in early]),
-            "end": _mean([s[key] for s in late]),
-        }
+            cost[name] = {"early_ms": a, "late_ms": b}
     speeds = [s["speed"] for s in samples[start:] if s["speed"] is not None]
     return {
         "rss": rss,
         "lag": lag,
         "cost": cost,
-        "context": context,
         "achieved_speed": _mean(speeds),
         "rss_ok": all(r["growth"] <= RSS_LIMIT for r in rss.values()),
-        "lag_ok": not any(v["growing"] for v in [*lag.values(), *cost.values()]),
+        "lag_ok": not any(v["growing"] for v in lag.values()),
     }
 
 
@@ -255,23 +259,16 @@ def main(argv: list[str] | None = None) -> int:
             f"{100 * r['growth']:+7.1f} %{flag}"
         )
     for key, v in res["lag"].items():
+        worse = f" ({v['worse_x']:.2f}x)" if "worse_x" in v else ""
         print(
             f"lag {key:<12} after warm-up {_fmt(v['after_warmup'], '.3f')}, "
-            f"end {_fmt(v['end'], '.3f')}{'  GROWING' if v['growing'] else ''}"
+            f"end {_fmt(v['end'], '.3f')}{worse}{'  GROWING' if v['growing'] else ''}"
         )
     print("CPU ms per dive second (after warm-up -> end):")
     print(
         "  "
-        + ", ".join(
-            f"{n} {c['early_ms']:.1f}->{c['late_ms']:.1f}{' GROWING' if c['growing'] else ''}"
-            for n, c in res["cost"].items()
-        )
+        + ", ".join(f"{n} {c['early_ms']:.1f}->{c['late_ms']:.1f}" for n, c in res["cost"].items())
     )
-    for key, v in res["context"].items():
-        print(
-            f"{key:<8} after warm-up {_fmt(v['after_warmup'], '.2f')}, end {_fmt(v['end'], '.2f')}"
-            "  (follows the machine's load)"
-        )
     print(f"restarts {restarts}")
     if summary is not None:
         print(f"mission {summary.outcome}: {summary.reason}, placed {summary.placed}")

@@ -66,7 +66,10 @@ max_lag_wall_s = {max_lag_wall_s}
 mavlink = "udpout:127.0.0.1:{mav_port}"
 truth_rate_hz = 10.0
 physics_rate_hz = 25.0
-ardusub = {{ FS_GCS_TIMEOUT = 20.0 }}
+# ArduSub's GCS failsafe counts sim time: 30 s is 5 s of wall at 6x, longer than the vehicle
+# service's restart on a loaded two-core machine (2-5 s); past it the vehicle holds its depth
+# (3) rather than disarming (ArduSub's 2), as a vehicle should when its companion dies
+ardusub = {{ FS_GCS_TIMEOUT = 30.0, FS_GCS_ENABLE = 3 }}
 
 [sim.pneumatic]
 port = "{pty}"
