@@ -39,7 +39,11 @@ REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
-HELD_DIFFERENCE = 15.0  # mean grey-level change between the fingers: something is held
+# The view between the fingers (mean grey-level change from the closed, empty gripper) decides
+# when it is clear: measured in sim dives, held animals changed it by 8-88 (mostly > 20), an
+# empty gripper by 1-12. In between, the spot on the seabed decides (gone: taken).
+HELD_DIFFERENCE = 15.0
+EMPTY_DIFFERENCE = 8.0
 SEEN_AGAIN = 2  # frames with an animal at the spot after a grasp: it is still there (one can be
 # perception's false positive on the sand)
 MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
@@ -51,6 +55,17 @@ FRAME_TIMEOUT_S = 6.0
 # held the vehicle's messages back) puts the gripper where the vehicle was, not where it is
 FRESH_POSITION_S = 0.35
 REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
+
+
+def grasp_taken(gripper_difference: float | None, gone_from_seabed: bool) -> bool:
+    """Whether a closed grasp holds the animal, from the two checks (pure)."""
+    if gripper_difference is None:
+        return gone_from_seabed
+    if gripper_difference >= HELD_DIFFERENCE:
+        return True  # whatever lies at the spot (a neighbour, a glint) is not what is held
+    if gripper_difference <= EMPTY_DIFFERENCE:
+        return False
+    return gone_from_seabed
 
 
 class AimLost(MissionError):
@@ -309,11 +324,6 @@ class Picker:
             return None
         return float(np.abs(patch - self.empty_gripper).mean())
 
-    def holds_something(self, patch: np.ndarray | None) -> bool | None:
-        """Whether the closed gripper looks different from empty (None: cannot tell)."""
-        diff = self.gripper_difference(patch)
-        return None if diff is None else diff > HELD_DIFFERENCE
-
     def _nearest(self, detections, target: Target, radius_m: float):
         """The detection nearest the target: of its species if one is within ``radius_m``,
         else of any species within half of it (seen from higher up, a species can be
@@ -451,10 +461,9 @@ class Picker:
         await rov.arm.grip("close")
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()
+        diff = self.gripper_difference(await self.look_at_gripper())
         gone = await self._verify(target, spot)
-        diff = self.gripper_difference(await self.look_at_gripper()) if gone else None
-        held = None if diff is None else diff > HELD_DIFFERENCE
-        taken = gone and held is not False
+        taken = grasp_taken(diff, gone)
         why = (
             "in the gripper"
             if taken

@@ -28,20 +28,30 @@ LOG_LOSS_S = 1.0
 DIVE_WALL_S = 170.0  # a whole dive may take this long on a loaded two-core machine
 SURFACE_M = 0.5
 
-# Searches for a while whatever a search does when it is cut short, so the faults land in it.
+# Searches (and picks what it finds) until the test has done its faults and says so with a
+# file, whatever a search does when it is cut short; then surfaces.
 MISSION = '''
+import os
+
 async def mission(rov):
-    """faults: search a {size} x {size} m patch for {dive_s} s, pick and place what is found"""
+    """faults: search a {size} x {size} m patch until told to end, pick and place what is found"""
     await rov.dive(to_altitude=0.6)
     start = rov.now()
-    while rov.now() - start < {dive_s}:
+
+    def over():
+        return os.path.exists({flag!r}) or rov.now() - start > {max_s}
+
+    while not over():
         async for target in rov.search(area=rov.patch({size}, {size})):
             if await rov.pick(target):
                 await rov.place("basket")
-            if rov.now() - start >= {dive_s}:
+            if over():
                 break
     await rov.surface()
 '''
+MAX_DIVE_S = 1200.0  # sim s: the mission's own end should the test never say
+
+
 # The sequencer first: its replacement starts the mission again (it keeps no state across
 # a crash), so the other kills land in the mission that then runs to its end.
 KILL_ORDER = ("sequencer", "vehicle", "manipulator", "camera_top", "perception", "logger")
@@ -54,16 +64,18 @@ def _live(stack: FaultStack) -> bool:
     return "-> search" in state or "-> approach" in state or "-> settle" in state
 
 
-def _start(tmp_path, size: float, dive_s: float) -> FaultStack:
+def _start(tmp_path, size: float) -> FaultStack:
     mission = tmp_path / "mission.py"
-    mission.write_text(MISSION.format(size=size, dive_s=dive_s))
+    flag = tmp_path / "faults-done"
+    mission.write_text(MISSION.format(size=size, flag=str(flag), max_s=MAX_DIVE_S))
     stack = FaultStack(tmp_path, mission, speed=SPEED)
     stack.start()
     return stack
 
 
 def _finish(stack: FaultStack) -> dict:
-    """Wait for the mission's summary, then for the vehicle at the surface."""
+    """Tell the mission to end, wait for its summary, then for the vehicle at the surface."""
+    (stack.workdir / "faults-done").touch()
     stack.wait(lambda: stack.summaries, DIVE_WALL_S, "the mission's summary")
     stack.wait(
         lambda: stack.truth and stack.truth[-1].msg.depth_m < SURFACE_M,
@@ -77,7 +89,7 @@ def _finish(stack: FaultStack) -> dict:
 def killed_dive(tmp_path_factory) -> dict:
     """One dive, each service killed in turn while the mission is live; what was seen."""
     tmp = tmp_path_factory.mktemp("killed")
-    stack = _start(tmp, size=5, dive_s=240)
+    stack = _start(tmp, size=5)
     out: dict = {"kills": {}, "outage": {}}
     try:
         for name in KILL_ORDER:
@@ -177,7 +189,7 @@ def test_the_log_spans_the_dive_in_two_parts(killed_dive):
 @pytest.fixture(scope="module")
 def hardware_dive(tmp_path_factory) -> dict:
     tmp = tmp_path_factory.mktemp("hardware")
-    stack = _start(tmp, size=4, dive_s=200)
+    stack = _start(tmp, size=4)
     out: dict = {}
     try:
         stack.wait(lambda: _live(stack), 90.0, "a live mission")
