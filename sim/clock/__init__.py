@@ -31,6 +31,15 @@ PARAMS = Params(
             help="paced: how far (in wall time at the speed) time may run ahead of the slowest",
         ),
         param(
+            "max_lag_s",
+            float,
+            1.5,
+            unit="s",
+            min=0.1,
+            max=60.0,
+            help="paced: and never more than this of sim time (at any speed)",
+        ),
+        param(
             "ack_timeout_s",
             float,
             1.0,

@@ -5,7 +5,7 @@ backwards.
 
 Paced (``pace = true``, as Gazebo's lockstep but looser): every service's loop acknowledges
 the ticks it handled (``sim/clock/ack``), and time never runs more than ``max_lag_wall_s``
-(times the speed) ahead of the slowest one that acknowledged within ``ack_timeout_s``. On an
+(times the speed, at most ``max_lag_s``) ahead of the slowest one that acknowledged within ``ack_timeout_s``. On an
 overloaded machine the whole simulation slows down together, instead of a starved process
 falling behind everything else (a pneumatic driver's watchdog tripping, stale telemetry);
 the achieved factor is what the clock then publishes over wall time. A service silent for
@@ -49,10 +49,18 @@ class PacedTime:
     """
 
     def __init__(
-        self, start_ns: int, wall: float, speed: float, max_lag_wall_s: float, ack_timeout_s: float
+        self,
+        start_ns: int,
+        wall: float,
+        speed: float,
+        max_lag_wall_s: float,
+        ack_timeout_s: float,
+        max_lag_s: float = float("inf"),
     ) -> None:
         self.now_ns, self._wall, self.speed = start_ns, wall, speed
-        self.max_lag_ns = round(max_lag_wall_s * speed * 1e9)
+        # the lag allowed: a wall time at the speed, but never more than max_lag_s of sim
+        # time (the services' sim-time timeouts, e.g. a goto's 2 s without a position)
+        self.max_lag_ns = round(min(max_lag_wall_s * speed, max_lag_s) * 1e9)
         self.ack_timeout_s = ack_timeout_s
         self.acks: dict[str, tuple[int, float]] = {}
         self.held_s = 0.0  # wall time spent waiting (a figure for `seapick status`)
@@ -91,6 +99,7 @@ async def run(config: Config, bus: Bus, clock: WallClock, health: Health) -> Non
             speed,
             config.max_lag_wall_s,
             config.ack_timeout_s,
+            config.max_lag_s,
         )
 
         def on_ack(m: ClockAck) -> None:

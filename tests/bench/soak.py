@@ -239,7 +239,11 @@ def main(argv: list[str] | None = None) -> int:
             if time.monotonic() - started > args.wall_limit_s:
                 print("soak: wall limit reached", file=sys.stderr)
                 break
-            time.sleep(args.sample_s)
+            try:
+                time.sleep(args.sample_s)
+            except KeyboardInterrupt:  # Ctrl-C: the figures so far
+                print("soak: interrupted", file=sys.stderr)
+                break
         restarts = stack.restarts()
         summary = stack.summaries[-1] if stack.summaries else None
     finally:

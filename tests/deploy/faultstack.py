@@ -234,7 +234,7 @@ class FaultStack:
         return json.loads(out.stdout)
 
     # -- faults ---------------------------------------------------------------------------
-    def kill9(self, instance: str, timeout_s: float = 15.0) -> dict[str, float]:
+    def kill9(self, instance: str, timeout_s: float = 30.0) -> dict[str, float]:
         """kill -9 a service; returns seconds (wall) until the launcher started its
         replacement (``respawn_s``) and until that replacement published health
         (``alive_s``: the process is up, on the bus, running its component)."""
@@ -309,7 +309,7 @@ def read_log(directory: Path, scratch: Path) -> dict[str, Any]:
     assert len(dives) == 1, f"expected one dive folder in {directory}, got {dives}"
     parts = sorted(dives[0].glob("*.mcap"))
     times: dict[str, list[tuple[int, int]]] = {}
-    recovered = []
+    recovered, messages = [], {}
     for part in parts:
         with part.open("rb") as f:
             try:
@@ -320,11 +320,20 @@ def read_log(directory: Path, scratch: Path) -> dict[str, Any]:
                 recover(part, source)
                 recovered.append(part.name)
         with source.open("rb") as f:
+            n = 0
             for _schema, channel, message in make_reader(f).iter_messages():
                 times.setdefault(channel.topic, []).append((message.log_time, message.publish_time))
+                n += 1
+        messages[part.name] = n
     for v in times.values():
         v.sort()
-    return {"dive": dives[0], "parts": parts, "recovered": recovered, "times": times}
+    return {
+        "dive": dives[0],
+        "parts": parts,
+        "recovered": recovered,
+        "messages": messages,  # per part
+        "times": times,
+    }
 
 
 def largest_gap_s(stamps_ns: list[int], after_ns: int = 0, before_ns: int | None = None) -> float:

@@ -53,3 +53,9 @@ def test_a_service_clock_stands_still_with_a_held_clock():
         time.sleep(0.03)  # past the horizon: each extrapolates the full 0.2 s of sim time
         now = clock.now_ns()
     assert 100 * S <= now <= 100 * S + 0.2 * S + 1
+
+
+def test_the_lag_is_capped_in_sim_time_too():
+    p = paced(speed=20.0, max_lag_wall_s=0.15, max_lag_s=1.5)  # 3 s at 20x, capped at 1.5 s
+    p.ack("slow", 100 * S, 0.0)
+    assert p.advance(0.5) == 101.5 * S
