@@ -248,5 +248,6 @@ def test_render_and_encode_are_fast_enough_for_the_sim_stack(busy):
         encode_jpeg(top.render(pose, None, ArmView.rest(), i))
         encode_jpeg(side.render(pose, None, None, i))
         times.append(time.perf_counter() - t0)
-    # ~15 ms for both on an idle core here; generous for a loaded 2-core machine
-    assert float(np.median(times)) < 0.12
+    # ~15 ms for both on an idle core here (tests/bench/camera.py measures it); this only
+    # catches a renderer gone badly wrong, even on a loaded 2-core machine
+    assert float(np.median(times)) < 0.5

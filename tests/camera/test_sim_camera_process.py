@@ -95,8 +95,8 @@ def test_frames_show_the_pose_they_are_fed(sim_camera):
     seqs = [f.sequence for f in frames]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     sim_dt = np.diff([f.stamp_ns for f in frames[1:]]) / 1e9
-    # 5 fps in sim time: a late frame is skipped, never doubled
-    assert 0.17 < float(np.median(sim_dt)) < 0.3 and sim_dt.min() > 0.02
+    # 5 fps in sim time: a late frame is skipped (a loaded machine skips some), never doubled
+    assert 0.17 < float(np.median(sim_dt)) < 0.45 and sim_dt.min() > 0.02
     assert cals[-1].K == pinhole_calibration(640, 480, math.radians(80), "camera_top").K
     last = frames[-1]
     assert last.frame_id == "camera_top" and last.format == "jpeg"

@@ -38,6 +38,8 @@ def private_launch(tmp_path) -> tuple[str, str]:
         "udpin:127.0.0.1:14550": f"udpin:127.0.0.1:{udp}",
         "/tmp/seapick-{vehicle}-pneumatic": str(tmp_path / "pneumatic"),
         'directory = "logs"': f'directory = "{tmp_path / "logs"}"',
+        # off in the 10x dive to save a core; this dive checks the raw channel and the .tlog
+        "publish_mavlink = false": "publish_mavlink = true",
     }
     for old, new in swaps.items():
         if old not in text:
@@ -98,10 +100,13 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     assert len(recorded) > 200
     # an independent subscriber saw the same traffic: every message it got while the logger
     # surely ran is in the log, and every logged one of that time it got too
+    # what the launch file tells the logger to leave out (raw sim frames, heavy truths, ...)
+    from shared.runtime import launchfile
+
+    (logger,) = [e for e in launchfile.load(launch).entries if e.instance == "logger"]
+    left_out = [zenoh.KeyExpr(k) for k in logger.config.exclude_keys]
     mine = [
-        (t, k, p)
-        for t, k, p in got
-        if "/sim/camera/" not in k and not k.endswith("sim/pneumatic/truth")
+        (t, k, p) for t, k, p in got if not any(x.intersects(zenoh.KeyExpr(k)) for x in left_out)
     ]
     first, last = recorded[0].log_time_ns, recorded[-1].log_time_ns
     stopping = next(

@@ -82,7 +82,10 @@ def test_a_failed_grasp_is_retried(stack, observer, tmp_path):
     moved: dict[int, int] = {}
 
     def nudge(e) -> None:  # just before the first grasp, slide the animal 5 cm away
-        if e.kind == "state" and "-> pick" in e.detail and "try 1 of" in e.detail and not moved:
+        # (every time try 1 starts: a reach abandoned before closing, the vehicle having
+        # drifted, is looked at again and tried as try 1 once more)
+        first = "-> pick" in e.detail and "try 1 of" in e.detail
+        if e.kind == "state" and first and set(moved) <= {e.target_id}:
             pos = _seen_position(obs, e.target_id)
             a = stack.animal_near(pos[0], pos[1])
             moved[e.target_id] = a.id
