@@ -307,8 +307,9 @@ class Picker:
 
     async def learn_empty_gripper(self) -> None:
         """Close the empty gripper over the basket and remember how it looks (what is in the
-        basket shows behind it), to tell later whether a grasp holds something."""
-        rov = self.rov
+        basket and the seabed below show behind it), to tell later whether a grasp holds
+        something; done again before each grasp."""
+        rov, busy = self.rov, self.arm_busy
         self.arm_busy = True
         try:
             await self.park()
@@ -316,7 +317,7 @@ class Picker:
             self.empty_gripper = await self.look_at_gripper()
             await rov.arm.grip("open")
         finally:
-            self.arm_busy = False
+            self.arm_busy = busy
 
     def gripper_difference(self, patch: np.ndarray | None) -> float | None:
         """Mean grey-level change between the fingers from the empty gripper (None: unknown)."""
@@ -430,6 +431,9 @@ class Picker:
     ) -> bool:
         rov, rt = self.rov, self.rov.runtime
         counts = rt.record.counts
+        # the closed, empty gripper as seen here and now: the seabed shows through the basket
+        # behind it, and differs from place to place
+        await self.learn_empty_gripper()
         await rov.arm.grip("open")
         first = await self._plan(target, seen)
         await rov.arm.goto(first.hover_m, TRAVEL_SPEED_M_S)

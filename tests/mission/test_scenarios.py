@@ -8,8 +8,10 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 import pytest
 
+from shared.frames import DEFAULT_MOUNTS, body_to_ned
 from shared.messages import AbortRequest, Empty, SimVehicleInject, SimWorldInject
 from shared.topics import topic
 from tests.foundation.stack import stop
@@ -86,8 +88,14 @@ def test_a_failed_grasp_is_retried(stack, observer, tmp_path):
         # drifted, is looked at again and tried as try 1 once more)
         first = "-> pick" in e.detail and "try 1 of" in e.detail
         if e.kind == "state" and first and set(moved) <= {e.target_id}:
-            pos = _seen_position(obs, e.target_id)
-            a = stack.animal_near(pos[0], pos[1])
+            # the animal of the target's species nearest to the point under the arm
+            t = obs.telemetry
+            under = body_to_ned(
+                np.array([*DEFAULT_MOUNTS.arm_mount_m[:2], 0.0]),
+                tuple(t.position_ned_m), t.roll_rad, t.pitch_rad, t.yaw_rad,
+            )  # fmt: skip
+            species = obs.kinds("target_seen", target_id=e.target_id)[0].species
+            a = stack.animal_near(float(under[0]), float(under[1]), species)
             moved[e.target_id] = a.id
             bus.request(
                 topic("sim/world/cmd/inject"),
@@ -103,7 +111,8 @@ def test_a_failed_grasp_is_retried(stack, observer, tmp_path):
     (tid,) = moved
     results = obs.kinds("pick_result", target_id=tid)
     attempts = obs.kinds("pick_attempt", target_id=tid)
-    assert results[0].ok is False and results[0].attempt == 1  # the grasp at the old spot failed
+    grasps = [w for w in obs.world if w.kind == "grasp"]
+    assert results[0].ok is False and results[0].attempt == 1, (moved, grasps)  # the old spot
     assert any(a.attempt == 2 for a in attempts)  # ... and was tried again
     assert obs.summary.attempts == 1 and obs.summary.grasps >= 2
 
