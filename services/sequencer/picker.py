@@ -39,11 +39,12 @@ REACH_SPEED_M_S = 0.08  # the last few centimetres down onto the animal
 CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
-# The view between the fingers (mean grey-level change from the closed, empty gripper) decides
-# when it is clear: measured in sim dives, held animals changed it by 8-88 (mostly > 20), an
-# empty gripper by 1-12. In between, the spot on the seabed decides (gone: taken).
-HELD_DIFFERENCE = 15.0
-EMPTY_DIFFERENCE = 8.0
+# The view between the fingers (mean grey-level change from the closed, empty gripper, seen
+# over the basket just before the grasp) decides when it is clear: measured in sim dives, held
+# animals changed it by 8-90 (mostly > 20; a sea cucumber held by one end the least), an empty
+# gripper by 1-3. In between, the spot on the seabed decides (gone: taken).
+HELD_DIFFERENCE = 10.0
+EMPTY_DIFFERENCE = 5.0
 SEEN_AGAIN = 2  # frames with an animal at the spot after a grasp: it is still there (one can be
 # perception's false positive on the sand)
 MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
