@@ -40,4 +40,14 @@ LOG = topic("{service}/log")
 CLOCK = topic("sim/clock")
 CLOCK_ACK = topic("sim/clock/ack")
 
-__all__ = ["CLOCK", "CLOCK_ACK", "HEALTH", "LOG", "TOPICS", "Topic", "alive_key", "full_key", "topic"]
+__all__ = [
+    "CLOCK",
+    "CLOCK_ACK",
+    "HEALTH",
+    "LOG",
+    "TOPICS",
+    "Topic",
+    "alive_key",
+    "full_key",
+    "topic",
+]

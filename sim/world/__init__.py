@@ -59,5 +59,9 @@ PARAMS = _Params((
     _param("disturb_m", float, 0.03, unit="m", min=0.0, max=0.5,
            help="a failed grasp nudges the animal up to this far along the current"),
 ))  # fmt: skip
-COMPONENT = _Component("sim.world", PARAMS, "sim.world.component:run",
-                       "the seabed world's dynamics: grasps, carried animals, the basket")
+COMPONENT = _Component(
+    "sim.world",
+    PARAMS,
+    "sim.world.component:run",
+    "the seabed world's dynamics: grasps, carried animals, the basket",
+)

@@ -24,4 +24,6 @@ def test_methods_named_in_the_guide_exist():
     assert len(named) > 10
     for owner, attr in named:
         for cls in owners[owner]:
-            assert hasattr(cls, attr), f"docs/architecture.md names {owner}.{attr}, {cls.__name__} has none"
+            assert hasattr(cls, attr), (
+                f"docs/architecture.md names {owner}.{attr}, {cls.__name__} has none"
+            )

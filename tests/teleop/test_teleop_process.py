@@ -255,9 +255,11 @@ def test_buttons_held_actions_and_arm_mode(stations, recorder, bus_factory):
     # The status (2 Hz) may be older than the last goto: wait for one that has caught up.
     status = recorder.wait_status(
         "a",
-        lambda s: s.arm_target_clamped
-        and s.arm_target_m is not None
-        and abs(s.arm_target_m[0] - gotos[-1].point_m[0]) <= 2e-3,
+        lambda s: (
+            s.arm_target_clamped
+            and s.arm_target_m is not None
+            and abs(s.arm_target_m[0] - gotos[-1].point_m[0]) <= 2e-3
+        ),
         what="clamped at the edge, as the last goto",
     )
     assert status.arm_target_m[0] == pytest.approx(gotos[-1].point_m[0], abs=2e-3)
