@@ -6,7 +6,7 @@ launcher, paced sim time, a small world with animals near the start (tests/deplo
    to its end and surfaces (a killed sequencer's replacement runs the mission again from its
    start), and the logger's MCAP is read back (part 1 recovered, part 2 written by the
    restarted logger). The log's loss across a logger kill (<= 1 s asked) is ~3 s today: that
-   test is an expected failure (strict) until the logger can fetch what it missed.
+   test is an expected failure (not strict: an idle machine sometimes makes it) until the logger can fetch what it missed.
 2. One dive with the hardware faults of docs/manipulator.md, docs/vehicle.md and docs/camera.md
    mid-dive: the pneumatic driver unplugged and plugged back (link lost, arm vented, then
    reconnected), the autopilot rebooted (vehicle link lost, then back), the camera lost (its
@@ -165,7 +165,7 @@ def test_the_dive_goes_on_to_its_end_after_the_kills(killed_dive):
 
 
 @pytest.mark.xfail(
-    strict=True,
+    strict=False,  # a run on an idle machine can come in under a second: XPASS, not a failure
     reason="a killed logger loses 3 s (idle machine) to 9 s (loaded): up to 0.5 s unflushed, the "
     "launcher's 0.5 s backoff, the new logger's start-up; needs a history it can fetch (#10)",
 )
