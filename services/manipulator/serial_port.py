@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import select
 from collections.abc import Callable
 
 import serial
@@ -62,20 +63,33 @@ class SerialPort:
         self.close()
         self.on_lost(reason)
 
-    def _readable(self) -> None:
+    def read_pending(self) -> None:
+        """Hand over whatever bytes are waiting now: a loop that was starved must see the
+        driver's readbacks before it judges the driver silent."""
+        while self._readable():
+            pass
+
+    def _readable(self) -> bool:
+        """Read once; True if bytes came."""
         if self._serial is None:
-            return
+            return False
+        fd = self._serial.fileno()
+        # With VMIN = 0 an empty read means a hang-up only when select said there was data; a
+        # callback queued before read_pending() drained the line finds none, which is no loss.
+        if not select.select([fd], [], [], 0)[0]:
+            return False
         try:
-            data = os.read(self._serial.fileno(), 4096)
+            data = os.read(fd, 4096)
         except BlockingIOError:
-            return
+            return False
         except OSError as exc:
             self._lost(f"{self.path}: read failed: {exc.strerror or exc}")
-            return
+            return False
         if not data:
             self._lost(f"{self.path}: device disconnected")
-            return
+            return False
         self.on_data(data)
+        return True
 
     def write(self, data: bytes) -> bool:
         """Write one frame now; False if it was dropped (full buffer) or the port is gone."""

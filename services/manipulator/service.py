@@ -139,6 +139,7 @@ class Manipulator:
                     self._next_open_s = now + self.config.reconnect_s
                 else:
                     self.session.opened(now, time.monotonic())
+            self.port.read_pending()
             for frame in self.session.poll(now, time.monotonic()):
                 self._send(frame)
             self._sync_link()

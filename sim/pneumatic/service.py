@@ -71,16 +71,24 @@ class PtyPort:
                 os.close(fd)
         self.master = self.slave = None
 
-    def _readable(self) -> None:
+    def read_pending(self) -> None:
+        """Hand over every byte waiting now, before the firmware steps: a late loop must not
+        let its watchdog judge frames that already arrived."""
+        while self.plugged and self._readable():
+            pass
+
+    def _readable(self) -> bool:
+        """Read once; True if bytes came."""
         try:
             data = os.read(self.master, 4096)
         except BlockingIOError:
-            return
+            return False
         except OSError as exc:  # pragma: no cover - we hold the slave end, so no EIO
             log.warning("pty read failed: %s", exc)
-            return
+            return False
         if data:
             self.on_data(data)
+        return bool(data)
 
     def write(self, data: bytes) -> None:
         """Write a frame; dropped (counted) when nobody reads the port and its buffer is full."""
@@ -150,6 +158,7 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     next_readback = next_truth = next_stats = clock.now()
     try:
         async for _ in clock.every(1.0 / config.rate_hz):
+            port.read_pending()
             now = clock.now()
             fw.step(now)
             if now >= next_readback:

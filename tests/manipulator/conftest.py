@@ -156,7 +156,9 @@ class Stack:
         return self.sim_ns / 1e9
 
     def start(self) -> None:
-        self.procs.start("sim.clock", "sim.clock", {"rate_hz": 100.0}, sim_time=True, speed=SPEED)
+        # paced as deploy/sim.toml, and tighter: at 2x a 0.08 s wall lag is half the driver timeout
+        clock = {"rate_hz": 100.0, "pace": True, "max_lag_wall_s": 0.04}
+        self.procs.start("sim.clock", "sim.clock", clock, sim_time=True, speed=SPEED)
         self.procs.start("sim.pneumatic", "sim.pneumatic", {"port": self.port}, True, SPEED)
         self.procs.start("sim.arm", "sim.arm", {}, True, SPEED)
         self.start_manipulator()
@@ -212,8 +214,19 @@ class Stack:
 
         return wait_for(newer, timeout, f"{n} arm truth samples")
 
-    def settled_tip(self, n: int = 10) -> np.ndarray:
-        return np.mean([t.tip_m for t in self.next_truths(n)], axis=0)
+    def settled_tip(self, n: int = 10, tolerance_m: float = 0.3e-3, timeout: float = 20.0):
+        """The mean tip over ``n`` samples once two successive means agree within
+        ``tolerance_m``: "at_target" means the setpoints arrived, and the valves, PID and a
+        starved process (at load) can take a moment longer to bring the arm there."""
+        deadline = time.monotonic() + timeout
+        last = np.mean([t.tip_m for t in self.next_truths(n)], axis=0)
+        while True:
+            tip = np.mean([t.tip_m for t in self.next_truths(n)], axis=0)
+            if np.linalg.norm(tip - last) < tolerance_m:
+                return tip
+            if time.monotonic() > deadline:
+                raise AssertionError(f"the tip did not settle in {timeout} s: {last} -> {tip}")
+            last = tip
 
     def close(self) -> None:
         self._stop.set()

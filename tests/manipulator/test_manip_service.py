@@ -135,7 +135,10 @@ def test_depth_sweep_same_tip_at_every_depth_and_refused_where_past_500_kpa(stac
 
 
 def test_ascent_and_descent_at_1_m_s_keep_every_limit(stack):
-    assert stack.depth == 30.0
+    if stack.depth != 30.0:  # the sweep above failed part-way: start from its end state
+        stack.request(VENT, ArmVent())
+        stack.set_depth(30.0)
+        stack.goto(BIG)
     stack.wait_state(lambda s: s.motion == "at_target", 2, "at_target")
     before = stack.settled_tip()
     t0 = stack.sim_ns
