@@ -144,7 +144,12 @@ def test_only_the_lease_holder_drives_and_a_hand_over_is_neutral_at_once(
     threading.Thread(target=holder_publishes, daemon=True).start()
     a = b = None
     try:
-        time.sleep(0.5)
+        # the service must know the lease before b's input can be judged (health says so)
+        def lease_known() -> bool:
+            h = obs.health.get("vehicle")
+            return bool(h) and h.figures.get("lease.epoch") == 1.0
+
+        wait_for(lease_known, 5, what="the vehicle service holding a's lease")
         # b does not hold the lease: dropped, counted, nothing reaches the autopilot
         t0 = time.monotonic()
         b = Streamer(bus, "b", (0, 0, 500, 700))
