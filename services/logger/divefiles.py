@@ -17,6 +17,7 @@ import json
 import os
 import re
 import time
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,9 +28,13 @@ import zstandard
 from mcap.writer import CompressionType, Writer
 
 from services.logger.channels import ChannelCatalog, ChannelSpec, probe_stamp
-from services.logger.samplequeue import Sample
+from services.logger.samplequeue import Sample, digest
 
 NS = 1_000_000_000
+# The launcher and the logger stamp a sample's arrival each by its own clock, microseconds
+# apart: a restarted logger fetches from this much before the flushed mark and skips what the
+# digests of its predecessor's last flushed samples say it already has.
+TAIL_NS = 100_000_000
 PROFILE = ""  # no MCAP profile: plain json + jsonschema channels
 LIBRARY = "seapick-logger"
 COMPRESSION = {
@@ -124,6 +129,10 @@ class PartWriter:
         self._channels: dict[tuple[str, str], _Channel] = {}
         self.messages = 0
         self.frames_missed = 0  # publisher frame counters that skipped (lost before us)
+        self.newest_ns = 0  # the latest log time written
+        self.flushed_ns = 0  # ... and handed to the OS (what a kill -9 cannot take)
+        self.flushed_tail: list[int] = []  # digests of the samples flushed in its last TAIL_NS
+        self._recent: deque[tuple[int, int]] = deque()
         for name, data in metadata.items():
             self._writer.add_metadata(name, data)
         for a in attachments:
@@ -159,6 +168,8 @@ class PartWriter:
             ch.id, sample.log_time_ns, sample.payload, publish_ns, ch.sequence & 0xFFFFFFFF
         )
         self.messages += 1
+        self.newest_ns = max(self.newest_ns, sample.log_time_ns)
+        self._recent.append((sample.log_time_ns, digest(sample.key, sample.payload)))
         return ch.spec
 
     def _register(self, key: str, encoding: str) -> _Channel:
@@ -185,6 +196,12 @@ class PartWriter:
         """Write the open chunk and hand it to the OS (a kill -9 then loses nothing of it)."""
         self._writer.flush()
         self._file.flush()
+        self.flushed_ns = self.newest_ns
+        horizon = self.flushed_ns - TAIL_NS
+        recent = self._recent
+        while recent and recent[0][0] <= horizon:
+            recent.popleft()
+        self.flushed_tail = [d for _t, d in recent]
         return self._file.tell()
 
     def fsync(self) -> None:
@@ -259,6 +276,23 @@ class DiveStore:
         self.vehicle = vehicle
         self.resume_window_s = resume_window_s
         self.active_path = directory / f"ACTIVE-{vehicle}.json"
+        self._active: dict[str, Any] = {}
+        # a resumed dive: the newest log time its killed logger had handed to the OS (what
+        # came after it is fetched from the launcher's history), 0 when not known, and the
+        # digests of what it flushed in the TAIL_NS before that
+        self.resumed_flushed_ns = 0
+        self.resumed_tail: list[int] = []
+
+    def _mark_active(self, dive_id: str, flushed_ns: int = 0, tail: list[int] | None = None):
+        self._active = {
+            "dive_id": dive_id,
+            "pid": os.getpid(),
+            "flushed_ns": flushed_ns,
+            "flushed_tail": tail or [],
+        }
+        tmp = self.active_path.with_name(self.active_path.name + ".tmp")
+        tmp.write_text(json.dumps(self._active) + "\n")
+        os.replace(tmp, self.active_path)
 
     def open_dive(self, now_ns: int, trigger: str) -> tuple[DiveRecord, Path, bool]:
         """The dive to write: (record, folder, resumed)."""
@@ -275,7 +309,7 @@ class DiveStore:
         folder.mkdir()
         record = DiveRecord(dive_id, self.vehicle, now_ns, trigger)
         record.save(folder)
-        self.active_path.write_text(json.dumps({"dive_id": dive_id, "pid": os.getpid()}) + "\n")
+        self._mark_active(dive_id)
         return record, folder, False
 
     def _resumable(self, now_ns: int) -> tuple[DiveRecord, Path] | None:
@@ -295,9 +329,11 @@ class DiveStore:
         if age_s > self.resume_window_s or record.vehicle != self.vehicle or not record.open:
             self._close_stale(folder, record)
             return None
-        self.active_path.write_text(
-            json.dumps({"dive_id": record.dive_id, "pid": os.getpid()}) + "\n"
-        )
+        flushed, tail = active.get("flushed_ns", 0), active.get("flushed_tail", [])
+        if isinstance(flushed, int) and flushed > 0 and isinstance(tail, list):
+            self.resumed_flushed_ns = flushed
+            self.resumed_tail = [d for d in tail if isinstance(d, int)]
+        self._mark_active(record.dive_id, self.resumed_flushed_ns, self.resumed_tail)
         return record, folder
 
     def _close_stale(self, folder: Path, record: DiveRecord) -> None:
@@ -306,9 +342,13 @@ class DiveStore:
             record.save(folder)
         self.active_path.unlink(missing_ok=True)
 
-    def heartbeat(self) -> None:
+    def heartbeat(self, flushed_ns: int = 0, tail: list[int] | None = None) -> None:
+        """The dive is being written (and, with ``flushed_ns``, on disk up to that time)."""
         with contextlib.suppress(OSError):
-            os.utime(self.active_path)
+            if flushed_ns > self._active.get("flushed_ns", 0) and self._active:
+                self._mark_active(self._active["dive_id"], flushed_ns, tail)
+            else:
+                os.utime(self.active_path)
 
     def close_dive(self, record: DiveRecord, folder: Path, now_ns: int) -> None:
         record.open = False

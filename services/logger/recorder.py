@@ -24,6 +24,7 @@ import msgspec
 from services.logger.channels import ChannelCatalog
 from services.logger.divefiles import (
     NS,
+    TAIL_NS,
     Attachment,
     DiveRecord,
     DiveStore,
@@ -33,9 +34,10 @@ from services.logger.divefiles import (
     part_path,
     utc,
 )
-from services.logger.samplequeue import Sample, SampleQueue
+from services.logger.samplequeue import Sample, SampleQueue, digest
 from services.logger.trigger import DiveTrigger, TriggerMode, TriggerRule
 
+MAX_LIVE_DIGESTS = 500_000  # ~ minutes of a dive's samples while the history is fetched
 log = logging.getLogger("seapick.logger")
 
 
@@ -117,6 +119,12 @@ class Recorder:
         self._lock = threading.Lock()
         self._status = RecorderStatus()
         self.failure: BaseException | None = None
+        # Resuming a dive a killed logger left open: since when to fetch what it missed, the
+        # fetched samples waiting for the writer, and what came live meanwhile (not twice).
+        self._resume_since_ns = 0
+        self._backfills: deque[tuple[int, list[Sample]]] = deque()
+        self._live_digests: set[int] | None = None
+        self.backfilled = 0
 
     # -- Zenoh's thread -----------------------------------------------------------------
     def on_sample(self, key: str, encoding: str, payload: bytes) -> None:
@@ -142,6 +150,19 @@ class Recorder:
         if result and isinstance(result[0], BaseException):
             raise result[0]
         return self.status()
+
+    def take_resume(self) -> int:
+        """Once per resumed dive: the log time after which the killed logger's samples were
+        lost (fetch them and hand them to ``backfill``); 0 otherwise."""
+        with self._lock:
+            since, self._resume_since_ns = self._resume_since_ns, 0
+        return since
+
+    def backfill(self, samples: list[Sample]) -> None:
+        """Write samples fetched from the launcher's history (their own log times), except
+        those that also came live; an empty list ends the wait for them."""
+        self._backfills.append((time.time_ns(), samples))
+        self.queue.wake()
 
     def stop(self, end_dive: bool = True, timeout_s: float = 1.2) -> None:
         """Drain what is queued (bounded), close the part; ``end_dive=False`` keeps the dive
@@ -188,6 +209,7 @@ class Recorder:
             for sample in batch:
                 self._handle(sample)
             self._run_commands()
+            self._run_backfills()
             now = time.monotonic()
             if now >= next_flush:
                 self._periodic(now)
@@ -204,6 +226,10 @@ class Recorder:
         self._publish_status()
 
     def _handle(self, sample: Sample) -> None:
+        if self._live_digests is not None:
+            self._live_digests.add(digest(sample.key, sample.payload))
+            if len(self._live_digests) > MAX_LIVE_DIGESTS:  # the history never came
+                self._live_digests = None
         if sample.key == self._trigger_key and self.settings.rule is not None:
             try:
                 message = msgspec.json.decode(sample.payload)
@@ -239,6 +265,27 @@ class Recorder:
                     "with a permissive schema: unknown schema name"
                     if spec.status == "unknown_schema"
                     else "without schema: not JSON",
+                )
+
+    def _run_backfills(self) -> None:
+        while self._backfills:
+            asked_ns = self._backfills[0][0]
+            oldest = self.queue.oldest_ns()
+            if oldest is not None and oldest <= asked_ns and not self._stopping.is_set():
+                return  # the live samples that came before it are judged first
+            _asked, samples = self._backfills.popleft()
+            seen = self._live_digests or set()
+            fresh = [s for s in samples if digest(s.key, s.payload) not in seen]
+            if self.trigger.recording:
+                for sample in fresh:
+                    self._write(sample)
+            self._live_digests = None
+            self.backfilled += len(fresh)
+            if samples:
+                log.info(
+                    "wrote %d samples the killed logger missed (%d it had, or came live too)",
+                    len(fresh),
+                    len(samples) - len(fresh),
                 )
 
     def _keep_pre_roll(self, sample: Sample) -> None:
@@ -283,7 +330,8 @@ class Recorder:
                     self._rotate(
                         "split by size" if size >= part.split_size_bytes else "split by time"
                     )
-            self._store.heartbeat()
+            if self._part is not None:
+                self._store.heartbeat(self._part.flushed_ns, self._part.flushed_tail)
         elif self.trigger.recording and now >= self._retry_at:
             if self._dive is None:
                 self._begin_dive()
@@ -324,6 +372,12 @@ class Recorder:
         if self._note:
             self._dive.notes.append(self._note)
         self._part_no = max(part_numbers(self._folder), default=0)
+        if self._resumed and self._store.resumed_flushed_ns:
+            # fetched from a little before the flushed mark (the launcher's clock may have
+            # stamped those samples later than ours did); what was flushed is skipped by digest
+            self._live_digests = set(self._store.resumed_tail)
+            with self._lock:
+                self._resume_since_ns = self._store.resumed_flushed_ns - TAIL_NS
         self._open_part()
         pre_roll, self._pre_roll, self._pre_roll_size = self._pre_roll, deque(), 0
         for sample in pre_roll:

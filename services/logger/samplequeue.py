@@ -7,6 +7,7 @@ sample is dropped and counted per key, and the writer's health says the disk can
 from __future__ import annotations
 
 import threading
+import zlib
 from collections import Counter, deque
 from typing import NamedTuple
 
@@ -16,6 +17,12 @@ class Sample(NamedTuple):
     encoding: str
     payload: bytes
     log_time_ns: int  # wall clock when it arrived
+
+
+def digest(key: str, payload: bytes) -> int:
+    """A stable 64-bit digest of a sample (the same in every process, unlike ``hash``): a
+    restarted logger tells the samples its predecessor had written from those it missed."""
+    return (zlib.crc32(payload, zlib.crc32(key.encode())) << 32) | zlib.adler32(payload)
 
 
 class SampleQueue:

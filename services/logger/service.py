@@ -18,11 +18,12 @@ import zenoh
 from services.logger import provenance
 from services.logger.divefiles import NS, PartSettings
 from services.logger.recorder import Recorder, RecorderSettings, RecorderStatus
+from services.logger.samplequeue import Sample
 from services.logger.trigger import make_rule
 from shared.bus import Bus, Reject
 from shared.config import Config, ConfigError
 from shared.messages import DiveReply, DiveRequest, LoggerStatus
-from shared.runtime import Health
+from shared.runtime import Health, history
 from shared.topics import topic
 
 log = logging.getLogger("seapick.logger")
@@ -151,13 +152,34 @@ async def run(config: Config, bus: Bus, clock, health: Health) -> None:
         )
 
     bus.serve(DIVE, on_dive)
+
+    async def backfill(since_ns: int) -> None:
+        """A resumed dive: what this logger's killed predecessor lost, from the launcher."""
+        try:
+            kept = await asyncio.to_thread(history.fetch, bus.session, bus.vehicle, since_ns)
+        except Exception as exc:  # no launcher history (another launcher, old version): a gap
+            log.warning("cannot fetch what the killed logger missed: %s", exc)
+            kept = []
+        samples = [
+            Sample(k.key, k.encoding, k.payload.encode(), k.log_time_ns)
+            for k in kept
+            if not (excluded and any(ex.includes(zenoh.KeyExpr(k.key)) for ex in excluded))
+        ]
+        recorder.backfill(samples)
+        health.counters["backfilled"] = health.counters.get("backfilled", 0) + len(samples)
+
     end_dive = True
+    tasks: set[asyncio.Task] = set()
     drops: list[int] = []
     try:
         async for _ in clock.every(1.0 / config.status_hz):
             if not recorder.alive():
                 end_dive = False
                 raise RuntimeError(f"the writer thread stopped: {recorder.failure!r}")
+            since = recorder.take_resume()
+            if since:
+                tasks.add(task := asyncio.create_task(backfill(since)))
+                task.add_done_callback(tasks.discard)
             s = recorder.status()
             drops.append(s.dropped_queue + s.dropped_write)
             window = max(1, int(5 * config.status_hz))

@@ -21,7 +21,16 @@ from shared.messages.codec import (
     json_schema_bytes,
     schema_name,
 )
-from shared.messages.core import Accepted, Clock, ClockAck, CommandError, Empty, Health
+from shared.messages.core import (
+    Accepted,
+    Clock,
+    ClockAck,
+    CommandError,
+    Empty,
+    Health,
+    HistoryRequest,
+    HistorySample,
+)
 from shared.messages.foxglove import (
     CameraCalibration,
     CompressedImage,
@@ -50,6 +59,8 @@ __all__ = [
     "FrameTransform",
     "FrameTransforms",
     "Health",
+    "HistoryRequest",
+    "HistorySample",
     "Log",
     "Message",
     "SceneUpdate",

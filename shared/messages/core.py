@@ -45,6 +45,25 @@ class ClockAck(Message):
     instance: Annotated[str, msgspec.Meta(min_length=1, max_length=200)]
 
 
+class HistoryRequest(Message):
+    """Ask the launcher (``launcher/history``) for the samples it kept that arrived after
+    ``since_ns`` and up to ``until_ns`` (wall clock ns; 0: up to now): a restarted logger
+    fetches what it missed while it was down."""
+
+    since_ns: Annotated[int, msgspec.Meta(ge=0)]
+    until_ns: Annotated[int, msgspec.Meta(ge=0)] = 0
+
+
+class HistorySample(Message):
+    """One kept sample as it came (one reply each): its key, Zenoh encoding, payload text
+    and when the launcher received it (``log_time_ns``, wall clock)."""
+
+    key: str
+    encoding: str
+    payload: str
+    log_time_ns: Annotated[int, msgspec.Meta(ge=0)]
+
+
 class Empty(Message):
     """A request or reply with nothing but a stamp."""
 

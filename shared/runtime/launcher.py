@@ -20,6 +20,7 @@ import zenoh
 
 from shared.bus import Bus, ZenohSettings
 from shared.runtime.health import Health
+from shared.runtime.history import HistoryServer
 from shared.runtime.launchfile import Entry, LaunchSpec
 from shared.topics import HEALTH
 
@@ -29,6 +30,7 @@ FIRST_BACKOFF_S = 0.5
 MAX_BACKOFF_S = 10.0
 STABLE_S = 30.0  # up this long: the next crash restarts quickly again
 STOP_TIMEOUT_S = 3.0
+MIB = 1 << 20
 
 
 @dataclass
@@ -60,6 +62,7 @@ class Launcher:
         self.log_dir = log_dir
         self.session: zenoh.Session | None = None
         self.bus: Bus | None = None
+        self.history: HistoryServer | None = None
         self.health = Health("launcher")
         self._stopping = False
         self.epoch_ns = time.time_ns()
@@ -76,6 +79,11 @@ class Launcher:
         self.session = zenoh.open(settings.to_config())
         self.bus = Bus(self.session, self.common.vehicle, "launcher")
         self.bus.declare_alive()
+        launch = self.spec.launch
+        if launch.history_s > 0:  # the launcher outlives the logger: it keeps what it missed
+            self.history = HistoryServer(
+                self.session, self.common.vehicle, launch.history_s, int(launch.history_mib * MIB)
+            )
 
     # -- processes ----------------------------------------------------------------------
     def _spawn(self, child: Child) -> None:
@@ -149,6 +157,10 @@ class Launcher:
         for c in self.children:
             self.health.counters[f"restarts.{c.entry.instance}"] = c.restarts
             self.health.counters[f"pid.{c.entry.instance}"] = c.pid or 0
+        if self.history is not None:
+            self.health.counters["history.served"] = self.history.served
+            self.health.figures["history.samples"] = float(len(self.history.recent))
+            self.health.figures["history.mib"] = round(self.history.recent.bytes / MIB, 2)
         try:
             self.bus.publish(HEALTH, self.health.message(time.time_ns()), service="launcher")
         except Exception:  # health is best effort, never stops supervision
@@ -182,6 +194,9 @@ class Launcher:
         for child in self.children:
             if child._log_file is not None:
                 child._log_file.close()  # type: ignore[attr-defined]
+        if self.history is not None:
+            self.history.close()
+            self.history = None
         if self.bus is not None:
             self.bus.close()
             self.bus = None

@@ -50,6 +50,24 @@ LAUNCH_PARAMS = Params(
             help="stop after this long (0: until Ctrl-C)",
         ),
         param("restart", bool, True, help="restart a component that exits or crashes"),
+        param(
+            "history_s",
+            float,
+            30.0,
+            unit="s",
+            min=0.0,
+            max=600.0,
+            help="keep this long of the bus (no video) for a restarted logger to fetch (0: off)",
+        ),
+        param(
+            "history_mib",
+            float,
+            64.0,
+            unit="MiB",
+            min=1.0,
+            max=4096.0,
+            help="at most this much kept for history_s",
+        ),
     )
 )
 ZENOH_PARAMS = Params(

@@ -1,6 +1,6 @@
 """Topics every service has: health, logs, and the simulator's clock."""
 
-from shared.messages import Clock, ClockAck, Health, Log
+from shared.messages import Clock, ClockAck, Health, HistoryRequest, HistorySample, Log
 from shared.topics.table import Topic
 
 TOPICS = [
@@ -38,5 +38,16 @@ TOPICS = [
         publisher="every service in sim time (paced clock only)",
         subscribers=("sim.clock",),
         description="the sim time a service's loop has handled: a paced clock waits for the slowest",
+    ),
+    Topic(
+        "launcher/history",
+        HistoryRequest,
+        kind="command",
+        qos="command",
+        reply=HistorySample,
+        publisher="launcher",
+        subscribers=("logger (after a restart)",),
+        description="the last seconds of samples on seapick/<vehicle>/** (no video), one "
+        "HistorySample reply each: a restarted logger writes what it missed",
     ),
 ]

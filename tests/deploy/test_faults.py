@@ -5,8 +5,8 @@ launcher, paced sim time, a small world with animals near the start (tests/deplo
    the vehicle holds its depth while any is down, the arm holds and is vented, the dive goes on
    to its end and surfaces (a killed sequencer's replacement runs the mission again from its
    start), and the logger's MCAP is read back (part 1 recovered, part 2 written by the
-   restarted logger). The log's loss across a logger kill (<= 1 s asked) is ~3 s today: that
-   test is an expected failure (not strict: an idle machine sometimes makes it) until the logger can fetch what it missed.
+   restarted logger, which fetched from the launcher's history what came while it was down:
+   the log loses at most a second across the kill).
 2. One dive with the hardware faults of docs/manipulator.md, docs/vehicle.md and docs/camera.md
    mid-dive: the pneumatic driver unplugged and plugged back (link lost, arm vented, then
    reconnected), the autopilot rebooted (vehicle link lost, then back), the camera lost (its
@@ -164,16 +164,14 @@ def test_the_dive_goes_on_to_its_end_after_the_kills(killed_dive):
     assert killed_dive["truth"][-1].msg.depth_m < SURFACE_M
 
 
-@pytest.mark.xfail(
-    strict=False,  # a run on an idle machine can come in under a second: XPASS, not a failure
-    reason="a killed logger loses 3 s (idle machine) to 9 s (loaded): up to 0.5 s unflushed, the "
-    "launcher's 0.5 s backoff, the new logger's start-up; needs a history it can fetch (#10)",
-)
 def test_the_log_loses_at_most_a_second_across_a_logger_kill(killed_dive):
     log = killed_dive["log"]
     assert len(log["parts"]) == 2 and log["recovered"], log  # part 2 after the restart
     gap = killed_dive["log_gap_s"]
     assert gap <= LOG_LOSS_S, f"vehicle/telemetry has a {gap:.2f} s hole around the logger kill"
+    # what the restarted logger fetched from the launcher is not written twice
+    published = [p for _t, p in log["times"][f"seapick/{VEHICLE}/vehicle/telemetry"]]
+    assert len(published) == len(set(published)), "telemetry logged twice across the kill"
 
 
 def test_the_log_spans_the_dive_in_two_parts(killed_dive):

@@ -152,8 +152,10 @@ timer_hz = 20
     ticks = [
         decode(m.data, Tick).n for m in DiveLog([folder]).messages({"seapick/rovc/pinger/ticks"})
     ]
-    # the pinger ran on (20 Hz): ticks only go forward, and the restart cost no more than the gap
+
+    # the pinger ran on (20 Hz): ticks only go forward, none twice, and at most a second of
+    # them lost: the restarted logger wrote what the launcher kept while it was down
     jumps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
-    assert min(jumps) == 1 and max(jumps) <= 20 * (info["part_gaps"][0]["length_s"] + 1.5)
+    assert min(jumps) == 1 and max(jumps) <= 20, max(jumps)
     out = seapick("log", "recover", str(parts[0]))
     assert out.returncode == 0 and "stopped at byte" in out.stdout, out.stdout + out.stderr
