@@ -121,6 +121,12 @@ class HistoryServer:
             query.reply(self.key, encode(reply), encoding=self._encoding)
             sent += 1
         self.served += 1
+        if not sent:  # a query with no reply would look like no launcher at all
+            error = CommandError(
+                code="unavailable", reason=f"launcher/history: nothing kept after {req.since_ns}"
+            )
+            query.reply_err(encode(error), encoding=zenoh.Encoding(encoding_of(CommandError)))
+            return
         log.info("history: %d samples since %d to a restarted logger", sent, req.since_ns)
 
     def close(self) -> None:
@@ -132,8 +138,8 @@ class HistoryServer:
 
 
 def fetch(session: zenoh.Session, vehicle: str, since_ns: int, timeout_s: float = 5.0) -> list:
-    """The kept samples after ``since_ns`` as ``HistorySample``s (empty when no launcher
-    answers); raises ValueError when the launcher refuses the request."""
+    """The kept samples after ``since_ns`` as ``HistorySample``s (empty when none are kept or
+    no launcher answers); raises ValueError when the launcher refuses the request."""
     req = HistoryRequest(stamp_ns=time.time_ns(), since_ns=since_ns)
     out: list[HistorySample] = []
     replies = session.get(
@@ -147,6 +153,8 @@ def fetch(session: zenoh.Session, vehicle: str, since_ns: int, timeout_s: float 
     for reply in replies:
         if reply.ok is None:
             err = decode(reply.err.payload.to_bytes(), CommandError)
+            if err.code == "unavailable":  # nothing kept in that time
+                return out
             raise ValueError(err.reason)
         try:
             out.append(decode(reply.ok.payload.to_bytes(), HistorySample))

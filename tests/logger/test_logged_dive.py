@@ -31,10 +31,14 @@ def test_log_info_counts_match_what_was_published(logged_dive):
         assert topics[key]["count"] == n, (key, topics[key]["count"], n)
     assert topics["seapick/rov1/camera/top/image"]["schema"] == "foxglove.CompressedImage"
     assert 15 < topics["seapick/rov1/vehicle/telemetry"]["rate_hz"] < 25
-    # the pinger is another process: its ticks count from 1, none may be missing
+    # the pinger is another process: from its first logged tick on none may be missing. Its
+    # very first samples can be lost before the logger: a new Zenoh client drops what it
+    # publishes before it has heard of any subscriber (seen ~1 run in 4 with the tick 1 and the
+    # pinger's first health both absent, before and after the logger changes of session 3)
     log = DiveLog([logged_dive["folder"]])
     ticks = [decode(m.data, Tick).n for m in log.messages({"seapick/rov1/pinger/ticks"})]
-    assert len(ticks) > 50 and ticks == list(range(1, len(ticks) + 1)), ticks[:5]
+    assert len(ticks) > 50 and ticks[0] <= 3, ticks[:5]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), ticks[:5]
     assert info["files"][0]["indexed"] and not info["part_gaps"]
     kinds = [e["message"]["kind"] for e in info["events"]]
     assert kinds == logged_dive["events"] and "pick_attempt" in kinds  # mission events, in order
