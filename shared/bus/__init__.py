@@ -1,6 +1,6 @@
 """The bus: typed messages over Zenoh (see bus.py for the threading model)."""
 
-from shared.bus.bus import Bus, Subscription
+from shared.bus.bus import Bus, Subscription, check_schema
 from shared.bus.errors import (
     CommandFailed,
     CommandInvalid,
@@ -21,4 +21,5 @@ __all__ = [
     "Reject",
     "Subscription",
     "ZenohSettings",
+    "check_schema",
 ]

@@ -53,7 +53,7 @@ def _encoding(msg_type: type) -> zenoh.Encoding:
     return zenoh.Encoding(encoding_of(msg_type))
 
 
-def _check_schema(encoding: zenoh.Encoding | None, msg_type: type) -> None:
+def check_schema(encoding: zenoh.Encoding | None, msg_type: type) -> None:
     """A request whose encoding names another schema is refused (valid JSON of the wrong type
     must not be read as this one); a plain encoding (``zenoh/bytes``, ``application/json``,
     as tools like ``z_get`` send) is decoded as the key's type."""
@@ -277,7 +277,7 @@ class Bus:
             call = _Call(query, topic, key)
             payload = query.payload.to_bytes() if query.payload is not None else b"{}"
             try:
-                _check_schema(query.encoding, topic.type)
+                check_schema(query.encoding, topic.type)
                 request = decode(payload, topic.type)
             except DecodeError as exc:
                 self._dropped(key, topic, str(exc))

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import zenoh
 
+from shared.bus import check_schema
 from shared.messages import (
     CommandError,
     DecodeError,
@@ -99,6 +100,7 @@ class HistoryServer:
     def _on_query(self, query: zenoh.Query) -> None:
         try:
             raw = query.payload.to_bytes() if query.payload is not None else b""
+            check_schema(query.encoding, HistoryRequest)  # as the bus does for every command
             req = decode(raw, HistoryRequest)
         except DecodeError as exc:
             self.refused += 1
@@ -123,7 +125,7 @@ class HistoryServer:
         self.served += 1
         if not sent:  # a query with no reply would look like no launcher at all
             error = CommandError(
-                code="unavailable", reason=f"launcher/history: nothing kept after {req.since_ns}"
+                code="rejected", reason=f"launcher/history: nothing kept after {req.since_ns}"
             )
             query.reply_err(encode(error), encoding=zenoh.Encoding(encoding_of(CommandError)))
             return
@@ -153,7 +155,7 @@ def fetch(session: zenoh.Session, vehicle: str, since_ns: int, timeout_s: float 
     for reply in replies:
         if reply.ok is None:
             err = decode(reply.err.payload.to_bytes(), CommandError)
-            if err.code == "unavailable":  # nothing kept in that time
+            if err.code == "rejected":  # nothing kept in that time
                 return out
             raise ValueError(err.reason)
         try:

@@ -79,11 +79,19 @@ def test_a_bad_history_request_is_refused_with_the_reason(sessions):
     replies = list(client.get("seapick/rov1/launcher/history", payload=b'{"since_ns": -1}'))
     assert len(replies) == 1 and replies[0].ok is None
     assert b"since_ns" in replies[0].err.payload.to_bytes()
-    assert server.refused == 1
+    # valid JSON of another type is refused, as the bus refuses it for every command
+    (reply,) = client.get(
+        "seapick/rov1/launcher/history",
+        payload=b'{"since_ns": 1}',
+        encoding=zenoh.Encoding("application/json;seapick.ArmGoto"),
+    )
+    assert reply.ok is None and b"seapick.ArmGoto" in reply.err.payload.to_bytes()
+    assert server.refused == 2
     assert fetch(client, "rov2", 0, timeout_s=0.5) == []  # no launcher for that vehicle
     # nothing kept after that time: an error reply saying so (a silent query looks like no
     # launcher), which fetch reads as nothing to write
     (reply,) = client.get("seapick/rov1/launcher/history", payload=b'{"since_ns": 1}')
     assert reply.ok is None and b"nothing kept after 1" in reply.err.payload.to_bytes()
+    assert b'"code":"rejected"' in reply.err.payload.to_bytes()
     assert fetch(client, "rov1", time.time_ns()) == []
     server.close()

@@ -143,7 +143,8 @@ timer_hz = 20
     assert [p.name for p in parts] == [f"{first.dive_id}_001.mcap", f"{first.dive_id}_002.mcap"]
     info = log_info(folder)
     assert [f["indexed"] for f in info["files"]] == [False, True]
-    assert len(info["part_gaps"]) == 1 and info["part_gaps"][0]["length_s"] < 10
+    # the restarted logger wrote what the launcher kept meanwhile: the parts' times meet
+    assert all(g["length_s"] < 1.0 for g in info["part_gaps"]), info["part_gaps"]
     record = json.loads((folder / "dive.json").read_text())
     assert [p.get("resumed") for p in record["parts"]] == [False, True] and not record["open"]
     with open(parts[1], "rb") as f:
