@@ -160,4 +160,5 @@ COMPONENT = Component(
     "services.logger.service:run",
     "records every seapick key into MCAP dive logs",
     sim_time=False,
+    history_exclude_param="exclude_keys",
 )

@@ -25,6 +25,10 @@ class Component:
     entry: str  # "package.module:function"
     description: str = ""
     sim_time: bool = True  # follows the sim clock when the launch is a simulation
+    # A recorder (the logger): the launcher keeps a short history of the bus for it to fetch
+    # after a restart, leaving out the key expressions its config parameter of this name lists.
+    # No recorder in a launch: no history kept.
+    history_exclude_param: str = ""
 
     def load_entry(self) -> Entry:
         module, _, func = self.entry.partition(":")

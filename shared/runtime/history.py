@@ -13,6 +13,7 @@ import logging
 import threading
 import time
 from collections import deque
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import zenoh
@@ -77,13 +78,26 @@ def video_patterns(vehicle: str) -> list[zenoh.KeyExpr]:
 
 
 class HistoryServer:
-    """Keeps what comes on ``seapick/<vehicle>/**`` and answers ``launcher/history``."""
+    """Keeps what comes on ``seapick/<vehicle>/**`` (but video and ``left_out`` key
+    expressions) and answers ``launcher/history``."""
 
-    def __init__(self, session: zenoh.Session, vehicle: str, keep_s: float, max_bytes: int) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        vehicle: str,
+        keep_s: float,
+        max_bytes: int,
+        left_out: Sequence[str] = (),
+    ) -> None:
         self.recent = RecentSamples(keep_s, max_bytes)
         self._encoding = zenoh.Encoding(encoding_of(HistorySample))
         self.key = full_key(vehicle, HISTORY.key)
-        self._left_out = [*video_patterns(vehicle), zenoh.KeyExpr(self.key)]
+        self._left_out = [
+            *video_patterns(vehicle),
+            zenoh.KeyExpr(self.key),
+            *(zenoh.KeyExpr(k) for k in left_out),
+        ]
+        self._keeps: dict[str, bool] = {}
         self.served = self.refused = 0
         self._sub = session.declare_subscriber(f"seapick/{vehicle}/**", self._on_sample)
         self._queryable = session.declare_queryable(self.key, self._on_query)
@@ -91,11 +105,14 @@ class HistoryServer:
     def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: keep only
         if sample.kind != zenoh.SampleKind.PUT:
             return
-        key = sample.key_expr
-        if any(x.includes(key) for x in self._left_out):
-            return
-        item = Kept(time.time_ns(), str(key), str(sample.encoding), sample.payload.to_bytes())
-        self.recent.add(item)
+        key = str(sample.key_expr)
+        keep = self._keeps.get(key)
+        if keep is None:  # once per key: the bus has a few hundred at most
+            ke = zenoh.KeyExpr(key)
+            keep = self._keeps[key] = not any(x.includes(ke) for x in self._left_out)
+        if keep:
+            item = Kept(time.time_ns(), key, str(sample.encoding), sample.payload.to_bytes())
+            self.recent.add(item)
 
     def _on_query(self, query: zenoh.Query) -> None:
         try:

@@ -80,9 +80,18 @@ class Launcher:
         self.bus = Bus(self.session, self.common.vehicle, "launcher")
         self.bus.declare_alive()
         launch = self.spec.launch
-        if launch.history_s > 0:  # the launcher outlives the logger: it keeps what it missed
+        recorders = [e for e in self.spec.entries if e.component.history_exclude_param]
+        if launch.history_s > 0 and recorders:  # it outlives them: it keeps what they miss
+            # what every recorder leaves out is not kept either (a sim's clock acks, truths)
+            left_out = set.intersection(
+                *(set(e.config[e.component.history_exclude_param]) for e in recorders)
+            )
             self.history = HistoryServer(
-                self.session, self.common.vehicle, launch.history_s, int(launch.history_mib * MIB)
+                self.session,
+                self.common.vehicle,
+                launch.history_s,
+                int(launch.history_mib * MIB),
+                sorted(left_out),
             )
 
     # -- processes ----------------------------------------------------------------------

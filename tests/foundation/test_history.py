@@ -11,7 +11,8 @@ import zenoh
 from shared.bus import ZenohSettings
 from shared.messages import CompressedImage, Time, VehicleTelemetry, encode, encoding_of
 from shared.runtime.history import NS, HistoryServer, Kept, RecentSamples, fetch
-from shared.runtime.launchfile import free_port
+from shared.runtime.launcher import Launcher
+from shared.runtime.launchfile import free_port, load
 from shared.topics import topic
 from tests.foundation.stack import wait_for
 
@@ -95,3 +96,38 @@ def test_a_bad_history_request_is_refused_with_the_reason(sessions):
     assert b'"code":"rejected"' in reply.err.payload.to_bytes()
     assert fetch(client, "rov1", time.time_ns()) == []
     server.close()
+
+
+def _launcher(tmp_path, logger: str):
+    path = tmp_path / "launch.toml"
+    path.write_text(
+        f'[launch]\nvehicle = "rovh"\nsimulation = false\n'
+        f'[zenoh]\nlisten = ["tcp/127.0.0.1:{free_port()}"]\n{logger}'
+    )
+    launcher = Launcher(load(path))
+    launcher.open_network()
+    return launcher
+
+
+def test_the_launcher_keeps_a_history_only_for_a_recorder_and_not_what_it_leaves_out(tmp_path):
+    bare = _launcher(tmp_path, "")
+    try:
+        assert bare.history is None  # nobody to fetch it: nothing kept, no cost
+    finally:
+        bare.stop()
+    logged = _launcher(
+        tmp_path,
+        '[services.logger]\ndirectory = "logs"\nexclude_keys = ["seapick/*/sim/clock/ack"]\n',
+    )
+    try:
+        assert logged.history is not None
+        client = zenoh.open(ZenohSettings(connect=tuple(logged.spec.zenoh.listen)).to_config())
+        t0 = time.time_ns()
+        client.put("seapick/rovh/sim/clock/ack", b'{"instance": "x"}')
+        client.put("seapick/rovh/vehicle/telemetry", b"{}")
+        wait_for(lambda: len(logged.history.recent) >= 1, 10, what="a sample kept")
+        time.sleep(0.2)
+        assert [s.key for s in fetch(client, "rovh", t0)] == ["seapick/rovh/vehicle/telemetry"]
+        client.close()
+    finally:
+        logged.stop()
