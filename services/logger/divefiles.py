@@ -17,7 +17,6 @@ import json
 import os
 import re
 import time
-from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,7 +131,8 @@ class PartWriter:
         self.newest_ns = 0  # the latest log time written
         self.flushed_ns = 0  # ... and handed to the OS (what a kill -9 cannot take)
         self.flushed_tail: list[int] = []  # digests of the samples flushed in its last TAIL_NS
-        self._recent: deque[tuple[int, int]] = deque()
+        self._since_flush: list[Sample] = []  # digested at the flush, only those in the tail
+        self._tail: list[tuple[int, int]] = []  # (log time, digest) of flushed_tail
         for name, data in metadata.items():
             self._writer.add_metadata(name, data)
         for a in attachments:
@@ -169,7 +169,7 @@ class PartWriter:
         )
         self.messages += 1
         self.newest_ns = max(self.newest_ns, sample.log_time_ns)
-        self._recent.append((sample.log_time_ns, digest(sample.key, sample.payload)))
+        self._since_flush.append(sample)
         return ch.spec
 
     def _register(self, key: str, encoding: str) -> _Channel:
@@ -198,10 +198,13 @@ class PartWriter:
         self._file.flush()
         self.flushed_ns = self.newest_ns
         horizon = self.flushed_ns - TAIL_NS
-        recent = self._recent
-        while recent and recent[0][0] <= horizon:
-            recent.popleft()
-        self.flushed_tail = [d for _t, d in recent]
+        self._tail = [(t, d) for t, d in self._tail if t > horizon] + [
+            (x.log_time_ns, digest(x.key, x.payload))
+            for x in self._since_flush
+            if x.log_time_ns > horizon
+        ]
+        self._since_flush = []
+        self.flushed_tail = [d for _t, d in self._tail]
         return self._file.tell()
 
     def fsync(self) -> None:
