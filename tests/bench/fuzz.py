@@ -1,6 +1,7 @@
 """Benchmark: fuzz every command key of the topic table with N malformed or random payloads.
 
     .venv/bin/python tests/bench/fuzz.py [--n 10000] [--typed 200] [--seed 1] [--window 16]
+                                         [--keep DIR]
 
 Starts the small simulated stack of tests/deploy/fuzzstack.py (real processes, sim time),
 sends N raw Zenoh queries per key (tests/deploy/fuzzgen.py categories) plus typed hostile
@@ -14,6 +15,7 @@ category. Target: zero timeouts, crashes and other failures.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import tempfile
 import time
@@ -33,8 +35,11 @@ def main() -> int:
     ap.add_argument("--typed", type=int, default=200, help="typed Bus requests per key")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--window", type=int, default=16, help="queries in flight")
+    ap.add_argument("--keep", metavar="DIR", help="run in DIR and keep it (services' logs)")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory(prefix="seapick-fuzz-") as tmp:
+    with contextlib.ExitStack() as scope:
+        tmp = args.keep or scope.enter_context(tempfile.TemporaryDirectory(prefix="seapick-fuzz-"))
+        Path(tmp).mkdir(parents=True, exist_ok=True)
         stack = FuzzStack(Path(tmp))
         t0 = time.monotonic()
         try:
