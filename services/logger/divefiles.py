@@ -28,12 +28,15 @@ from mcap.writer import CompressionType, Writer
 
 from services.logger.channels import ChannelCatalog, ChannelSpec, probe_stamp
 from services.logger.samplequeue import Sample, digest
+from shared.runtime.history import is_video
 
 NS = 1_000_000_000
-# The launcher and the logger stamp a sample's arrival each by its own clock, microseconds
-# apart: a restarted logger fetches from this much before the flushed mark and skips what the
-# digests of its predecessor's last flushed samples say it already has.
-TAIL_NS = 100_000_000
+# The launcher and the logger stamp a sample's arrival each by its own clock, microseconds to
+# (on a loaded machine) a tenth of a second apart: a restarted logger fetches from
+# FETCH_MARGIN_NS before the flushed mark, and skips what the digests of its predecessor's last
+# TAIL_NS of flushed samples say it already has (twice the margin: the skew cuts both ways).
+FETCH_MARGIN_NS = 250_000_000
+TAIL_NS = 2 * FETCH_MARGIN_NS
 PROFILE = ""  # no MCAP profile: plain json + jsonschema channels
 LIBRARY = "seapick-logger"
 COMPRESSION = {
@@ -201,7 +204,7 @@ class PartWriter:
         self._tail = [(t, d) for t, d in self._tail if t > horizon] + [
             (x.log_time_ns, digest(x.key, x.payload))
             for x in self._since_flush
-            if x.log_time_ns > horizon
+            if x.log_time_ns > horizon and not is_video(x.key)  # video is not in the history
         ]
         self._since_flush = []
         self.flushed_tail = [d for _t, d in self._tail]

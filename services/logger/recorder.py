@@ -23,8 +23,8 @@ import msgspec
 
 from services.logger.channels import ChannelCatalog
 from services.logger.divefiles import (
+    FETCH_MARGIN_NS,
     NS,
-    TAIL_NS,
     Attachment,
     DiveRecord,
     DiveStore,
@@ -377,7 +377,7 @@ class Recorder:
             # stamped those samples later than ours did); what was flushed is skipped by digest
             self._live_digests = set(self._store.resumed_tail)
             with self._lock:
-                self._resume_since_ns = self._store.resumed_flushed_ns - TAIL_NS
+                self._resume_since_ns = self._store.resumed_flushed_ns - FETCH_MARGIN_NS
         self._open_part()
         pre_roll, self._pre_roll, self._pre_roll_size = self._pre_roll, deque(), 0
         for sample in pre_roll:

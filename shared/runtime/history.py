@@ -9,6 +9,7 @@ had flushed and writes those with the times the launcher received them (docs/log
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
@@ -73,8 +74,14 @@ class RecentSamples:
         return len(self._items)
 
 
-def video_patterns(vehicle: str) -> list[zenoh.KeyExpr]:
-    return [zenoh.KeyExpr(full_key(vehicle, t.pattern())) for t in TOPICS if t.qos == "video"]
+_VIDEO = [zenoh.KeyExpr(f"seapick/*/{t.pattern()}") for t in TOPICS if t.qos == "video"]
+
+
+@functools.lru_cache(maxsize=4096)
+def is_video(key: str) -> bool:
+    """A video key (never kept in the history); decided once per key."""
+    ke = zenoh.KeyExpr(key)
+    return any(v.includes(ke) for v in _VIDEO)
 
 
 class HistoryServer:
@@ -92,11 +99,7 @@ class HistoryServer:
         self.recent = RecentSamples(keep_s, max_bytes)
         self._encoding = zenoh.Encoding(encoding_of(HistorySample))
         self.key = full_key(vehicle, HISTORY.key)
-        self._left_out = [
-            *video_patterns(vehicle),
-            zenoh.KeyExpr(self.key),
-            *(zenoh.KeyExpr(k) for k in left_out),
-        ]
+        self._left_out = [zenoh.KeyExpr(self.key), *(zenoh.KeyExpr(k) for k in left_out)]
         self._keeps: dict[str, bool] = {}
         self.served = self.refused = 0
         self._sub = session.declare_subscriber(f"seapick/{vehicle}/**", self._on_sample)
@@ -109,7 +112,8 @@ class HistoryServer:
         keep = self._keeps.get(key)
         if keep is None:  # once per key: the bus has a few hundred at most
             ke = zenoh.KeyExpr(key)
-            keep = self._keeps[key] = not any(x.includes(ke) for x in self._left_out)
+            left_out = is_video(key) or any(x.includes(ke) for x in self._left_out)
+            keep = self._keeps[key] = not left_out
         if keep:
             item = Kept(time.time_ns(), key, str(sample.encoding), sample.payload.to_bytes())
             self.recent.add(item)

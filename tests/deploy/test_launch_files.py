@@ -82,6 +82,10 @@ def test_vehicle_file_is_the_real_vehicle_with_security_and_a_twin():
     assert sims["sim.vehicle"].mavlink == f"udpout:127.0.0.1:{port}"
     with pytest.raises(ConfigError, match="simulation"):
         launchfile.parse({**data, "launch": {**data["launch"], "simulation": "yes"}}, "x.toml")
+    # the vehicle keeps a history for its restarted logger; the surface, a peer across the
+    # tether, does not (it would pull every sample over the tether again)
+    assert real.launch.history_s > 0
+    assert launchfile.load(DEPLOY / "surface.toml").launch.history_s == 0.0
 
 
 @pytest.mark.parametrize("name", sorted(TEMPLATES))
