@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import mcap.writer
 import zstandard
@@ -102,6 +102,40 @@ class _Channel:
     last_frame: int | None = None
 
 
+class HeldWrites:
+    """A file that takes what the MCAP writer writes and hands it to the OS only at ``flush``:
+    a kill -9 leaves the file exactly as of the last flush, so "flushed up to" is exact (a
+    plain buffered file writes a full chunk through whenever its buffer overflows)."""
+
+    def __init__(self, path: Path) -> None:
+        self._raw = open(path, "xb", buffering=0)  # noqa: SIM115 - owned, closed by close()
+        self._held = bytearray()
+
+    def write(self, data: bytes) -> int:
+        self._held += data
+        return len(data)
+
+    def tell(self) -> int:
+        return self._raw.tell() + len(self._held)
+
+    def flush(self) -> None:
+        with memoryview(self._held) as held:
+            done = 0
+            while done < len(held):
+                done += self._raw.write(held[done:])
+        self._held.clear()
+
+    def fileno(self) -> int:
+        return self._raw.fileno()
+
+    @property
+    def closed(self) -> bool:
+        return self._raw.closed
+
+    def close(self) -> None:
+        self._raw.close()
+
+
 class PartWriter:
     """One MCAP file: schemas and channels registered as keys appear, messages in chunks."""
 
@@ -118,7 +152,7 @@ class PartWriter:
         self.path = path
         self._sequences = sequences  # per channel, continued across the parts of a dive
         self.started_ns = now_ns
-        self._file: IO[bytes] = open(path, "xb", buffering=1 << 20)  # noqa: SIM115 - owned
+        self._file = HeldWrites(path)
         ZSTD.level = settings.zstd_level  # one logger per process: one level
         self._writer = Writer(
             self._file,
