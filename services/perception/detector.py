@@ -65,12 +65,12 @@ class ColourDetector:
 
     def features(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Brightness over the sand's, and (green - red), (blue - red) minus the sand's."""
-        f = img.astype(np.int16)
-        b, g, r = f[..., 0], f[..., 1], f[..., 2]
-        grey = (b + 2 * g + r) // 4
-        packed = np.dstack(
-            [grey, np.clip(g - r + 128, 0, 255), np.clip(b - r + 128, 0, 255)]
-        ).astype(np.uint8)
+        # OpenCV's saturating uint8 arithmetic: the hot path's per-pixel work in a few passes
+        b, g, r = cv2.split(img)
+        grey = cv2.addWeighted(cv2.addWeighted(b, 0.5, r, 0.5, 0.0), 0.5, g, 0.5, 0.0)
+        packed = cv2.merge(
+            [grey, cv2.addWeighted(g, 1.0, r, -1.0, 128.0), cv2.addWeighted(b, 1.0, r, -1.0, 128.0)]
+        )
         h, w = img.shape[:2]
         small = cv2.resize(packed, (max(w // 8, 8), max(h // 8, 8)), interpolation=cv2.INTER_AREA)
         med = cv2.medianBlur(small, max(self.background_px | 1, 3))

@@ -74,7 +74,7 @@ async def connect(
     )
     try:
         clock = await detect_clock(bus)
-        rov = Rov(bus, clock, settings or Settings())
+        rov = Rov(bus, clock, settings or Settings.defaults())
         if ready_timeout_s > 0:
             await rov.wait_ready(ready_timeout_s, require_manipulator)
         yield rov

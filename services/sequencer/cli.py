@@ -134,7 +134,7 @@ async def _run(args: argparse.Namespace, mission) -> int:
             return 2
         bus.declare_alive()
         clock = await detect_clock(bus)
-        settings = Settings(max_depth_m=args.max_depth)
+        settings = Settings.defaults(max_depth_m=args.max_depth)
         host = MissionHost(bus, clock, settings, mission.path)
         if not args.json:
             bus.subscribe(EVENT, lambda e: print(f"[{e.state}] {e.kind}: {e.detail}", flush=True))

@@ -40,11 +40,14 @@ CORRECT_SPEED_M_S = 0.1  # a last correction before closing
 CORRECT_M = 0.002  # re-aim before closing if the target moved this much under the gripper
 ARM_SETTLE_S = 0.6  # the camera's view of the arm lags its moves by a frame or two
 # The view between the fingers (mean grey-level change from the closed, empty gripper, seen
-# over the basket just before the grasp) decides when it is clear: measured in sim dives, held
-# animals changed it by 8-90 (mostly > 20; a sea cucumber held by one end the least), an empty
-# gripper by 1-3. In between, the spot on the seabed decides (gone: taken).
+# over the basket just before the grasp): measured in sim dives, held animals changed it by
+# 8-90 (mostly > 20; a sea cucumber held by one end the least), an empty gripper by 1-4, and
+# once by 19 (cause not found: the arm parked a little apart?).
+# So the view alone decides only when the spot on the seabed is unclear; an animal still lying
+# at the spot outweighs it unless the change is large (a neighbour lies there).
 HELD_DIFFERENCE = 10.0
 EMPTY_DIFFERENCE = 5.0
+FULL_DIFFERENCE = 25.0
 SEEN_AGAIN = 2  # frames with an animal at the spot after a grasp: it is still there (one can be
 # perception's false positive on the sand)
 MAX_AIMS = 4  # reaches abandoned because the target moved under the arm, per pick
@@ -55,18 +58,31 @@ FRAME_TIMEOUT_S = 6.0
 # the DVL fix an aim is computed from must be this fresh (sim s): a stale one (a busy machine
 # held the vehicle's messages back) puts the gripper where the vehicle was, not where it is
 FRESH_POSITION_S = 0.35
-REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.5, 0.4  # how long each takes (s): aim that far ahead
+# How far ahead (sim s) each aim looks: the reach's expected duration, then the time from the
+# close command to the fingers shutting (measured in sim dives: 0.01-0.11 s). A correction's
+# duration is measured as the picker goes (Picker.correct_s), starting from CORRECT_S.
+REACH_S, CORRECT_S, CLOSE_S = 1.0, 0.3, 0.1
+MAX_CORRECTIONS = 3  # re-aims before closing, each as late as it can be
 
 
-def grasp_taken(gripper_difference: float | None, gone_from_seabed: bool) -> bool:
-    """Whether a closed grasp holds the animal, from the two checks (pure)."""
-    if gripper_difference is None:
-        return gone_from_seabed
-    if gripper_difference >= HELD_DIFFERENCE:
-        return True  # whatever lies at the spot (a neighbour, a glint) is not what is held
-    if gripper_difference <= EMPTY_DIFFERENCE:
-        return False
-    return gone_from_seabed
+def spot_verdict(there: int, empty: int) -> str:
+    """What fresh frames say of the spot after a grasp (pure): ``there`` (an animal showed
+    near it in ``SEEN_AGAIN`` frames), ``gone`` (none showed, in two frames at least) or
+    ``unclear`` (too few frames)."""
+    if there >= SEEN_AGAIN:
+        return "there"
+    return "gone" if empty >= 2 else "unclear"
+
+
+def grasp_taken(gripper_difference: float | None, spot: str) -> bool:
+    """Whether a closed grasp holds the animal, from the view between the fingers and the
+    spot's verdict (pure)."""
+    diff = gripper_difference
+    if spot == "there":  # still lying there: held only if the gripper is clearly full
+        return diff is not None and diff >= FULL_DIFFERENCE
+    if spot == "gone":  # gone from the seabed: held unless the gripper looks empty
+        return diff is None or diff > EMPTY_DIFFERENCE
+    return diff is not None and diff >= HELD_DIFFERENCE
 
 
 class AimLost(MissionError):
@@ -93,6 +109,7 @@ class Picker:
         self.last_look = ""
         self.arm_busy = False
         self.empty_gripper: np.ndarray | None = None  # the closed, empty gripper as seen
+        self.correct_s = CORRECT_S  # how long a last correction takes, as measured (sim s)
         self.basket_arm_m = tuple(float(v) for v in body_to_arm(np.asarray(rov.settings.basket_m)))
         self._camera_m = np.asarray(DEFAULT_MOUNTS.camera_top_m)
         self._rangefinder_z = DEFAULT_MOUNTS.rangefinder_m[2]
@@ -441,10 +458,7 @@ class Picker:
         # the vehicle drifted while the arm travelled: aim again, where the target will be
         plan = await self._plan(target, seen, REACH_S + CLOSE_S)
         await rov.arm.goto(plan.grasp_m, REACH_SPEED_M_S)
-        again = await self._plan(target, seen, CORRECT_S + CLOSE_S)
-        if math.dist(again.grasp_m[:2], plan.grasp_m[:2]) > CORRECT_M:
-            plan = again
-            await rov.arm.goto(plan.grasp_m, CORRECT_SPEED_M_S)
+        plan = await self._correct(target, seen, plan)
         if math.dist(plan.grasp_m[:2], first.grasp_m[:2]) > MAX_DRIFT_M:
             raise AimLost(
                 f"the vehicle drifted {math.dist(plan.grasp_m[:2], first.grasp_m[:2]):.2f} m "
@@ -461,20 +475,23 @@ class Picker:
             target_id=target.id,
             attempt=k,
             detail=f"grasp at ({', '.join(f'{v:.3f}' for v in plan.grasp_m)}) m arm_mount, "
-            f"drift ({drift[0]:.0f}, {drift[1]:.0f}) mm",
+            f"drift ({drift[0]:.0f}, {drift[1]:.0f}) mm, a correction takes {self.correct_s:.2f} s",
         )
         await rov.arm.grip("close")
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()
         diff = self.gripper_difference(await self.look_at_gripper())
-        gone = await self._verify(target, spot)
-        taken = grasp_taken(diff, gone)
+        there, empty = await self._verify(target, spot)
+        verdict = spot_verdict(there, empty)
+        taken = grasp_taken(diff, verdict)
         why = (
             "in the gripper"
             if taken
             else "still on the seabed"
-            if not gone
+            if verdict == "there"
             else "gone from the seabed but not in the gripper"
+            if verdict == "gone"
+            else "not seen in the gripper"
         )
         rt.event(
             "pick_result",
@@ -483,7 +500,8 @@ class Picker:
             target_id=target.id,
             attempt=k,
             detail=f"#{target.id} {why}"
-            + ("" if diff is None else f" (the view between the fingers changed by {diff:.0f})"),
+            + ("" if diff is None else f" (the view between the fingers changed by {diff:.0f})")
+            + f"; an animal at the spot in {there} of {there + empty} frames",
         )
         if taken:
             target.status = "picked"
@@ -498,6 +516,23 @@ class Picker:
         rt.enter("settle", f"retry #{target.id}", target.id)
         return False
 
+    async def _correct(self, target: Target, seen: Seen, plan: GraspPlan) -> GraspPlan:
+        """Re-aim until the gripper is where the target will be when the fingers shut: each
+        check looks ``CLOSE_S`` ahead (close now?), each correction its measured duration more.
+        The vehicle's station keeping wanders a few cm/s: the shorter the look ahead, the
+        smaller the error of carrying it on at the DVL's velocity."""
+        rov = self.rov
+        for _ in range(MAX_CORRECTIONS):
+            now = await self._plan(target, seen, CLOSE_S)
+            if math.dist(now.grasp_m[:2], plan.grasp_m[:2]) <= CORRECT_M:
+                break
+            plan = await self._plan(target, seen, self.correct_s + CLOSE_S)
+            started = rov.clock.now()
+            await rov.arm.goto(plan.grasp_m, CORRECT_SPEED_M_S)
+            took = min(max(rov.clock.now() - started, 0.05), 2.0)
+            self.correct_s += 0.3 * (took - self.correct_s)
+        return plan
+
     def _forget_doubles(self, target: Target) -> None:
         """Other tracks next to a picked animal were probably it, placed a little off from
         higher up: they wait (lost) until they are seen again, which a real neighbour will be."""
@@ -509,11 +544,12 @@ class Picker:
             ):
                 t.status = "lost"
 
-    async def _verify(self, target: Target, spot: tuple[float, float]) -> bool:
-        """True when the spot is empty in every one of ``2 * frames_to_confirm`` fresh frames
-        (the animal left with the gripper); seen in any, the grasp failed. As many frames as
-        re-finding it looks at: an animal perception sees in only some frames must not pass
-        for gone."""
+    async def _verify(self, target: Target, spot: tuple[float, float]) -> tuple[int, int]:
+        """Fresh frames with an animal near the spot (its species within ``verify_radius_m``,
+        any within half of it), and without:
+        up to ``2 * frames_to_confirm`` of them, as many as re-finding looks at (an animal
+        perception sees in only some frames must not pass for gone), stopping once it showed
+        in ``SEEN_AGAIN``."""
         rov, s = self.rov, self.rov.settings
         after = self.settled_ns()
         empty = there = 0
@@ -523,9 +559,12 @@ class Picker:
                 break
             after = msg.stamp_ns
             near = False
-            for det in msg.detections:  # any animal there: the grasp left it (or another)
+            for det in msg.detections:  # the animal still there (or another one)
                 ne = self.detection_ne(det)
-                if ne is not None and math.dist(ne, spot) <= s.verify_radius_m:
+                # a nudged animal of its species within the radius, any within half of it (a
+                # stone or a shell beside it, taken for another species, is not the animal)
+                limit = s.verify_radius_m / (1 if det.species == target.species else 2)
+                if ne is not None and math.dist(ne, spot) <= limit:
                     near = True
             empty, there = empty + (not near), there + near
             if there >= SEEN_AGAIN:
@@ -534,8 +573,7 @@ class Picker:
             rov.runtime.event(
                 "error", detail="no perception frames to check the grasp", target_id=target.id
             )
-            return False
-        return there < SEEN_AGAIN and empty >= min(2, s.frames_to_confirm + 1)
+        return there, empty
 
     # -- place -----------------------------------------------------------------------------
     async def place(self) -> bool:

@@ -63,7 +63,7 @@ class Rov:
         runtime: MissionRuntime | None = None,
     ) -> None:
         self.bus, self.clock = bus, clock
-        self.settings = settings or Settings()
+        self.settings = settings or Settings.defaults()
         self.vehicle = VehicleLink(bus, clock, self.settings.max_depth_m)
         self.arm = ArmLink(bus, clock)
         self.basket = Basket(self.settings.basket_capacity)

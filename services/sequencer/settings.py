@@ -44,8 +44,9 @@ PARAMS = Params(
               help="a target farther than this from the arm's axis moves the vehicle first"),
         param("reacquire_radius_m", float, 0.35, unit="m", min=0.05, max=2.0,
               help="a target not seen again within this of where it was is lost"),
-        param("verify_radius_m", float, 0.06, unit="m", min=0.01, max=0.5,
-              help="after a grasp, an animal still seen this close to the spot: the grasp failed"),
+        param("verify_radius_m", float, 0.10, unit="m", min=0.01, max=0.5,
+              help="after a grasp, an animal of its species still seen this close to the spot (any "
+                   "other within half of it): the grasp failed (a failed grasp nudges it)"),
         param("frames_to_confirm", int, 4, min=1, max=20, help="fresh frames looked at to re-find or verify"),
         param("step_timeout_s", float, 600.0, unit="s", min=5.0, max=7200.0,
               help="longest a single step (a search leg, a pick, a dive) may take"),
@@ -67,34 +68,34 @@ PARAMS = Params(
 
 @dataclass(frozen=True)
 class Settings:
-    """What the mission API needs of the config (the defaults are PARAMS')."""
+    """What the mission API needs of the config; ``defaults()`` gives PARAMS' defaults."""
 
-    max_depth_m: float = 40.0
-    require_manipulator: bool = True
-    require_perception: bool = True
-    search_altitude_m: float = 0.6
-    pick_altitude_m: float = 0.33
-    retries: int = 4
-    basket_capacity: int = 8
-    lane_spacing_m: float = 0.0
-    lane_overlap: float = 0.25
-    search_speed_m_s: float = 0.3
-    search_surge: int = 350
-    camera: str = "top"
-    min_confidence: float = 0.7
-    camera_hfov_deg: float = 90.0
-    goto_tolerance_m: float = 0.05
-    reach_radius_m: float = 0.06
-    reacquire_radius_m: float = 0.35
-    verify_radius_m: float = 0.06
-    frames_to_confirm: int = 4
-    step_timeout_s: float = 600.0
-    surface_timeout_s: float = 300.0
-    surface_at_end: bool = True
-    abort_arm: str = "vent"
-    abort_vehicle: str = "surface"
-    basket_m: tuple[float, float, float] = DEFAULT_MOUNTS.basket_drop_m
-    stow_arm_m: tuple[float, float, float] = (0.0, 0.0, -0.26)
+    max_depth_m: float
+    require_manipulator: bool
+    require_perception: bool
+    search_altitude_m: float
+    pick_altitude_m: float
+    retries: int
+    basket_capacity: int
+    lane_spacing_m: float
+    lane_overlap: float
+    search_speed_m_s: float
+    search_surge: int
+    camera: str
+    min_confidence: float
+    camera_hfov_deg: float
+    goto_tolerance_m: float
+    reach_radius_m: float
+    reacquire_radius_m: float
+    verify_radius_m: float
+    frames_to_confirm: int
+    step_timeout_s: float
+    surface_timeout_s: float
+    surface_at_end: bool
+    abort_arm: str
+    abort_vehicle: str
+    basket_m: tuple[float, float, float]
+    stow_arm_m: tuple[float, float, float]
 
     @classmethod
     def from_config(cls, config: Any) -> Settings:
@@ -109,5 +110,6 @@ class Settings:
         return cls(**values)
 
     @classmethod
-    def defaults(cls) -> Settings:
-        return cls.from_config(PARAMS.defaults())
+    def defaults(cls, **overrides: Any) -> Settings:
+        """PARAMS' defaults, with ``overrides`` (checked as config keys) replacing some."""
+        return cls.from_config(PARAMS.load(overrides, "<settings>"))

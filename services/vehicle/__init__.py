@@ -72,7 +72,16 @@ PARAMS = Params(
             unit="Hz",
             min=1.0,
             max=100.0,
-            help="vehicle/telemetry and vehicle/tf rate",
+            help="vehicle/telemetry rate",
+        ),
+        param(
+            "tf_rate_hz",
+            float,
+            10.0,
+            unit="Hz",
+            min=0.5,
+            max=100.0,
+            help="vehicle/tf rate (Foxglove's 3-D view), at most the telemetry's",
         ),
         param(
             "fast_stream_hz",

@@ -1,6 +1,6 @@
 """ArduSub's numbers and words, from its source (ArduSub/mode.h, failsafe.cpp) — pure data.
 
-pymavlink's own sub mode table lacks MOTOR_DETECT (20) and SURFTRAK (21), so the table is here.
+The mode table itself is shared.ardusub (the simulated autopilot speaks the same numbers).
 """
 
 from __future__ import annotations
@@ -9,21 +9,7 @@ import re
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-# Mode::Number in ArduSub/mode.h
-MODES: dict[str, int] = {
-    "STABILIZE": 0,
-    "ACRO": 1,
-    "ALT_HOLD": 2,
-    "AUTO": 3,
-    "GUIDED": 4,
-    "CIRCLE": 7,
-    "SURFACE": 9,
-    "POSHOLD": 16,
-    "MANUAL": 19,
-    "MOTOR_DETECT": 20,
-    "SURFTRAK": 21,
-}
-MODE_NAMES: dict[int, str] = {number: name for name, number in MODES.items()}
+from shared.ardusub import MODE_NAMES, MODES
 
 # Modes whose controller takes SET_POSITION_TARGET_GLOBAL_INT's z and the no-GPS attitude
 # target (ModeAlthold::run_pre/control_depth; SURFTRAK derives from it).

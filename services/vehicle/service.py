@@ -116,6 +116,7 @@ class VehicleService:
         self.loop = asyncio.get_running_loop()
         self._closed = asyncio.Event()
         self._reading = False
+        self._next_tf_s = 0.0
         self._ratelog = RateLimitedLog(log)
         self._link_state = ""
         # MANUAL_CONTROL: the stream's next tick (service clock); the last send on a change
@@ -359,9 +360,12 @@ class VehicleService:
     def _publish_telemetry(self) -> None:
         tm = self.core.telemetry(self.clock.now(), self.clock.now_ns())
         self.bus.publish(TELEMETRY, tm)
-        tf = pose_transforms(tm)
-        if tf is not None:
-            self.bus.publish(TF, tf)
+        now = self.clock.now()
+        if now >= self._next_tf_s:
+            tf = pose_transforms(tm)
+            if tf is not None:
+                self._next_tf_s = max(self._next_tf_s + 1.0 / self.config.tf_rate_hz, now - 1.0)
+                self.bus.publish(TF, tf)
         if tm.heartbeat_age_s is not None:
             self.health.figures["heartbeat_age_s"] = round(tm.heartbeat_age_s, 3)
 

@@ -151,7 +151,7 @@ class Bus:
     ) -> None:
         self.session, self.vehicle, self.service, self.loop = session, vehicle, service, loop
         self._owns = owns_session
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[str | tuple[object, ...], zenoh.Publisher] = {}
         self._subs: list[Subscription] = []
         self._queryables: list[Any] = []
         self._tasks: set[asyncio.Future[Any]] = set()
@@ -213,9 +213,12 @@ class Bus:
 
     # -- publish ------------------------------------------------------------------------
     def publisher(self, topic: Topic, **params: str) -> zenoh.Publisher:
-        key = self.key(topic, **params)
-        pub = self._publishers.get(key)
+        # cached by the topic and its params: a hot publisher skips building and checking its
+        # key (a regex and a format per message, measurable at 500 messages a second)
+        cache_key = (topic.key, *sorted(params.items())) if params else topic.key
+        pub = self._publishers.get(cache_key)
         if pub is None:
+            key = self.key(topic, **params)
             qos = QOS[topic.qos]
             pub = self.session.declare_publisher(
                 key,
@@ -224,7 +227,7 @@ class Bus:
                 priority=qos.priority,
                 express=qos.express,
             )
-            self._publishers[key] = pub
+            self._publishers[cache_key] = pub
         return pub
 
     def publish(self, topic: Topic, msg: Any, **params: str) -> None:

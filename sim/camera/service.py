@@ -12,11 +12,12 @@ import logging
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import cv2
 import msgspec
 
-from shared.messages import ArmTruth, CompressedImage, SimVehicleTruth, Time, WorldState
+from shared.messages import ArmTruth, CompressedImage, SimVehicleTruth, Time
 from shared.topics import topic
 from sim.camera import DEFAULT_HFOV_DEG
 from sim.camera.geometry import CameraRig
@@ -57,21 +58,32 @@ async def run(config, bus, clock, health) -> None:
 
         return handler
 
-    def on_vehicle(msg: SimVehicleTruth) -> None:
+    def apply_vehicle(msg: SimVehicleTruth) -> None:
         scene.pose = vehicle_pose(msg)
         scene.pose_stamp_ns = msg.stamp_ns or clock.now_ns()
 
-    def on_arm(msg: ArmTruth) -> None:
+    def apply_arm(msg: ArmTruth) -> None:
         view = arm_view(msg)
         if view is not None:
             scene.arm = view
 
-    def on_state(msg: WorldState) -> None:
-        scene.on_state(msg)
+    # The truths arrive 10-20 times per frame: each is kept as it comes and only the newest
+    # is turned into the scene, just before a frame is drawn (a bad one is counted then).
+    appliers = {
+        "vehicle truth": guarded("vehicle truth", apply_vehicle),
+        "arm truth": guarded("arm truth", apply_arm),
+        "world state": guarded("world state", scene.on_state),
+    }
+    pending: dict[str, Any] = {}
 
-    bus.subscribe(VEHICLE, guarded("vehicle truth", on_vehicle), latest=True)
-    bus.subscribe(ARM, guarded("arm truth", on_arm), latest=True)
-    bus.subscribe(STATE, guarded("world state", on_state), latest=True)
+    def apply_pending() -> None:
+        for what, apply in appliers.items():
+            msg = pending.pop(what, None)
+            if msg is not None:
+                apply(msg)
+
+    for what, key in (("vehicle truth", VEHICLE), ("arm truth", ARM), ("world state", STATE)):
+        bus.subscribe(key, lambda msg, what=what: pending.__setitem__(what, msg), latest=True)
 
     async def publish_calibration() -> None:
         async for _ in clock.every(1.0 / config.calibration_hz):
@@ -91,6 +103,7 @@ async def run(config, bus, clock, health) -> None:
                 continue
             last_wall = now_wall
             stamp = clock.now_ns()
+            apply_pending()
             pose, arm, state = scene.pose, scene.arm, scene.state
             jpeg, render_ms, encode_ms = await loop.run_in_executor(
                 pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality

@@ -154,22 +154,27 @@ class DriverFirmware:
         n = max(1, math.ceil(span / MAX_STEP_S))
         dt = span / n
         alpha = 1.0 - math.exp(-dt / self.p.valve_tau_s)
-        for _ in range(n):
+        # the sensors' noise of the whole span in one draw (the same stream as a draw per step)
+        noise = self.rng.normal(0.0, self.p.sensor_noise_pa, (n, CHANNELS))
+        kp, ki, gain = self.p.kp, self.p.ki_per_s, self.gain
+        ki_inv = 1.0 / max(ki, 1e-9)
+        setpoint, integral, pressure = self.setpoint_pa, self.integral, self.pressure_pa
+        for k in range(n):
             self.time_s += dt
             self._watchdog()
             if self.vented:
                 self.command_pa[:] = 0.0
-                target = np.zeros(CHANNELS)  # valves to exhaust
-            else:
-                measured = self.pressure_pa + self.rng.normal(0.0, self.p.sensor_noise_pa, CHANNELS)
-                error = self.setpoint_pa - measured
-                self.integral += error * dt
-                raw = self.p.kp * error + self.p.ki_per_s * self.integral
-                self.command_pa = np.clip(raw, 0.0, MAX_PRESSURE_PA)
-                # anti-windup: do not integrate further into saturation
-                self.integral -= (raw - self.command_pa) / max(self.p.ki_per_s, 1e-9)
-                target = np.clip(self.gain * self.command_pa, 0.0, MAX_PRESSURE_PA)
-            self.pressure_pa += (target - self.pressure_pa) * alpha
+                pressure += -pressure * alpha  # valves to exhaust
+                continue
+            error = setpoint - pressure - noise[k]
+            integral += error * dt
+            raw = kp * error + ki * integral
+            command = np.minimum(np.maximum(raw, 0.0), MAX_PRESSURE_PA)
+            # anti-windup: do not integrate further into saturation
+            integral -= (raw - command) * ki_inv
+            self.command_pa = command
+            target = np.minimum(np.maximum(gain * command, 0.0), MAX_PRESSURE_PA)
+            pressure += (target - pressure) * alpha
 
     def _watchdog(self) -> None:
         if self.last_valid_s is None or (self.vented and not self.armed):

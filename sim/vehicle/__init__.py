@@ -44,6 +44,13 @@ OWN_PARAMS = (
         "sensor_noise", bool, True, help="add sensor noise (pressure, compass, DVL, echosounder)"
     ),
     param(
+        "dvl",
+        bool,
+        True,
+        help="fit a DVL (Water Linked A50: bottom velocity, local position); false: none, as "
+        "on a BlueROV2 without one (no LOCAL_POSITION_NED)",
+    ),
+    param(
         "start_north_m", float, 0.0, unit="m", min=-1000.0, max=1000.0, help="start position (ned)"
     ),
     param(

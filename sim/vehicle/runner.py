@@ -85,7 +85,9 @@ def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:
         hull=Hull(
             buoyancy_n=config["buoyancy_n"], water_density_kg_m3=config["water_density_kg_m3"]
         ),
-        sensors=SensorSpec(water_density_kg_m3=config["water_density_kg_m3"]),
+        sensors=SensorSpec(
+            water_density_kg_m3=config["water_density_kg_m3"], dvl_fitted=config["dvl"]
+        ),
     )
     sim = VehicleSim(t0, settings, world_environment(world), params)
     origin = Origin(config["origin_lat_deg"], config["origin_lon_deg"], 0.0)

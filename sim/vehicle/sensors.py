@@ -69,6 +69,7 @@ class SensorSpec:
     water_temperature_c: float = 15.0
     range_min_m: float = 0.3  # Ping echosounder
     range_max_m: float = 50.0
+    dvl_fitted: bool = True  # False: a vehicle without a DVL (no local position at all)
     dvl_max_altitude_m: float = 50.0  # bottom lock (A50)
     dvl_min_altitude_m: float = 0.05
     pressure_sigma_pa: float = 20.0  # Bar30 resolution ~0.2 mbar (2 mm of water)
@@ -122,7 +123,7 @@ class Sensors:
         r.climb_m_s = -s.heave_m_s + sp.dvl_sigma_m_s * z[5]
 
         altitude = physics.seabed_depth_m - depth - self._mount_down_m
-        r.dvl_lock = sp.dvl_min_altitude_m <= altitude <= sp.dvl_max_altitude_m
+        r.dvl_lock = sp.dvl_fitted and sp.dvl_min_altitude_m <= altitude <= sp.dvl_max_altitude_m
         if r.dvl_lock:
             vn, ve, vd = s.velocity_ned()
             k, sigma = 1.0 + sp.dvl_scale_error, sp.dvl_sigma_m_s

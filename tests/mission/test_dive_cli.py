@@ -88,3 +88,31 @@ def test_refusals_name_the_problem(tmp_path):
     assert r.returncode == 2 and "no such launch file" in r.stderr
     r = dive("--sim", "--seed", "-3")
     assert r.returncode == 2 and "world_seed" in r.stderr and "below the minimum" in r.stderr
+
+
+def test_without_a_dvl_the_search_flies_timed_legs_and_says_so(tmp_path):
+    launch = (REPO / "deploy/sim.toml").read_text()
+    assert "\n[sim.vehicle]\n" in launch
+    no_dvl = tmp_path / "no-dvl.toml"
+    no_dvl.write_text(launch.replace("\n[sim.vehicle]\n", "\n[sim.vehicle]\ndvl = false\n"))
+    plan = tmp_path / "one.toml"
+    plan.write_text(ONE)
+    logs = tmp_path / "logs"
+    r = dive(
+        "--sim",
+        "--json",
+        "--launch",
+        str(no_dvl),
+        "--mission",
+        str(plan),
+        "--timeout",
+        "300",
+        "--log-dir",
+        str(logs),
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["outcome"] == "completed" and summary["navigation"] == "timed"
+    assert summary["distance_m"] > 1  # dead-reckoned from the timed legs
+    said = (logs / "sequencer.log").read_text()
+    assert "no DVL local position: timed legs" in said, said[-2000:]

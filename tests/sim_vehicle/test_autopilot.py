@@ -15,22 +15,6 @@ from sim.vehicle.pilot import RcInput, mix
 from tests.sim_vehicle.helpers import fly, make_sim, ready, yaw_error_deg
 
 
-def test_mode_numbers_are_ardusubs():
-    assert modes.MODES == {
-        "STABILIZE": 0,
-        "ACRO": 1,
-        "ALT_HOLD": 2,
-        "AUTO": 3,
-        "GUIDED": 4,
-        "CIRCLE": 7,
-        "SURFACE": 9,
-        "POSHOLD": 16,
-        "MANUAL": 19,
-        "MOTOR_DETECT": 20,
-        "SURFTRAK": 21,
-    }
-
-
 def test_boots_in_manual_and_reports_ardusubs_base_mode():
     sim = make_sim()
     ap = sim.autopilot

@@ -12,6 +12,7 @@ from services.vehicle import ardusub, mapping
 from services.vehicle.state import VehicleState
 from shared.messages import decode, encode
 from shared.messages.vehicle import VehicleTelemetry
+from sim.vehicle import modes
 from tests.vehicle.mav import ALT_HOLD, Autopilot
 
 
@@ -38,6 +39,8 @@ def test_mode_table_matches_ardusub_mode_h():
         "MOTOR_DETECT": 20,
         "SURFTRAK": 21,
     }
+    assert modes.MODES is ardusub.MODES  # the simulated autopilot speaks the same numbers
+    assert (modes.ALT_HOLD, modes.SURFTRAK, modes.MANUAL) == (2, 21, 19)
     assert ardusub.mode_number("alt_hold") == 2
     assert ardusub.mode_name(21) == "SURFTRAK" and ardusub.mode_name(99) == "MODE_99"
     with pytest.raises(ValueError, match="unknown mode 'FLY'.*MANUAL"):
