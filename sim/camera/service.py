@@ -32,6 +32,7 @@ CALIBRATION = topic("sim/camera/{camera}/calibration")
 VEHICLE = topic("sim/vehicle/truth")
 ARM = topic("sim/arm/truth")
 STATE = topic("sim/world/state")
+POSE_STAMP_MAX_S = 2.0  # sim s
 
 
 async def run(config, bus, clock, health) -> None:
@@ -102,9 +103,15 @@ async def run(config, bus, clock, health) -> None:
                 health.count("skipped")
                 continue
             last_wall = now_wall
-            stamp = clock.now_ns()
             apply_pending()
             pose, arm, state = scene.pose, scene.arm, scene.state
+            # the frame shows the vehicle where its newest truth put it: stamped with that
+            # truth's time, not now (a loaded machine delivers truths late, and at 0.3 m/s a
+            # second of sim time is 30 cm between the pose drawn and the pose at the stamp)
+            # (a truth older than POSE_STAMP_MAX_S: none is coming, the camera says so)
+            now_ns = clock.now_ns()
+            fresh = 0 < now_ns - scene.pose_stamp_ns <= POSE_STAMP_MAX_S * 1e9
+            stamp = scene.pose_stamp_ns if fresh else now_ns
             jpeg, render_ms, encode_ms = await loop.run_in_executor(
                 pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality
             )

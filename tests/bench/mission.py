@@ -1,6 +1,6 @@
 """Benchmark: seeded simulated dives, the grasp success over them, and the speed achieved.
 
-    .venv/bin/python tests/bench/mission.py [--dives 20] [--first-seed 1] [--speed 10]
+    .venv/bin/python tests/bench/mission.py [--dives 20] [--first-seed 1] [--speed 12] [--keep FILE]
 
 Each dive is ``seapick dive --sim --json --seed N`` (the default mission and world: 7 animals on
 a 10 x 10 m patch at 10 m depth in a 0.2 m/s current, both cameras). The per-dive table shows
@@ -11,7 +11,9 @@ retries; placed) next to the simulated world's truth read back from the dive's M
 - grasp success = placed / attempts over all dives (the acceptance: >= 95 %; the paper's field
   result: > 80 %), and the same with the world's basket count instead of the mission's;
 - the success of single closures (picked / grasps: a failed grasp is retried);
-- the speed factor achieved (sim time / wall time from sim/clock; target >= 10x).
+- the speed factor achieved (sim time / wall time from sim/clock; target >= 10x), asked 12x by
+  default so that what the machine keeps up with shows (the paced clock never runs faster than
+  asked: at 10x it can only report <= 10).
 
 Perception's precision and recall on rendered frames (tests/perception/dataset.py) are printed
 first.
@@ -108,9 +110,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dives", type=int, default=20)
     ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--speed", type=float, default=10.0)
+    ap.add_argument("--speed", type=float, default=12.0)
     ap.add_argument("--timeout", type=float, default=600.0, help="wall seconds per dive")
     ap.add_argument("--no-perception", action="store_true", help="skip the perception figures")
+    ap.add_argument("--keep", help="write every dive's summary (JSON lines) to this file")
     args = ap.parse_args()
     if not args.no_perception:
         print(perception_figures(), flush=True)
@@ -125,6 +128,9 @@ def main() -> int:
     for seed in range(args.first_seed, args.first_seed + args.dives):
         s = dive(seed, args.speed, args.timeout)
         rows.append(s)
+        if args.keep:
+            with open(args.keep, "a") as f:
+                f.write(json.dumps(s) + "\n")
         t = s["truth"]
         ok = s.get("outcome") == "completed"
         print(
@@ -161,7 +167,8 @@ def main() -> int:
     if speeds:
         print(
             f"speed factor achieved: median {statistics.median(speeds):.1f}x, min {min(speeds):.1f}x "
-            f"(asked {args.speed:g}x; target >= 10x with both cameras)"
+            f"= {statistics.median(speeds) / args.speed:.2f} of the {args.speed:g}x asked "
+            f"(target >= 10x with both cameras)"
         )
     return 0
 
