@@ -5,8 +5,9 @@ settle: sink to just above the seabed and hold depth and heading (the vehicle se
 station); then, per try: re-find the target in fresh top-camera frames (the arm parked over
 the basket, out of the camera's way), plan the grasp from the new position, open, reach over
 it (re-aiming for the vehicle's drift), lower, close, lift and carry to the basket, and look
-twice: at the spot (an animal still there: the grasp failed, retry) and between the gripper's
-fingers (unchanged from the empty gripper: nothing held, retry). A target not re-found where
+twice: between the gripper's fingers (unchanged from the empty gripper: nothing held), then,
+the gripper opened over the basket (what it held falls in), at the spot (an animal still
+there: the grasp failed, retry). A target not re-found where
 it was is *lost*: ``pick`` returns False and the search yields it again when it is seen.
 """
 
@@ -481,6 +482,10 @@ class Picker:
         await rov.arm.goto(plan.lift_m, TRAVEL_SPEED_M_S)
         await self.park()
         diff = self.gripper_difference(await self.look_at_gripper())
+        # open over the basket before looking at the spot: while the gripper is shut perception
+        # drops what lies near what it may hold (seen in sim dives: nothing at the spot, so
+        # every failed grasp passed for "gone"); what it holds falls into the basket
+        await rov.arm.grip("open")
         there, empty = await self._verify(target, spot)
         verdict = spot_verdict(there, empty)
         taken = grasp_taken(diff, verdict)
@@ -509,9 +514,8 @@ class Picker:
             counts.picked += 1
             self._forget_doubles(target)
             return True
-        await rov.arm.grip("open")
-        # the gripper opened over the basket: what was held (a grasp the checks missed) is in
-        # it now, and the basket behind the empty gripper looks different
+        # what was held (a grasp the checks missed) is in the basket now, and the basket behind
+        # the empty gripper looks different
         await self.learn_empty_gripper()
         rt.enter("settle", f"retry #{target.id}", target.id)
         return False
