@@ -16,7 +16,7 @@ import asyncio
 import threading
 import time
 from collections.abc import AsyncIterator
-from typing import Protocol
+from typing import Any, Protocol
 
 NS = 1_000_000_000
 
@@ -51,8 +51,8 @@ class _Timers:
             yield next_t
             next_t += period_s
             now = self.now()
-            if now > next_t + period_s:  # far behind: skip missed ticks
-                next_t = now
+            if now >= next_t + period_s:  # behind (or a coarse lockstep tick): skip missed
+                next_t += period_s * ((now - next_t) // period_s)  # ticks, keep the phase
             await self.sleep_until(next_t)
 
 
@@ -87,6 +87,8 @@ class SimClock(_Timers):
         self._horizon = horizon_s
         self.started = threading.Event()
         self.ticks = 0
+        # lockstep (shared/runtime/lockstep.py): time is the tick's, timers wait for ticks
+        self.lockstep: Any = None
 
     @property
     def speed(self) -> float:
@@ -104,7 +106,17 @@ class SimClock(_Timers):
             self.ticks += 1
         self.started.set()
 
+    def set_lockstep_time(self, stamp_ns: int) -> None:
+        """Lockstep: time is exactly the tick's (called by the participant, on the loop)."""
+        with self._lock:
+            self._tick_ns = max(stamp_ns, self._last_ns)
+            self._last_ns = self._tick_ns
+            self.ticks += 1
+        self.started.set()
+
     def now_ns(self) -> int:
+        if self.lockstep is not None:
+            return self._tick_ns
         with self._lock:
             t = self._tick_ns
             if not self._paused and self.ticks:
@@ -130,6 +142,13 @@ class SimClock(_Timers):
 
     async def sleep_until(self, t: float) -> None:
         target_ns = int(t * NS)
+        if self.lockstep is not None:
+            if target_ns <= self._tick_ns:
+                return
+            fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+            self.lockstep.timers.add(target_ns, fut)
+            await fut
+            return
         while True:
             remaining = target_ns - self.now_ns()
             if remaining <= 0:

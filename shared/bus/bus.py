@@ -65,6 +65,18 @@ def check_schema(encoding: zenoh.Encoding | None, msg_type: type) -> None:
         raise DecodeError(f"request encoded as {schema}, this key takes {msg_type.__schema__}")
 
 
+def _reply_stamp(reply: zenoh.Reply) -> bytes | None:
+    """The replier's lockstep step: the attachment of an ok reply, ``origin`` of an error."""
+    if reply.ok is not None:
+        attachment = reply.ok.attachment
+        return attachment.to_bytes() if attachment is not None else None
+    try:
+        origin = decode(reply.err.payload.to_bytes(), CommandError).origin
+        return bytes.fromhex(origin) if origin else None
+    except (DecodeError, ValueError):
+        return None
+
+
 @dataclass(frozen=True, slots=True)
 class _Call:
     """One command being answered; replies carry the queryable's own key."""
@@ -85,9 +97,11 @@ class Subscription:
         callback: Callable[..., Any],
         with_key: bool,
         latest: bool,
+        gated: bool = True,
     ) -> None:
         self.bus, self.topic, self.key = bus, topic, key
         self._callback, self._with_key, self._latest = callback, with_key, latest
+        self._gated = gated
         self.received = 0
         self.dropped = 0
         self._pending: tuple[Any, str] | None = None
@@ -104,7 +118,13 @@ class Subscription:
             return
         self.received += 1
         loop = self.bus.loop
-        if loop is None:
+        gate = self.bus.gate
+        if gate is not None and self._gated:  # lockstep: at the step it belongs to
+            attachment = sample.attachment
+            gate.submit(
+                attachment.to_bytes() if attachment is not None else None, self._deliver, msg, key
+            )
+        elif loop is None:
             self._deliver(msg, key)
         elif self._latest:
             with self._lock:
@@ -156,12 +176,23 @@ class Bus:
         self._queryables: list[Any] = []
         self._tasks: set[asyncio.Future[Any]] = set()
         self._token: Any = None
+        self._lockstep_token: Any = None
         self.dropped: Counter[str] = Counter()
         self.published: Counter[str] = Counter()
         self.commands: Counter[str] = Counter()
         self.errors = 0
         self._ratelog = RateLimitedLog(log)
         self._closed = False
+        # lockstep sim (shared/runtime/lockstep.py): stamps what is published, holds what
+        # arrives until its step; one priority for everything, so no message overtakes another
+        self.gate: Any = None
+
+    def enter_lockstep(self, gate: Any) -> None:
+        """From now on publish and deliver by the lockstep rules of ``gate``."""
+        self.gate = gate
+        for pub in self._publishers.values():  # declared with per-class priorities
+            pub.undeclare()
+        self._publishers.clear()
 
     # -- life cycle ---------------------------------------------------------------------
     @classmethod
@@ -183,6 +214,13 @@ class Bus:
                 alive_key(self.vehicle, self.service)
             )
 
+    def declare_lockstep(self, phase: str) -> None:
+        """The token ``seapick/<vehicle>/@lockstep/<phase>/<service>``: the clock waits for
+        this service's acknowledgement of every tick of ``phase`` while it is alive."""
+        if self._lockstep_token is None:
+            key = f"seapick/{self.vehicle}/@lockstep/{phase}/{self.service}"
+            self._lockstep_token = self.session.liveliness().declare_token(key)
+
     def close(self) -> None:
         if self._closed:
             return
@@ -193,8 +231,9 @@ class Bus:
             q.undeclare()
         for pub in self._publishers.values():
             pub.undeclare()
-        if self._token is not None:
-            self._token.undeclare()
+        for token in (self._token, self._lockstep_token):
+            if token is not None:
+                token.undeclare()
         if self._owns:
             self.session.close()
 
@@ -219,7 +258,7 @@ class Bus:
         pub = self._publishers.get(cache_key)
         if pub is None:
             key = self.key(topic, **params)
-            qos = QOS[topic.qos]
+            qos = QOS["lockstep" if self.gate is not None else topic.qos]
             pub = self.session.declare_publisher(
                 key,
                 encoding=_encoding(topic.type),
@@ -234,7 +273,10 @@ class Bus:
         if not isinstance(msg, topic.type):
             raise TypeError(f"{topic.key} carries {topic.type.__name__}, not {type(msg).__name__}")
         pub = self.publisher(topic, **params)
-        pub.put(encode(msg))
+        if self.gate is not None:
+            pub.put(encode(msg), attachment=self.gate.stamp())
+        else:
+            pub.put(encode(msg))
         self.published[topic.key] += 1
 
     # -- subscribe ----------------------------------------------------------------------
@@ -245,12 +287,14 @@ class Bus:
         *,
         with_key: bool = False,
         latest: bool = False,
+        gated: bool = True,
         **params: str,
     ) -> Subscription:
         """Call ``callback(msg)`` (or ``callback(msg, key)``) for each valid sample.
 
         Missing ``{params}`` of the topic match any value (``*``). The callback may be a
-        coroutine function; it then runs as a task on the bus loop.
+        coroutine function; it then runs as a task on the bus loop. ``gated=False`` (the
+        clock's own ticks) delivers as samples arrive even in lockstep.
         """
         rel = topic.key
         for name in topic.params:
@@ -258,7 +302,7 @@ class Bus:
         if any(name not in topic.params for name in params):
             raise KeyError(f"topic {topic.key} has no parameter among {sorted(params)}")
         key = full_key(self.vehicle, rel) if params or not topic.params else self.pattern(topic)
-        sub = Subscription(self, topic, key, callback, with_key, latest)
+        sub = Subscription(self, topic, key, callback, with_key, latest, gated)
         sub._zenoh = self.session.declare_subscriber(key, sub._on_sample)
         self._subs.append(sub)
         return sub
@@ -286,7 +330,15 @@ class Bus:
                 self._dropped(key, topic, str(exc))
                 self._reply_error(call, str(exc), "invalid")
                 return
-            if self.loop is None:
+            gate = self.gate
+            if gate is not None:
+                attachment = query.attachment
+                stamp = attachment.to_bytes() if attachment is not None else None
+                if is_async:
+                    gate.submit(stamp, lambda: self._spawn(self._answer(call, handler, request)))
+                else:
+                    gate.submit(stamp, self._answer_sync, call, handler, request)
+            elif self.loop is None:
                 self._answer_sync(call, handler, request)
             elif is_async:
                 self._call_soon(lambda: self._spawn(self._answer(call, handler, request)))
@@ -338,12 +390,22 @@ class Bus:
         try:
             # Answer with our own key, not the query's: a wildcard query (e.g. every camera's
             # info) then gets one reply per service instead of one consolidated reply.
-            call.query.reply(call.key, encode(reply), encoding=_encoding(expected))
+            if self.gate is not None:
+                call.query.reply(
+                    call.key,
+                    encode(reply),
+                    encoding=_encoding(expected),
+                    attachment=self.gate.stamp(),
+                )
+            else:
+                call.query.reply(call.key, encode(reply), encoding=_encoding(expected))
         finally:
             call.query.drop()
 
     def _reply_error(self, call: _Call, reason: str, code: str) -> None:
         err = CommandError(reason=reason, code=code)  # type: ignore[arg-type]
+        if self.gate is not None:
+            err.origin = self.gate.stamp().hex()
         try:
             call.query.reply_err(encode(err), encoding=_encoding(CommandError))
         finally:
@@ -386,14 +448,17 @@ class Bus:
 
         def on_reply(reply: zenoh.Reply) -> None:  # Zenoh's thread
             try:
-                value = self._parse_reply(topic, key, reply)
-            except CommandFailed as exc:
-                loop.call_soon_threadsafe(settle, None, exc)
+                value, exc = self._parse_reply(topic, key, reply), None
+            except CommandFailed as failed:
+                value, exc = None, failed
+            gate = self.gate
+            if gate is not None:  # lockstep: the answer counts at the step after the reply's
+                gate.submit(_reply_stamp(reply), settle, value, exc)
             else:
-                loop.call_soon_threadsafe(settle, value, None)
+                loop.call_soon_threadsafe(settle, value, exc)
 
         deadline = start + timeout
-        qos = QOS["command"]
+        qos = QOS["command" if self.gate is None else "lockstep"]
 
         def send() -> None:
             sent = time.monotonic()
@@ -410,6 +475,7 @@ class Bus:
 
             if fut.done():
                 return
+            gate = self.gate
             self.session.get(
                 key,
                 zenoh.handlers.Callback(on_reply, on_done),
@@ -419,6 +485,7 @@ class Bus:
                 congestion_control=qos.congestion_control,
                 priority=qos.priority,
                 express=qos.express,
+                attachment=gate.stamp() if gate is not None else None,
             )
 
         send()

@@ -19,4 +19,7 @@ QOS: dict[str, Qos] = {
     "telemetry": Qos(zenoh.Priority.INTERACTIVE_HIGH, zenoh.CongestionControl.BLOCK, True),
     "log": Qos(zenoh.Priority.DATA, zenoh.CongestionControl.BLOCK, False),
     "video": Qos(zenoh.Priority.DATA_LOW, zenoh.CongestionControl.DROP, False),
+    # lockstep sim: one priority, nothing dropped, nothing sent out of turn, so a message
+    # published before a clock acknowledgement arrives before the clock's next tick
+    "lockstep": Qos(zenoh.Priority.DATA, zenoh.CongestionControl.BLOCK, False),
 }

@@ -27,22 +27,31 @@ class Health(Message):
 class Clock(Message):
     """The simulated clock (like ROS /clock): all services follow it when in sim time.
 
-    ``stamp_ns`` is the simulated time; ``speed`` the requested real-time factor.
+    ``stamp_ns`` is the simulated time; ``speed`` the requested real-time factor (a ceiling
+    in lockstep; 0 there means as fast as the slowest participant allows).
     """
 
     __schema__ = "seapick.Clock"
-    speed: Annotated[float, msgspec.Meta(gt=0)] = 1.0
+    speed: Annotated[float, msgspec.Meta(ge=0)] = 1.0
     paused: bool = False
     # paced: time waits for the slowest service (each acknowledges the ticks it handled on
     # ``sim/clock/ack``), so a starved process is never left far behind
     paced: bool = False
+    # lockstep: time is ``tick`` x the tick length and moves on only when every participant
+    # of ``phase`` has acknowledged its work for the tick (docs/architecture.md, "Sim time")
+    lockstep: bool = False
+    tick: Annotated[int, msgspec.Meta(ge=0)] = 0
+    phase: Literal["sim", "service"] = "sim"
 
 
 class ClockAck(Message):
-    """A service's loop has handled the clock up to ``stamp_ns`` (only for a paced clock)."""
+    """A service's loop has handled the clock up to ``stamp_ns`` (paced), or has done all its
+    work for ``tick`` of ``phase`` (lockstep)."""
 
     __schema__ = "seapick.ClockAck"
     instance: Annotated[str, msgspec.Meta(min_length=1, max_length=200)]
+    tick: Annotated[int, msgspec.Meta(ge=0)] = 0
+    phase: Literal["sim", "service"] = "sim"
 
 
 class HistoryRequest(Message):
@@ -81,3 +90,6 @@ class CommandError(msgspec.Struct, kw_only=True):
     reason: str
     code: Literal["rejected", "invalid", "timeout", "unavailable", "internal"] = "rejected"
     stamp_ns: StampNs = 0
+    # lockstep sim: the replier's step (hex; an error reply carries no attachment), so the
+    # requester takes the answer at a fixed step whichever process ran first
+    origin: str = ""

@@ -22,6 +22,7 @@ from shared.bus import Bus, ZenohSettings
 from shared.runtime.health import Health
 from shared.runtime.history import HistoryServer
 from shared.runtime.launchfile import Entry, LaunchSpec
+from shared.runtime.lockstep import ENV_PARTICIPANTS, format_participants
 from shared.topics import HEALTH
 
 log = logging.getLogger("seapick.launch")
@@ -107,6 +108,7 @@ class Launcher:
         env.update(self.common.zenoh.env())
         env["SEAPICK_SIM_SPEED"] = repr(self.common.speed)
         env["SEAPICK_SIM_EPOCH_NS"] = str(self.epoch_ns)
+        env[ENV_PARTICIPANTS] = format_participants(self.spec.lockstep_participants())
         out = None
         if self.log_dir:
             os.makedirs(self.log_dir, exist_ok=True)

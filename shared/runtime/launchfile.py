@@ -26,6 +26,7 @@ from typing import Any
 from shared.bus import ZenohSettings
 from shared.config import Config, ConfigError, Params, param
 from shared.runtime.component import Component, find_component
+from shared.runtime.lockstep import phase_of
 from shared.runtime.service import Common
 
 LAUNCH_PARAMS = Params(
@@ -109,15 +110,36 @@ class LaunchSpec:
     zenoh: Config
     entries: list[Entry] = field(default_factory=list)
 
+    @property
+    def lockstep(self) -> bool:
+        """A simulation whose clock runs in lockstep (``[sim.clock] lockstep = true``)."""
+        return bool(self.launch.simulation) and any(
+            e.component.name == "sim.clock" and getattr(e.config, "lockstep", False)
+            for e in self.entries
+        )
+
+    def lockstep_participants(self) -> list[tuple[str, str]]:
+        """(instance, phase) of every component that follows the lockstep clock."""
+        if not self.lockstep:
+            return []
+        return [
+            (e.instance, phase_of(e.component.name)) for e in self.entries if e.component.sim_time
+        ]
+
     def common(self) -> Common:
         endpoints = tuple(self.zenoh.listen) + tuple(self.zenoh.connect)
+        # lockstep: every component a client of the launcher's router, so that all traffic
+        # crosses one router in order (a sample sent before a clock acknowledgement reaches
+        # each receiver before the next tick does)
         return Common(
             vehicle=self.launch.vehicle,
             sim_time=self.launch.simulation,
             speed=self.launch.speed,
             launch_file=self.source,
             zenoh=ZenohSettings(
-                mode="peer", connect=endpoints, config_file=self.zenoh.config_file or None
+                mode="client" if self.lockstep else "peer",
+                connect=endpoints,
+                config_file=self.zenoh.config_file or None,
             ),
         )
 

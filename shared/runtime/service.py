@@ -25,6 +25,7 @@ from shared.messages import Clock, ClockAck
 from shared.runtime.buslog import BusLogHandler
 from shared.runtime.component import Component
 from shared.runtime.health import Health
+from shared.runtime.lockstep import Participant, phase_of
 from shared.topics import CLOCK, CLOCK_ACK, HEALTH, LOG
 
 log = logging.getLogger("seapick.runtime")
@@ -95,7 +96,22 @@ def make_clock(
     clock = SimClock()
     last_ack = [0.0]
 
+    def lockstep_ack(tick: int, phase: str) -> None:
+        msg = ClockAck(stamp_ns=clock.now_ns(), instance=instance, tick=tick, phase=phase)
+        bus.publish(CLOCK_ACK, msg)  # type: ignore[arg-type]
+
     def on_clock(m: Clock) -> None:
+        if m.lockstep and instance and bus.loop is not None:
+            participant = clock.lockstep
+            if participant is None:  # the first lockstep tick: this process takes part
+                participant = Participant(
+                    bus.loop, instance, phase_of(component.name), lockstep_ack
+                )
+                clock.lockstep = participant
+                bus.enter_lockstep(participant)
+                bus.declare_lockstep(participant.phase)
+            participant.on_tick(m.tick, m.stamp_ns, m.phase, clock.set_lockstep_time)
+            return
         clock.on_tick(m.stamp_ns, m.speed, m.paused)
         # Runs on the service's loop: a starved or blocked loop acknowledges late, and a
         # paced clock waits for it.
@@ -104,7 +120,7 @@ def make_clock(
             last_ack[0] = now
             bus.publish(CLOCK_ACK, ClockAck(stamp_ns=m.stamp_ns, instance=instance))
 
-    bus.subscribe(CLOCK, on_clock)
+    bus.subscribe(CLOCK, on_clock, gated=False)
     return clock
 
 
@@ -157,6 +173,8 @@ async def _main(component: Component, instance: str, config: Config, common: Com
             await _first(clock.wait_started(30.0), stopping)
         entry = component.load_entry()
         task = asyncio.create_task(entry(config, bus, clock, health))
+        if isinstance(clock, SimClock) and clock.lockstep is not None:
+            clock.lockstep.component_started()  # its start-up is the first step's work
         stop_wait = asyncio.create_task(stopping.wait())
         done, _ = await asyncio.wait({task, stop_wait}, return_when=asyncio.FIRST_COMPLETED)
         if task in done:

@@ -18,12 +18,16 @@ import asyncio
 import os
 import time
 
+import zenoh
+
 from shared.bus import Bus
 from shared.clock import WallClock
 from shared.config import Config
 from shared.messages import Clock, ClockAck
 from shared.runtime import Health
+from shared.runtime.lockstep import ENV_PARTICIPANTS, parse_participants
 from shared.topics import CLOCK, CLOCK_ACK
+from sim.clock.lockstep import Barrier
 
 # Set by the launcher: the launch's speed and start, shared by a restarted clock.
 ENV_EPOCH = "SEAPICK_SIM_EPOCH_NS"
@@ -90,6 +94,9 @@ class PacedTime:
 async def run(config: Config, bus: Bus, clock: WallClock, health: Health) -> None:
     speed = float(os.environ.get(ENV_SPEED, "1.0"))
     epoch_ns = int(os.environ.get(ENV_EPOCH, "0") or 0) or time.time_ns()
+    if config.lockstep:
+        await run_lockstep(config, bus, health, speed, epoch_ns)
+        return
     free = SimTime(epoch_ns, epoch_ns / 1e9, speed)
     paced = None
     if config.pace:
@@ -131,3 +138,68 @@ async def run(config: Config, bus: Bus, clock: WallClock, health: Health) -> Non
         bus.publish(CLOCK, msg)
         health.count("ticks")
         await asyncio.sleep(0)
+
+
+async def run_lockstep(
+    config: Config, bus: Bus, health: Health, speed: float, epoch_ns: int
+) -> None:
+    """Tick k at t0 + k x tick_s: the sim phase, then the service phase, each published until
+    all its members acknowledged it; never faster than ``speed`` x wall time (0: no limit)."""
+    barrier = Barrier(parse_participants(os.environ.get(ENV_PARTICIPANTS, "")))
+    loop = asyncio.get_running_loop()
+    changed = asyncio.Event()
+
+    def on_ack(m: ClockAck) -> None:
+        barrier.ack(m.instance, m.tick, m.phase)
+        changed.set()
+
+    def on_token(sample) -> None:  # Zenoh's thread
+        parts = str(sample.key_expr).split("/")
+        phase, instance = parts[-2], parts[-1]
+        if sample.kind == zenoh.SampleKind.PUT:
+            loop.call_soon_threadsafe(barrier.joined, instance, phase)
+        else:
+            loop.call_soon_threadsafe(barrier.left, instance)
+        loop.call_soon_threadsafe(changed.set)
+
+    bus.subscribe(CLOCK_ACK, on_ack)
+    tokens = bus.session.liveliness().declare_subscriber(
+        f"seapick/{bus.vehicle}/@lockstep/**", on_token, history=True
+    )
+    tick_ns = round(config.tick_s * 1e9)
+    tick, now = 0, epoch_ns
+    paused = config.start_paused
+    health.ok()
+    health.figures.update(speed=speed, tick_s=config.tick_s)
+    started_wall = time.monotonic()
+    try:
+        while True:
+            tick_wall = time.monotonic()
+            for phase in ("sim", "service"):
+                msg = Clock(stamp_ns=now, speed=speed, paused=paused, lockstep=True,
+                            tick=tick, phase=phase)  # fmt: skip
+                bus.publish(CLOCK, msg)
+                held_since = time.monotonic()
+                while waiting := barrier.waiting(tick, phase):
+                    changed.clear()
+                    try:
+                        await asyncio.wait_for(changed.wait(), config.republish_s)
+                    except TimeoutError:  # a new participant, or a lost message: again
+                        bus.publish(CLOCK, msg)
+                        for name in waiting:
+                            health.count(f"held_by.{name}")
+                        if time.monotonic() - held_since > config.stall_warn_s:
+                            health.degraded(f"time waits for {', '.join(waiting)}")
+                health.ok()
+            health.count("ticks")
+            elapsed = time.monotonic() - started_wall
+            if elapsed > 1.0:
+                health.figures["achieved_speed"] = round((now - epoch_ns) / 1e9 / elapsed, 3)
+            if speed > 0:  # a ceiling, not a pace
+                rest = config.tick_s / speed - (time.monotonic() - tick_wall)
+                if rest > 0:
+                    await asyncio.sleep(rest)
+            tick += 1
+            now += tick_ns
+    finally:
+        tokens.undeclare()
