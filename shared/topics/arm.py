@@ -17,7 +17,7 @@ _USERS = ("sequencer", "teleop")
 
 def _command(name: str, request: type, description: str) -> Topic:
     return Topic(f"manipulator/cmd/{name}", request, kind="command", qos="command",
-                 reply=ArmCommandReply, publisher="manipulator", subscribers=_USERS,
+                 reply=ArmCommandReply, access="control", publisher="manipulator", subscribers=_USERS,
                  description=description)  # fmt: skip
 
 

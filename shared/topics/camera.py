@@ -36,6 +36,7 @@ TOPICS: list[Topic] = [
         publisher="camera",
         subscribers=("seapick camera list",),
         description="source, resolution, rate, connection state and counters of one camera",
+        access="query",
     ),
     Topic(
         "camera/{camera}/snapshot",
@@ -46,5 +47,6 @@ TOPICS: list[Topic] = [
         publisher="camera",
         subscribers=("seapick camera snapshot",),
         description="the newest frame, full quality (rejected while no frame has arrived)",
+        access="query",
     ),
 ]

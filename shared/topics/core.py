@@ -12,6 +12,7 @@ TOPICS = [
         publisher="every service",
         subscribers=("status", "logger", "sequencer", "teleop"),
         description="state, last error and counters of one service",
+        access="report",
     ),
     Topic(
         "{service}/log",
@@ -20,6 +21,7 @@ TOPICS = [
         publisher="every service",
         subscribers=("logger", "teleop"),
         description="service log records (warnings and above, rate-limited)",
+        access="report",
     ),
     Topic(
         "sim/clock",
@@ -29,6 +31,7 @@ TOPICS = [
         publisher="sim.clock",
         subscribers=("every service in sim time",),
         description="simulated time (like ROS /clock); published at a fixed wall rate",
+        access="control",  # every sim-time service's clock
     ),
     Topic(
         "sim/clock/ack",
@@ -38,6 +41,7 @@ TOPICS = [
         publisher="every service in sim time (paced clock only)",
         subscribers=("sim.clock",),
         description="the sim time a service's loop has handled: a paced clock waits for the slowest",
+        access="report",
     ),
     Topic(
         "launcher/history",
@@ -49,5 +53,6 @@ TOPICS = [
         subscribers=("logger (after a restart)",),
         description="the last seconds of samples on seapick/<vehicle>/** (no video), one "
         "HistorySample reply each: a restarted logger writes what it missed",
+        access="query",
     ),
 ]

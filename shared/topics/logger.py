@@ -12,6 +12,7 @@ TOPICS: list[Topic] = [
         publisher="logger",
         subscribers=("teleop", "status"),
         description="dive recorder: recording or not, dive id, part, counts, drops, queue fill",
+        access="report",
     ),
     Topic(
         "logger/dive",
@@ -22,5 +23,6 @@ TOPICS: list[Topic] = [
         publisher="logger",
         subscribers=("sequencer", "teleop"),
         description="start/stop a dive by hand or start a new file part (trigger = command or any)",
+        access="control",
     ),
 ]

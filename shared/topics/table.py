@@ -14,6 +14,18 @@ from typing import Literal
 #   log       - logs, health, events: normal priority, BLOCK
 QosClass = Literal["command", "telemetry", "video", "log"]
 Kind = Literal["publish", "command"]
+# Who may write a key (put it, query it, serve it): the router's ACL is generated from this mark
+# (shared/security/acl.py, which says which identity is allowed what). Reading is open to every
+# identity. The defaults fail closed: a stream is ``state``, a command is ``control``.
+#   state   - a service's stream others act on (telemetry, targets, ...): commanders publish
+#   report  - a process's report about itself (health, logs, recorder status): anyone publishes
+#   query   - a request that changes nothing (camera info, snapshot, history): anyone asks
+#   control - changes what the vehicle, the arm or a service does (commands, recording, sim
+#             injections, the sim clock): commanders only
+#   pilot   - drives the vehicle by hand or decides who does (vehicle/manual, the control
+#             lease, the surface heartbeat): the pilot's station only
+Access = Literal["state", "report", "query", "control", "pilot"]
+ACCESS_CLASSES: tuple[Access, ...] = ("pilot", "control", "state", "query", "report")
 
 _PARAM = re.compile(r"\{(\w+)\}")
 _SEGMENT = re.compile(r"^[A-Za-z0-9_.-]+$")
@@ -27,6 +39,8 @@ class Topic:
     ``{name}`` parts are filled in at run time (e.g. the camera name).
     kind ``publish``: a stream of ``type``; kind ``command``: a queryable that takes a ``type``
     request and answers ``reply`` (or an error reply with a ``CommandError``).
+    ``access``: who may write it (see ``Access``); None: ``state`` for a stream, ``control``
+    for a command.
     """
 
     key: str
@@ -38,12 +52,23 @@ class Topic:
     subscribers: tuple[str, ...] = ()
     reply: type | None = None
     description: str = ""
+    access: Access | None = None
     params: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", tuple(_PARAM.findall(self.key)))
         if self.kind == "command" and self.reply is None:
             raise ValueError(f"command topic {self.key} needs a reply type")
+        if self.access is None:
+            object.__setattr__(self, "access", "control" if self.kind == "command" else "state")
+        elif self.access not in ACCESS_CLASSES:
+            raise ValueError(
+                f"topic {self.key}: access {self.access!r} is none of {', '.join(ACCESS_CLASSES)}"
+            )
+        elif self.kind == "publish" and self.access == "query":
+            raise ValueError(f"topic {self.key}: a stream cannot be access 'query'")
+        elif self.kind == "command" and self.access in ("state", "report"):
+            raise ValueError(f"command topic {self.key}: access {self.access!r} is for streams")
 
     @property
     def service(self) -> str:

@@ -17,6 +17,7 @@ TOPICS: list[Topic] = [
         subscribers=("teleop", "vehicle", "logger"),
         description="who holds the control lease (the only station that streams "
         "vehicle/manual), its epoch and the previous holder",
+        access="pilot",
     ),
     Topic(
         "teleop/{station}/status",
@@ -38,5 +39,6 @@ TOPICS: list[Topic] = [
         subscribers=("teleop", "seapick teleop lease"),
         description="take (this station takes control), handover (the holder gives it to the "
         "requester) or release the control lease",
+        access="pilot",
     ),
 ]

@@ -17,6 +17,7 @@ TOPICS: list[Topic] = [
         subscribers=("vehicle", "logger"),
         description="a surface station is alive: without one for tether_timeout_s the vehicle "
         "counts the tether as lost",
+        access="pilot",  # a forged one would hide a lost tether from the vehicle
     ),
     Topic(
         "vehicle/tether",

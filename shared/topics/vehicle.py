@@ -29,6 +29,7 @@ def _command(name: str, request: type, description: str, reply: type = Accepted)
         kind="command",
         qos="command",
         reply=reply,
+        access="control",
         publisher="vehicle",
         subscribers=("sequencer", "teleop"),
         description=description,
@@ -76,6 +77,7 @@ TOPICS: list[Topic] = [
         publisher="teleop",
         subscribers=("vehicle",),
         description="pilot input; forwarded as MANUAL_CONTROL at 25 Hz, neutral when older than 0.5 s",
+        access="pilot",
     ),
     _command(
         "arm", ArmRequest, "arm; answered when the autopilot confirms (COMMAND_ACK / HEARTBEAT)"
