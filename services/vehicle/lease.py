@@ -7,6 +7,10 @@ only from that state's holder (nobody, when it is empty). A kept state nobody ha
 for ``lapse_s`` (its holder quit or froze; a released lease is never republished) is replaced by
 the next state heard whatever its epoch, so a restarted station, which begins counting epochs
 again, is not locked out until the vehicle restarts. Times here are wall-clock seconds.
+
+``source`` is what the publisher wrote: Zenoh gives a subscriber no authenticated origin, so
+who may publish ``vehicle/manual`` and ``teleop/lease`` at all is the router ACL's to decide
+(the pilot class: the surface identity only; docs/deploy.md, "Who may do what").
 """
 
 from __future__ import annotations

@@ -1,65 +1,20 @@
 """Zenoh settings for a secured vehicle network: user/password, TLS, and the ACL.
 
 The vehicle runs the router (``router_settings``); every other process is a client or peer of
-it with its identity's password (``client_settings``). The ACL (evaluated by the router):
-- every known identity may publish, subscribe, query and declare on ``seapick/**``;
-- except that ``logger`` may not query or put ``seapick/*/*/cmd/**`` (commands), so a recorder's
-  credentials can never drive the vehicle;
-- unknown peers cannot even authenticate.
+it with its identity's password (``client_settings``). The ACL, evaluated by the router, is
+generated from the topic table's access marks (shared/security/acl.py): every known identity
+reads ``seapick/**``; only ``surface`` and ``vehicle`` command, only ``surface`` drives, and
+``logger`` writes nothing but its own reports; unknown peers cannot even authenticate.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from shared.security.keys import IDENTITIES, KeySet, check_private
+from shared.security.acl import access_control
+from shared.security.keys import KeySet, check_private
 
-ALL_MESSAGES = [
-    "put",
-    "delete",
-    "declare_subscriber",
-    "query",
-    "reply",
-    "declare_queryable",
-    "liveliness_token",
-    "declare_liveliness_subscriber",
-    "liveliness_query",
-]
-COMMAND_KEYS = ["seapick/*/*/cmd/**", "seapick/*/*/*/cmd/**"]
-COMMANDERS = ("surface", "vehicle")
-
-
-def access_control(
-    readers: tuple[str, ...] = ("logger",), commanders: tuple[str, ...] = COMMANDERS
-) -> dict[str, Any]:
-    return {
-        "enabled": True,
-        "default_permission": "deny",
-        "rules": [
-            {
-                "id": "seapick",
-                "messages": ALL_MESSAGES,
-                "flows": ["ingress", "egress"],
-                "permission": "allow",
-                "key_exprs": ["seapick/**"],
-            },
-            {
-                "id": "no-commands",
-                "messages": ["query", "put", "delete"],
-                "flows": ["ingress"],
-                "permission": "deny",
-                "key_exprs": COMMAND_KEYS,
-            },
-        ],
-        "subjects": [
-            {"id": "commanders", "usernames": list(commanders)},
-            {"id": "readers", "usernames": list(readers)},
-        ],
-        "policies": [
-            {"rules": ["seapick"], "subjects": ["commanders"]},
-            {"rules": ["seapick", "no-commands"], "subjects": ["readers"]},
-        ],
-    }
+__all__ = ["access_control", "client_settings", "router_settings"]
 
 
 def router_settings(keys: KeySet, tls: bool = True) -> dict[str, Any]:
@@ -67,7 +22,7 @@ def router_settings(keys: KeySet, tls: bool = True) -> dict[str, Any]:
     check_private(keys.passwords)
     out: dict[str, Any] = {
         "transport/auth/usrpwd/dictionary_file": str(keys.passwords),
-        "access_control": access_control(tuple(i for i in IDENTITIES if i not in COMMANDERS)),
+        "access_control": access_control(),
     }
     if tls:
         check_private(keys.router_key)

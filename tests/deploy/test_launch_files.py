@@ -22,34 +22,18 @@ from shared.bus import Bus, ZenohSettings
 from shared.cli import build_parser
 from shared.config import ConfigError
 from shared.runtime import launchfile
-from shared.runtime.launchfile import free_port
 from shared.security.keys import init_keys
 from shared.security.zenoh_security import access_control
-from shared.topics import topic
+from shared.topics import alive_key, topic
+from tests.deploy.secured import REPO, TEMPLATES, ZENOH_DIR, open_router, render
 
-REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"
-ZENOH_DIR = DEPLOY / "zenoh"
 LAUNCH_FILES = sorted(DEPLOY.glob("**/*.toml"))
-TEMPLATES = {"router.json5": None, "vehicle.json5": "vehicle", "surface.json5": "surface",
-             "blueos.json5": None}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def keys(tmp_path_factory):
     return init_keys(tmp_path_factory.mktemp("keys"), "rov1")
-
-
-def render(keys, name: str, out: Path, port: int | None = None) -> Path:
-    """deploy/zenoh/render.sh, the real script; the router's port swapped for a free one."""
-    env = {**os.environ, "KEYS": str(keys.directory), "TETHER": "127.0.0.1"}
-    args = ["sh", str(ZENOH_DIR / "render.sh"), str(ZENOH_DIR / name), str(out)]
-    subprocess.run(args + ([TEMPLATES[name]] if TEMPLATES[name] else []), env=env, check=True,
-                   capture_output=True)  # fmt: skip
-    if port is not None:
-        out.write_text(out.read_text().replace(":7447", f":{port}"))
-    assert out.stat().st_mode & 0o077 == 0, f"{out} is readable by others"
-    return out
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: str(p.relative_to(REPO)))
@@ -108,7 +92,7 @@ def test_zenoh_configs_are_accepted_by_zenoh(keys, tmp_path, name):
 def test_router_acl_is_the_security_modules(keys, tmp_path):
     cfg = zenoh.Config.from_file(str(render(keys, "router.json5", tmp_path / "r.json5")))
     acl = json.loads(cfg.get_json("access_control"))
-    want = json.loads(json.dumps(access_control(readers=("logger",))))
+    want = json.loads(json.dumps(access_control()))
     for part in ("rules", "subjects", "policies"):
         got = [{k: v for k, v in item.items() if v is not None} for item in acl[part]]
         assert [{k: v for k, v in w.items()} for w in want[part]] == [
@@ -129,17 +113,14 @@ def test_render_refuses_a_missing_secret(tmp_path):
 
 def test_vehicle_twin_runs_behind_the_secured_router(keys, tmp_path):
     """vehicle.toml with simulation = true, real processes; the surface reads it over TLS."""
-    plain, tls = free_port(), free_port()
-    router_cfg = render(keys, "router.json5", tmp_path / "router.json5")
-    router_cfg.write_text(router_cfg.read_text().replace("tls/127.0.0.1:7447", f"tls/127.0.0.1:{tls}")
-                          .replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{plain}"))  # fmt: skip
-    router = zenoh.open(zenoh.Config.from_file(str(router_cfg)))
+    router, tls_endpoint, plain_endpoint = open_router(keys, tmp_path)
+    tls = int(tls_endpoint.rsplit(":", 1)[1])
     vehicle_cfg = render(keys, "vehicle.json5", tmp_path / "vehicle.json5")
     surface_cfg = render(keys, "surface.json5", tmp_path / "surface.json5", port=tls)
     text = (DEPLOY / "vehicle.toml").read_text()
     text = text.replace("simulation = false", "simulation = true")  # the one setting
     # this machine's stand-ins: a free router port, the rendered config, a temporary log folder
-    text = text.replace('"tcp/127.0.0.1:7447"', f'"tcp/127.0.0.1:{plain}"')
+    text = text.replace('"tcp/127.0.0.1:7447"', f'"{plain_endpoint}"')
     text = text.replace("/etc/seapick/keys/vehicle.json5", str(vehicle_cfg))
     text = text.replace("/var/lib/seapick/logs", str(tmp_path / "logs"))
     launch = tmp_path / "vehicle.toml"
@@ -152,7 +133,7 @@ def test_vehicle_twin_runs_behind_the_secured_router(keys, tmp_path):
     surface = None
     try:
         settings = ZenohSettings(mode="client", listen=(), config_file=str(surface_cfg),
-                                 connect=(f"tls/127.0.0.1:{tls}",))  # fmt: skip
+                                 connect=(tls_endpoint,))  # fmt: skip
         surface = Bus(zenoh.open(settings.to_config()), "rov1", "surface")
         seen = []
         surface.subscribe(topic("vehicle/telemetry"), seen.append)
@@ -162,6 +143,9 @@ def test_vehicle_twin_runs_behind_the_secured_router(keys, tmp_path):
         logs = "".join(p.read_text()[-1500:] for p in (tmp_path / "out").glob("*.log"))
         assert seen, f"no vehicle telemetry reached the surface; launcher {proc.poll()}\n{logs}"
         assert seen[-1].stamp_ns > 0
+        # liveliness crosses the ACL too (`seapick status` on the surface lists the services)
+        alive = surface.session.liveliness().get(alive_key("rov1", "*"), timeout=5.0)
+        assert alive_key("rov1", "vehicle") in [str(r.ok.key_expr) for r in alive if r.ok]
     finally:
         if surface is not None:
             surface.close()

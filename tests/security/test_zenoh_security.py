@@ -9,15 +9,14 @@ import zenoh
 
 from shared.bus import Bus, CommandFailed, ZenohSettings
 from shared.messages import Accepted, Health
+from shared.messages.vehicle import ArmRequest
 from shared.runtime.launchfile import free_port
 from shared.security.keys import KeyError_, check_private, init_keys
 from shared.security.zenoh_security import client_settings, router_settings
-from shared.topics import HEALTH, Topic
-from tests.components.messages import Ping
+from shared.topics import HEALTH, topic
 
-ARM = Topic(
-    "vehicle/cmd/test_arm", Ping, kind="command", qos="command", reply=Accepted, publisher="test"
-)
+# the ACL lets write only the keys of the topic table: a real command
+ARM = topic("vehicle/cmd/arm")
 
 
 @pytest.fixture(scope="module")
@@ -96,14 +95,14 @@ def test_logger_credentials_cannot_command_but_can_read(keys, secured_router):
     logger = client(keys, secured_router, "logger")
     try:
         served = []
-        vehicle.serve(ARM, lambda req: (served.append(req.text), Accepted())[1])
+        vehicle.serve(ARM, lambda req: (served.append(req.force), Accepted())[1])
         seen = []
         logger.subscribe(HEALTH, seen.append)
         time.sleep(0.5)
-        assert surface.request(ARM, Ping(text="from surface"), timeout=2.0) == Accepted()
+        assert surface.request(ARM, ArmRequest(force=False), timeout=2.0) == Accepted()
         with pytest.raises(CommandFailed):
-            logger.request(ARM, Ping(text="from logger"), timeout=1.0)
-        assert served == ["from surface"]
+            logger.request(ARM, ArmRequest(force=True), timeout=1.0)
+        assert served == [False]
         vehicle.publish(HEALTH, Health(service="vehicle", state="ok"), service="vehicle")
         deadline = time.monotonic() + 3
         while not seen and time.monotonic() < deadline:
