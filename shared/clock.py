@@ -29,6 +29,8 @@ class Clock(Protocol):
     @property
     def speed(self) -> float: ...
 
+    def monotonic(self) -> float: ...
+
     async def sleep(self, seconds: float) -> None: ...
 
     def every(self, period_s: float) -> AsyncIterator[float]: ...
@@ -66,6 +68,10 @@ class WallClock(_Timers):
 
     def now(self) -> float:
         return time.time()
+
+    def monotonic(self) -> float:
+        """For ages and timeouts that guard against a stalled process: wall time."""
+        return time.monotonic()
 
     async def sleep(self, seconds: float) -> None:
         await asyncio.sleep(max(seconds, 0.0))
@@ -129,6 +135,12 @@ class SimClock(_Timers):
 
     def now(self) -> float:
         return self.now_ns() / NS
+
+    def monotonic(self) -> float:
+        """For ages and timeouts that guard against a stalled process: wall time, except in
+        lockstep, where a stalled process stalls time for everyone (and the dive must not
+        depend on how fast the machine is): sim time."""
+        return self.now() if self.lockstep is not None else time.monotonic()
 
     async def wait_started(self, timeout: float = 10.0) -> None:
         deadline = time.monotonic() + timeout

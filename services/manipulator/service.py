@@ -12,7 +12,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import time
 
 from services.manipulator.controller import ArmController, ControllerConfig, Event, Refused
 from services.manipulator.driver import DriverSession
@@ -91,7 +90,7 @@ class Manipulator:
     # -- serial ------------------------------------------------------------------------------
     def _on_data(self, data: bytes) -> None:
         now = self.clock.now()
-        self.session.receive(data, now, time.monotonic())
+        self.session.receive(data, now, self.clock.monotonic())
         if self.session.readbacks != self._readbacks and self.session.readback is not None:
             self._readbacks = self.session.readbacks
             self.ctrl.set_measured(self.session.readback.pressures_pa, now)
@@ -138,9 +137,9 @@ class Manipulator:
                     self.session.fault = problem
                     self._next_open_s = now + self.config.reconnect_s
                 else:
-                    self.session.opened(now, time.monotonic())
+                    self.session.opened(now, self.clock.monotonic())
             self.port.read_pending()
-            for frame in self.session.poll(now, time.monotonic()):
+            for frame in self.session.poll(now, self.clock.monotonic()):
                 self._send(frame)
             self._sync_link()
             self.ctrl.tick(now)

@@ -81,7 +81,7 @@ class Perception:
         self._mask_key = None
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
-        self.telemetry, self.telemetry_at = msg, time.monotonic()
+        self.telemetry, self.telemetry_at = msg, self.clock.monotonic()
         self.history.append(msg)
         if msg.altitude_valid and msg.seabed_depth_m is not None:
             self.seabed = (msg.seabed_depth_m, msg.stamp_ns)
@@ -148,7 +148,7 @@ class Perception:
         age_s = abs(t.stamp_ns - frame.stamp_ns) / 1e9 if t is not None else math.inf
         fresh = (
             age_s <= self.config.telemetry_max_age_s
-            and time.monotonic() - self.telemetry_at
+            and self.clock.monotonic() - self.telemetry_at
             <= (self.config.telemetry_max_age_s / max(self.clock.speed, 1e-3) + 1.0)
         )
         altitude = self.altitude(t) if fresh and t is not None else None

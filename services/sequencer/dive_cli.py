@@ -41,7 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, help="seed of the simulated world")
     parser.add_argument(
-        "--speed", type=float, default=10.0, help="sim clock speed asked (x real time)"
+        "--speed",
+        type=launchfile.parse_speed,
+        default=10.0,
+        help="sim clock speed asked (x real time; max: as fast as the machine goes)",
     )
     parser.add_argument("--current", type=float, help="current 1 m above the seabed (m/s)")
     parser.add_argument("--depth", type=float, help="seabed depth (m)")

@@ -14,6 +14,7 @@ import asyncio
 import contextlib
 import logging
 import time
+from collections.abc import Callable
 from typing import Any
 
 from services.sequencer.checks import MissionError
@@ -215,8 +216,8 @@ class MissionHost:
 
     async def _watch(self) -> None:
         """Failsafes of the vehicle and the manipulator, checked at 5 Hz of service time."""
-        link = _Persistent(LINK_GRACE_S)
-        arm = _Persistent(ARM_GRACE_S)
+        link = _Persistent(LINK_GRACE_S, self.clock.monotonic)
+        arm = _Persistent(ARM_GRACE_S, self.clock.monotonic)
         while True:
             await self.clock.sleep(0.2)
             now = self.clock.now()
@@ -240,15 +241,16 @@ class _Persistent:
     """A condition that counts once it has lasted ``grace_s`` of service time and
     WALL_GRACE_S of wall time."""
 
-    def __init__(self, grace_s: float) -> None:
+    def __init__(self, grace_s: float, monotonic: Callable[[], float] = time.monotonic) -> None:
         self.grace_s = grace_s
+        self.monotonic = monotonic  # the clock's: wall time, or sim time in lockstep
         self.since: tuple[float, float] | None = None
 
     def lasting(self, bad: bool, now: float) -> bool:
         if not bad:
             self.since = None
             return False
-        wall = time.monotonic()
+        wall = self.monotonic()
         if self.since is None:
             self.since = (now, wall)
         return now - self.since[0] > self.grace_s and wall - self.since[1] > WALL_GRACE_S

@@ -22,7 +22,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
-import time
 from collections import deque
 from collections.abc import AsyncIterator
 from typing import Any
@@ -276,9 +275,9 @@ class Rov:
         """Wait until ``condition()`` is true; False if not within ``timeout_s`` of service
         time (and at least ``wall_min_s`` of wall time: a busy machine stalls processes)."""
         deadline = self.clock.now() + checks.timeout(timeout_s)
-        wall_deadline = time.monotonic() + wall_min_s
+        wall_deadline = self.clock.monotonic() + wall_min_s
         while not condition():
-            if self.clock.now() >= deadline and time.monotonic() >= wall_deadline:
+            if self.clock.now() >= deadline and self.clock.monotonic() >= wall_deadline:
                 return False
             await self.clock.sleep(poll_s)
         return True

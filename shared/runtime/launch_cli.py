@@ -14,7 +14,11 @@ from shared.runtime.launcher import Launcher
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="launch file, e.g. deploy/sim.toml")
-    parser.add_argument("--speed", type=float, help="sim clock speed (overrides [launch] speed)")
+    parser.add_argument(
+        "--speed",
+        type=launchfile.parse_speed,
+        help="sim clock speed, or max (overrides [launch] speed; a ceiling in lockstep)",
+    )
     parser.add_argument("--duration", type=float, help="stop after this many wall seconds")
     parser.add_argument("--vehicle", help="vehicle id (overrides [launch] vehicle)")
     parser.add_argument("--log-dir", help="write each component's output to DIR/<name>.log")

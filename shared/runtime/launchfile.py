@@ -40,7 +40,7 @@ LAUNCH_PARAMS = Params(
             unit="x",
             min=0.01,
             max=1000.0,
-            help="sim clock speed (real-time factor)",
+            help="sim clock speed (real-time factor); a ceiling in lockstep",
         ),
         param(
             "duration_s",
@@ -142,6 +142,25 @@ class LaunchSpec:
                 config_file=self.zenoh.config_file or None,
             ),
         )
+
+
+SPEED_MAX = 1000.0  # `--speed max`: in lockstep, as fast as the slowest participant allows
+
+
+def parse_speed(text: str) -> float:
+    """A ``--speed`` argument: a real-time factor, or ``max`` (a ceiling so high that only the
+    lockstep's slowest participant limits the pace)."""
+    import argparse
+
+    if text.strip().lower() == "max":
+        return SPEED_MAX
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number or 'max'") from None
+    if not 0.01 <= value <= SPEED_MAX:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"{text} is outside 0.01..{SPEED_MAX:g} (or 'max')")
+    return value
 
 
 def free_port() -> int:

@@ -103,6 +103,7 @@ class SimVehicle:
         self.link = Link(self.endpoint, self._open, self._data, self._close)
         self.wall_start = time.monotonic()
         self.skipped_s = 0.0
+        self._inbound: list[tuple[Channel, bytes]] = []
 
     # -- the link's peers --------------------------------------------------------------------
     def _open(self, name: str, send: Any) -> Channel:
@@ -110,7 +111,12 @@ class SimVehicle:
         return self.gcs.add_channel(name, send)
 
     def _data(self, ch: Channel, data: bytes) -> None:
-        self.gcs.receive(ch, data)
+        if getattr(self.clock, "lockstep", None) is not None:
+            # lockstep: what the GCS sent in its phase counts at our next step, however soon
+            # the datagram was read (docs/architecture.md, "Sim time")
+            self._inbound.append((ch, data))
+        else:
+            self.gcs.receive(ch, data)
 
     def _close(self, ch: Channel) -> None:
         log.info("MAVLink peer %s gone", ch.name)
@@ -138,6 +144,9 @@ class SimVehicle:
 
     def advance(self) -> None:
         """Simulate up to the clock's time and send what is due."""
+        inbound, self._inbound = self._inbound, []
+        for ch, data in inbound:
+            self.gcs.receive(ch, data)
         now = self.clock.now()
         if now - self.sim.t > MAX_CATCH_UP_S:
             self.skipped_s += self.sim.skip_to(now - self.sim.dt)
