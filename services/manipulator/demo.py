@@ -102,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     shutil.rmtree(work, ignore_errors=True)  # kept (with the components' logs) only on failure
     out = result.summary()
     out.update(depth_m=args.depth, arm_depth_m=round(ready.depth_m, 3), link_drops=rig.link_drops,
+               link_wait_s=round(rig.link_wait_s, 2),
                source="sim/arm/truth" if not args.port else "model estimate (measured pressures)",
                plot=None)  # fmt: skip
     if args.plot:

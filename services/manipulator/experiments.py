@@ -43,7 +43,7 @@ GOTO = topic("manipulator/cmd/goto")
 TRAJECTORY = topic("manipulator/cmd/trajectory")
 
 PAPER = {"fig8-line": 6.6, "fig8-arc": None}  # mm: the paper's bound on the tracking error
-MAX_LINK_DROPS = 3
+LINK_RETRY_S = 60.0  # wall s: how long in all the demo waits out driver link outages
 
 
 @dataclass
@@ -61,7 +61,9 @@ class Rig:
     truth: bool = True  # False: the model's estimate stands in for the true tip
     state: ArmState | None = None
     samples: list[Sample] = field(default_factory=list)
-    link_drops: int = 0
+    link_drops: int = 0  # steps refused for the driver link and done again
+    link_retry_s: float = LINK_RETRY_S
+    link_wait_s: float = 0.0  # wall time spent waiting for the link to come back, in all
     _recording: bool = False
     _lock: threading.Lock = field(default_factory=threading.Lock)
     _stop: threading.Event = field(default_factory=threading.Event)
@@ -94,13 +96,15 @@ class Rig:
             if len(self.samples) > 20000 and not self._recording:
                 del self.samples[:10000]
 
-    def wait_ready(self, timeout_s: float) -> ArmState:
+    def wait_ready(self, timeout_s: float, after_ns: int | None = None) -> ArmState:
+        """The first state that allows motion (published after ``after_ns`` when given)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             s = self.state
-            if s is not None and s.motion_allowed and (self.samples or not self.truth):
+            fresh = s is not None and (after_ns is None or s.stamp_ns > after_ns)
+            if fresh and s.motion_allowed and (self.samples or not self.truth):
                 return s
-            time.sleep(0.05)
+            time.sleep(0.01)
         why = self.state.refuse_reason if self.state else "no manipulator/state received"
         raise TimeoutError(f"manipulator not ready after {timeout_s:g} s: {why}")
 
@@ -108,13 +112,26 @@ class Rig:
         return sim_s / self.clock_speed * 1.5 + 10.0
 
     def link_dropped(self, exc: CommandRejected) -> bool:
-        """True (and the link back) if ``exc`` was the driver link going down, up to
-        ``MAX_LINK_DROPS`` times: on an overloaded machine a stalled process trips the
-        driver's watchdog, which vents the arm; the step is then done again."""
-        if "driver link" not in exc.reason or self.link_drops >= MAX_LINK_DROPS:
+        """True (and the link back) if ``exc`` was the driver link going down: on an overloaded
+        machine a stalled process starves the read-backs or trips the driver's watchdog, which
+        vents the arm; the step is then done again. The retries are bounded in time, not in
+        number: a step refused again and again during one outage waits for a state published
+        after each refusal (a state from before it may still allow motion), and the outages
+        may take ``link_retry_s`` of wall time in all."""
+        if "driver link" not in exc.reason:
             return False
+        left = self.link_retry_s - self.link_wait_s
+        if left <= 0:
+            return False
+        refused_ns = self.state.stamp_ns if self.state is not None else None
+        start = time.monotonic()
+        try:
+            self.wait_ready(left, after_ns=refused_ns)
+        except TimeoutError:
+            return False
+        finally:
+            self.link_wait_s += time.monotonic() - start
         self.link_drops += 1
-        self.wait_ready(30.0)
         return True
 
     def goto(self, point_m, speed_m_s: float) -> None:

@@ -4,7 +4,9 @@ pyserial opens and configures the port (baud, raw 8N1, exclusive lock) in non-bl
 the loop watches its file descriptor (``add_reader``) and reads what is there; writes are single
 non-blocking ``os.write`` calls (a full buffer drops the frame and counts it: the driver's
 watchdog, not a stalled loop, handles a port that stopped draining). A read error or an empty
-read on a readable port is an unplug: the port is closed and ``on_lost`` says why.
+read on a readable port is an unplug: the port is closed and ``on_lost`` says why. A port that
+goes away while it is being opened (pyserial's termios calls then fail with ``termios.error``,
+which is not an ``OSError``) is a port that could not be opened, never an exception.
 """
 
 from __future__ import annotations
@@ -13,9 +15,20 @@ import asyncio
 import contextlib
 import os
 import select
+import termios
 from collections.abc import Callable
 
 import serial
+
+# What opening a port can raise: a missing or busy device, bad settings, and a device that
+# vanished between pyserial's os.open and its termios calls (an unplug during the open).
+OPEN_ERRORS = (serial.SerialException, OSError, ValueError, termios.error)
+
+
+def _reason(exc: BaseException) -> str:
+    if isinstance(exc, termios.error) and len(exc.args) == 2:
+        return f"{exc.args[1]} (errno {exc.args[0]}): the device went away while opening it"
+    return str(exc)
 
 
 class SerialPort:
@@ -41,13 +54,18 @@ class SerialPort:
         """Open the port; returns "" or why it could not be opened."""
         if self._serial is not None:
             return ""
+        ser = None
         try:
             ser = serial.Serial(self.path, self.baud, timeout=0, write_timeout=0, exclusive=True)
             ser.reset_input_buffer()  # stale bytes from before we opened it
-        except (serial.SerialException, OSError, ValueError) as exc:
-            return f"cannot open {self.path}: {exc}"
+            fd = ser.fileno()
+        except OPEN_ERRORS as exc:
+            if ser is not None:
+                with contextlib.suppress(Exception):
+                    ser.close()
+            return f"cannot open {self.path}: {_reason(exc)}"
         self._serial = ser
-        self.loop.add_reader(ser.fileno(), self._readable)
+        self.loop.add_reader(fd, self._readable)
         return ""
 
     def close(self) -> None:

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import warnings
 from typing import Any
 
 from services.sequencer import checks
 from services.sequencer.checks import MissionError
+from services.sequencer.guard import guarded
 from services.sequencer.links import ArmLink, VehicleLink
 from services.sequencer.loader import Mission, _line_in
 from services.sequencer.odometry import Basket
@@ -190,15 +192,38 @@ class CheckRov:
 
 
 async def dry_run(mission: Mission, limits: Limits, timeout_s: float = 10.0) -> list[Issue]:
-    rov = CheckRov(limits)
-    try:
-        await asyncio.wait_for(mission.run(rov), timeout_s)
-    except DryRunLimit:
-        return []  # it ran this far without a problem; the rest depends on the water
-    except TimeoutError:
-        return []  # waits on something only the real stack provides
-    except MissionError as exc:
-        return [Issue(mission.path, _line_in(exc, mission.path), str(exc))]
-    except Exception as exc:
-        return [Issue(mission.path, _line_in(exc, mission.path), f"{type(exc).__name__}: {exc}")]
-    return []
+    """Every problem the script meets on its way through the dry run: a refused step is noted
+    and the script goes on (guard.py); an error of the script's own stops it, noted at its
+    line. Issues flagged structural (a name, an argument) are ones the static pass sees too."""
+    return [issue for issue, _ in await dry_run_notes(mission, limits, timeout_s)]
+
+
+async def dry_run_notes(
+    mission: Mission, limits: Limits, timeout_s: float = 10.0
+) -> list[tuple[Issue, bool]]:
+    """``dry_run``'s issues, each with its structural flag."""
+    rov, notes = guarded(CheckRov(limits), mission_parameter(mission), mission.path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a step not awaited: lint.py says so
+        try:
+            await asyncio.wait_for(mission.run(rov), timeout_s)
+        except DryRunLimit:
+            pass  # it ran this far; the rest depends on the water
+        except TimeoutError:
+            pass  # waits on something only the real stack provides
+        except MissionError as exc:
+            notes.add(str(exc), False, _line_in(exc, mission.path))
+        except Exception as exc:
+            notes.add(describe(exc), True, _line_in(exc, mission.path))
+    return notes.found
+
+
+def mission_parameter(mission: Mission) -> str:
+    """The name the script gives ``rov`` (for messages)."""
+    code = getattr(mission.run, "__code__", None)
+    return code.co_varnames[0] if code is not None and code.co_argcount else "rov"
+
+
+def describe(exc: Exception) -> str:
+    """An error of the script's own: its type and message."""
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__

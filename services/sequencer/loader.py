@@ -118,8 +118,10 @@ def load_mission(path: str | Path, limits: Limits | None = None) -> Mission:
 def check_mission(
     path: str | Path, limits: Limits | None = None, timeout_s: float = 10.0
 ) -> list[Issue]:
-    """Every problem of a mission file (empty: ready to dive)."""
-    from services.sequencer.dryrun import dry_run
+    """Every problem of a mission file (empty: ready to dive): for Python, the typos the
+    static pass finds (lint.py) and what the dry run meets (dryrun.py), in line order."""
+    from services.sequencer.dryrun import dry_run_notes
+    from services.sequencer.lint import lint
 
     limits = limits or Limits()
     try:
@@ -128,4 +130,18 @@ def check_mission(
         return exc.issues
     if mission.kind != "python":
         return []
-    return asyncio.run(dry_run(mission, limits, timeout_s))
+    static = lint(mission.path, _read(mission.path)[1])
+    return merge(static, asyncio.run(dry_run_notes(mission, limits, timeout_s)))
+
+
+def merge(static: list[Issue], found: list[tuple[Issue, bool]]) -> list[Issue]:
+    """The static issues and the dry run's, once each; on a line the static pass explains, the
+    dry run's structural ones (the same name or argument, seen from inside) are left out."""
+    explained = {i.line for i in static}
+    out, seen = [], set()
+    for issue in [*static, *(i for i, structural in found
+                             if not (structural and i.line in explained))]:  # fmt: skip
+        if (issue.line, issue.reason) not in seen:
+            seen.add((issue.line, issue.reason))
+            out.append(issue)
+    return sorted(out, key=lambda i: i.line)

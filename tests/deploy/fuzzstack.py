@@ -213,6 +213,17 @@ class FuzzStack:
     def restarts(self) -> dict[str, int]:
         return {c.entry.instance: c.restarts for c in self.launcher.children}
 
+    def exits(self) -> list[str]:
+        """Every service that exited since the start (restarted or waiting to be): its
+        restarts, exit status and the last error its log shows; [] when none did."""
+        out = []
+        for c in self.launcher.children:
+            if c.last_exit is None and not c.restarts:
+                continue
+            out.append(f"{c.entry.instance}: {c.restarts} restart(s), exit status {c.last_exit}, "
+                       f"{c.state}; {_last_error(c.log_path)}")  # fmt: skip
+        return out
+
     def bus_errors(self) -> dict[str, int]:
         """Each service's ``bus.errors``: handler exceptions answered as internal errors."""
         return {s: h.counters.get("bus.errors", 0) for s, h in self.health.items()}
@@ -282,3 +293,17 @@ class FuzzStack:
         }
         self.request("logger/dive", DiveRequest(action="stop"))
         return {k: type(v).__name__ for k, v in replies.items()}
+
+
+def _last_error(log_path: str) -> str:
+    """The last traceback's last line (or ERROR line) of a component's log, for a report."""
+    try:
+        lines = Path(log_path).read_text(errors="replace").splitlines()
+    except OSError:
+        return "no log"
+    for i in range(len(lines) - 1, -1, -1):
+        if lines[i].startswith("Traceback"):
+            tail = next((x for x in lines[i + 1 :] if x and not x.startswith(" ")), "")
+            return f"{lines[i - 1] if i else ''} {tail}".strip()
+    errors = [x for x in lines if " ERROR " in x]
+    return errors[-1] if errors else "no error in its log"

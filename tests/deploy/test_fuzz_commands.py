@@ -29,9 +29,17 @@ def stack(tmp_path_factory):
         s.stop()
 
 
+def launcher_restarts(stack: FuzzStack) -> dict[str, int]:
+    """The restart counters as the launcher's health on the bus last said them."""
+    h = stack.health.get("launcher")
+    assert h is not None, "no health from the launcher on the bus"
+    return {k: v for k, v in h.counters.items() if k.startswith("restarts.")}
+
+
 def test_every_command_key_answers_fuzz_with_reasons_and_nothing_breaks(stack):
     camp = run_campaign(stack, N, seed=7, typed_n=TYPED_N)
     print(table(camp))
+    assert stack.exits() == []  # first: a service that went down explains the rest
 
     # every command of the topic table was fuzzed, and each had a server in the stack
     assert camp.keys == {t.key for t in command_topics()}
@@ -42,9 +50,13 @@ def test_every_command_key_answers_fuzz_with_reasons_and_nothing_breaks(stack):
     assert camp.failures() == []
 
     said = finish(stack, camp)
+    # no service went down: none exited (the launcher saw no exit status), none was restarted
+    # (its restart counters, also in the launcher's health), each is the process it was
+    assert stack.exits() == []
+    assert set(camp.restarts_after.values()) == {0}
+    assert launcher_restarts(stack) == {f"restarts.{s}": 0 for s in stack.services}
     assert camp.pids_after == camp.pids_before, said
     assert all(p for p in camp.pids_after.values())
-    assert set(camp.restarts_after.values()) == {0}
     assert camp.bus_errors_after == camp.bus_errors_before  # no handler raised
     assert stack.telemetry is not None and not stack.telemetry.armed
     assert stack.truth is not None and not stack.truth.armed and stack.truth.autopilot_up

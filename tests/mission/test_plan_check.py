@@ -116,13 +116,73 @@ def test_python_mission_dry_run_finds_the_bad_call(tmp_path):
             2,
             "beyond the limit 1000",
         ),
-        ("async def mission(rov):\n    rov.fly()\n", 2, "AttributeError"),
+        ("async def mission(rov):\n    rov.fly()\n", 2, "rov has no step 'fly'"),
+        ("async def mission(rov):\n    await rov.pik(1)\n", 2, "did you mean 'pick'?"),
+        ("async def mission(rov):\n    await rov.pick\n", 2, "rov.pick is not called"),
+        ("async def mission(rov):\n    rov.surface()\n", 2, "rov.surface(...) is not awaited"),
     ],
 )
 def test_python_mission_problems(tmp_path, body, line, reason):
     issues = check_mission(write(tmp_path, "m.py", body))
     assert len(issues) == 1, issues
     assert issues[0].line == line and reason in issues[0].reason
+
+
+DATA = Path(__file__).parent / "data"
+
+# tests/mission/data/typos.py: every line with a typo and what the check says about it
+TYPOS = [
+    (6, "rov.dive() has no argument 'to_dept' (did you mean 'to_depth'?)"),
+    (7, "dive depth 55 m is beyond the limit 40 m"),
+    (8, "rov.wait(...) is not awaited: write `await rov.wait(...)`"),
+    (9, "rov.vehicle has no step 'hold_dept' (did you mean 'hold_depth'?)"),
+    (10, "rov.search() has no argument 'patern' (did you mean 'pattern'?)"),
+    (13, "rov has no step 'pik' (did you mean 'pick'?)"),
+    (15, "rov.pick() has no argument 'retry' (did you mean 'retries'?)"),
+    (17, "arm point (0.300, 0.000, -0.100) m is unreachable (bending angle); "
+         "nearest reachable (0.185, 0.000, -0.174) m"),
+    (18, "grip takes 'open' or 'close', got 'shut'"),
+    (19, "rov.basket has no attribute 'ful' (did you mean 'full'?)"),
+    (21, "rov.search(...) is an async iterator: write `async for ... in rov.search(...)`"),
+    (23, "rov.arm.goto is not called: write `await rov.arm.goto(...)`"),
+    (24, "rov.sensors_ok is not called: write `rov.sensors_ok()`"),
+    (25, "rov.patch(...) is not a step (nothing to await): drop the `await`"),
+    (26, "rov.telemetry has no attribute 'depht_m' (did you mean 'depth_m'?)"),
+    (27, "place: the gripper holds nothing"),
+    (28, "name 'rvo' is not defined (did you mean 'rov'?)"),
+]  # fmt: skip
+
+
+def test_a_mission_full_of_typos_gets_every_problem_at_its_line():
+    issues = check_mission(DATA / "typos.py")
+    assert [(i.line, i.reason) for i in issues] == TYPOS
+    assert all(i.file == str(DATA / "typos.py") for i in issues)
+    text = " ".join(i.reason for i in issues)
+    assert "CheckRov" not in text and "object method" not in text  # no internal class
+
+
+def test_the_typo_check_follows_the_real_api_without_false_alarms():
+    # helpers taking rov, lambdas, gather, ensure_future, a step kept to await later,
+    # targets, areas, the basket and the telemetry used as the API has them
+    assert check_mission(DATA / "clean.py") == []
+
+
+def test_a_target_from_the_search_is_checked_too(tmp_path):
+    p = write(
+        tmp_path,
+        "t.py",
+        """\
+        async def mission(rov):
+            async for fish in rov.search(species={"urchin"}):
+                rov.note(fish.speceis)
+                await rov.pick(fish, retries=11)
+        """,
+    )
+    got = [(i.line, i.reason) for i in check_mission(p)]
+    assert got == [
+        (3, "fish has no attribute 'speceis' (did you mean 'species'?)"),
+        (4, "retries 11 is beyond the limit 10"),
+    ]
 
 
 def test_endless_loops_do_not_hang_the_check(tmp_path):
@@ -159,5 +219,10 @@ def test_cli_exit_codes(tmp_path):
 
     r = run(bad)
     assert r.returncode == 1 and f"{bad}:2: unknown step 'swim'" in r.stderr
+    typos = run(DATA / "typos.py")
+    assert typos.returncode == 1 and "Traceback" not in typos.stderr
+    lines = typos.stderr.splitlines()
+    assert lines[:-1] == [f"{DATA / 'typos.py'}:{line}: {reason}" for line, reason in TYPOS]
+    assert lines[-1] == f"seapick mission check: {len(TYPOS)} problem(s) in {DATA / 'typos.py'}"
     ok = run(REPO / "missions" / "collect.py")
     assert ok.returncode == 0 and "ok" in ok.stdout
