@@ -319,8 +319,10 @@ class Rov:
         and perception's first frame). ``timeout_s`` is wall time: processes start in it."""
 
         async def ready() -> None:
+            # polled on the clock (sim time: the mission starts at the same tick of every run
+            # of a lockstep dive), bounded by the wall timeout below
             while self.missing(require_manipulator, require_perception):
-                await asyncio.sleep(0.1)
+                await self.clock.sleep(0.1)
 
         try:
             await asyncio.wait_for(ready(), timeout_s)
