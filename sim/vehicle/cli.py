@@ -5,6 +5,12 @@ service, pymavlink) can fly it, e.g.
 
     seapick sim vehicle --mavlink tcpin:127.0.0.1:5760 --speed 5 --seabed 10 --current 0.3
     mavproxy.py --master=tcp:127.0.0.1:5760
+
+With ``--json-backend`` it is no autopilot but the physics of the real one: ArduSub SITL's JSON
+physics backend on udp 127.0.0.1:9002+10N (``--instance N``), in SITL's lockstep:
+
+    seapick sim vehicle --json-backend --instance 5 --seabed 10 --current 0.3
+    MODEL=JSON INSTANCE=5 ../shared/ardusub/run      # MAVLink on tcp 127.0.0.1:5810
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import signal
 import sys
 import time
 import tomllib
+from collections.abc import Callable
 from typing import Any
 
 from shared.config import ConfigError
@@ -61,6 +68,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--duration", type=float, metavar="S", help="stop after this many wall seconds"
     )
     parser.add_argument("--quiet", action="store_true", help="no status line every 10 s")
+    parser.add_argument(
+        "--json-backend",
+        action="store_true",
+        help="be ArduPilot SITL's JSON physics backend (MODEL=JSON) instead of the twin autopilot",
+    )
+    parser.add_argument(
+        "--instance",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --json-backend: SITL's instance, served on udp 127.0.0.1:9002+10N (default 0)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -109,6 +128,10 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"seapick sim vehicle: {exc}", file=sys.stderr)
         return 2
+    if args.json_backend:
+        from sim.vehicle.json_cli import run_backend
+
+        return asyncio.run(run_backend(config, args))
     return asyncio.run(_main(config, args))
 
 
@@ -122,29 +145,34 @@ async def _main(config: dict[str, Any], args: argparse.Namespace) -> int:
     except (EndpointError, ValueError) as exc:
         print(f"seapick sim vehicle: {exc}", file=sys.stderr)
         return 2
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
     print(
         f"simulated ArduSub on {vehicle.endpoint} at {args.speed:g}x; seabed {config['depth_m']:g} m, "
         f"current {config['current_mps']:g} m/s. Ctrl-C stops.",
         flush=True,
     )
     task = asyncio.create_task(vehicle.run())
-    end = time.monotonic() + args.duration if args.duration is not None else math.inf
     try:
-        while not stop.is_set() and time.monotonic() < end:
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(stop.wait(), min(STATUS_EVERY_S, end - time.monotonic()))
-            if not args.quiet and not stop.is_set():
-                print(status_line(vehicle), flush=True)
+        await serve(args, lambda: status_line(vehicle))
     finally:
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await task
         await vehicle.close()
     return 0
+
+
+async def serve(args: argparse.Namespace, status: Callable[[], str]) -> None:
+    """Wait for Ctrl-C, SIGTERM or ``--duration``; print ``status()`` every 10 s unless quiet."""
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    end = time.monotonic() + args.duration if args.duration is not None else math.inf
+    while not stop.is_set() and time.monotonic() < end:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), min(STATUS_EVERY_S, end - time.monotonic()))
+        if not args.quiet and not stop.is_set():
+            print(status(), flush=True)
 
 
 def status_line(vehicle: Any) -> str:

@@ -59,6 +59,11 @@ class ScaledClock:
         await asyncio.sleep(max(seconds, 0.0) / self.speed)
 
 
+def hull_from_config(config: Mapping[str, Any]) -> Hull:
+    """The hull of a checked ``sim.vehicle`` config (the twin's and the JSON backend's)."""
+    return Hull(buoyancy_n=config["buoyancy_n"], water_density_kg_m3=config["water_density_kg_m3"])
+
+
 def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:
     """The simulator and its MAVLink side for a checked ``sim.vehicle`` config section."""
     # Configured for the water it dives in (ArduSub's default is fresh water, 1.0).
@@ -82,9 +87,7 @@ def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:
         start_yaw_rad=math.radians(config["start_heading_deg"]),
         ahrs_init_s=config["ahrs_init_s"],
         pilot_input_failsafe=config["pilot_input_failsafe"],
-        hull=Hull(
-            buoyancy_n=config["buoyancy_n"], water_density_kg_m3=config["water_density_kg_m3"]
-        ),
+        hull=hull_from_config(config),
         sensors=SensorSpec(
             water_density_kg_m3=config["water_density_kg_m3"], dvl_fitted=config["dvl"]
         ),
