@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 from shared.frames import DEFAULT_MOUNTS
 from sim.vehicle.physics import GRAVITY, BodyState, Hull, RovPhysics
-from sim.vehicle.simulator import Environment, uniform_environment
+from sim.vehicle.simulator import Environment, sample_environment, uniform_environment
 
 MAGIC_16 = 18458
 MAGIC_32 = 29569
@@ -199,11 +199,7 @@ class JsonPhysics:
         return self._t_base + self._rate_steps * self._dt
 
     def _sample_environment(self) -> None:
-        s = self.physics.state
-        current, seabed = self.environment(s.north_m, s.east_m, s.down_m, self.t)
-        if self.current_override is not None:
-            current = self.current_override
-        self.physics.set_environment(current, seabed)
+        sample_environment(self.physics, self.environment, self.t, self.current_override)
         self._next_environment = self.t + self.environment_period_s
 
     def set_current(self, current_ned: tuple[float, float, float] | None) -> None:

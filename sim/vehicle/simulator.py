@@ -40,6 +40,18 @@ def world_environment(world) -> Environment:  # world: sim.world.World
     return sample
 
 
+def sample_environment(
+    physics: RovPhysics,
+    environment: Environment,
+    elapsed_s: float,
+    current_override: tuple[float, float, float] | None = None,
+) -> None:
+    """Give ``physics`` the current and seabed under it now (the override replaces the current)."""
+    s = physics.state
+    current, seabed = environment(s.north_m, s.east_m, s.down_m, elapsed_s)
+    physics.set_environment(current if current_override is None else current_override, seabed)
+
+
 @dataclass(frozen=True)
 class SimSettings:
     physics_rate_hz: float = 100.0
@@ -96,11 +108,7 @@ class VehicleSim:
         return ap
 
     def _sample_environment(self) -> None:
-        s = self.physics.state
-        current, seabed = self.environment(s.north_m, s.east_m, s.down_m, self.elapsed_s)
-        if self.current_override is not None:
-            current = self.current_override
-        self.physics.set_environment(current, seabed)
+        sample_environment(self.physics, self.environment, self.elapsed_s, self.current_override)
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self) -> None:
