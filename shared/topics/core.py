@@ -30,7 +30,7 @@ TOPICS = [
         rate_hz=100.0,
         publisher="sim.clock",
         subscribers=("every service in sim time",),
-        description="simulated time (like ROS /clock); published at a fixed wall rate",
+        description="simulated time (like ROS /clock): lockstep ticks per phase, or a fixed wall rate",
         access="control",  # every sim-time service's clock
     ),
     Topic(
@@ -38,9 +38,9 @@ TOPICS = [
         ClockAck,
         qos="telemetry",
         rate_hz=20.0,
-        publisher="every service in sim time (paced clock only)",
+        publisher="every service in sim time (paced or lockstep clock)",
         subscribers=("sim.clock",),
-        description="the sim time a service's loop has handled: a paced clock waits for the slowest",
+        description="a service has done its work for a tick (lockstep) or handled the time (paced)",
         access="report",
     ),
     Topic(
