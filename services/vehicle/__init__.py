@@ -108,6 +108,57 @@ PARAMS = Params(
             help="ask for the streams with MAV_CMD_SET_MESSAGE_INTERVAL on (re)connect",
         ),
         param(
+            "read_params",
+            bool,
+            True,
+            help="read all the autopilot's parameters on (re)connect (PARAM_REQUEST_LIST) and "
+            "publish them once on vehicle/params (the dive log keeps them)",
+        ),
+        param(
+            "set_ekf_origin",
+            bool,
+            True,
+            help="when the autopilot reports no EKF origin origin_wait_s after connecting, set "
+            "one (SET_GPS_GLOBAL_ORIGIN): without it ArduSub has no local position (no GPS "
+            "underwater) and GUIDED/POSHOLD refuse",
+        ),
+        param(
+            "origin_wait_s",
+            float,
+            3.0,
+            unit="s",
+            min=0.0,
+            max=600.0,
+            help="how long to wait for the autopilot's own origin (GPS) before setting one",
+        ),
+        param(
+            "origin_lat_deg",
+            float,
+            0.0,
+            unit="deg",
+            min=-90.0,
+            max=90.0,
+            help="EKF origin latitude",
+        ),
+        param(
+            "origin_lon_deg",
+            float,
+            0.0,
+            unit="deg",
+            min=-180.0,
+            max=180.0,
+            help="EKF origin longitude",
+        ),
+        param(
+            "origin_alt_m",
+            float,
+            0.0,
+            unit="m",
+            min=-1000.0,
+            max=10000.0,
+            help="EKF origin altitude (AMSL; the surface)",
+        ),
+        param(
             "manual_control",
             str,
             "always",

@@ -20,15 +20,17 @@ from services.vehicle.goto import DEFAULT_GAINS, GotoGains
 from services.vehicle.holds import Holds
 from services.vehicle.lease import PilotLease
 from services.vehicle.motion import Axes, GotoMove, Motion, TimedMove
+from services.vehicle.origin import EkfOrigin
+from services.vehicle.paramlist import ParamList
 from services.vehicle.setpoints import DepthHold
 from services.vehicle.state import LinkMonitor, VehicleState, wrap_2pi
+from services.vehicle.streams import StreamRequests
 from shared.frames import quaternion_from_matrix, rot_zyx
 from shared.messages import FrameTransform, FrameTransforms, Time
 from shared.messages.foxglove import Quaternion, Vector3
 from shared.messages.teleop import LeaseState
 from shared.messages.vehicle import VehicleTelemetry
 
-STREAM_RETRY_S = 5.0  # ask for the streams again this long after (re)connecting
 PilotVerdict = Literal["dropped", "changed", "same"]
 
 
@@ -63,6 +65,9 @@ class CoreSettings:
     surface_pressure_pa: float = 101325.0
     water_density_kg_m3: float = 1025.0
     streams: tuple[tuple[int, float], ...] = ()  # (msgid, rate Hz) asked on (re)connect
+    heartbeat_hz: float = 1.0  # GCS HEARTBEAT, by the service clock and by vehicle time
+    read_params: bool = True  # PARAM_REQUEST_LIST on (re)connect
+    ekf_origin: EkfOrigin | None = None  # set one when the vehicle has none (None: never)
 
 
 class VehicleCore:
@@ -83,8 +88,10 @@ class VehicleCore:
         self.pilot_dropped = 0  # vehicle/manual samples from a station without the lease
         self.outbox: list[Any] = []
         self.notes: list[str] = []  # things the service should log (warnings)
-        self.stream_refusals = 0
-        self._stream_retry_at: float | None = None
+        self.streams = StreamRequests(s.streams)
+        self.param_list = ParamList()
+        self.origin = s.ekf_origin if s.ekf_origin is not None else EkfOrigin(enabled=False)
+        self._hb_at: tuple[float, float | None] | None = None  # last GCS HEARTBEAT: now, boot s
 
     # -- receiving -----------------------------------------------------------------------
     def receive(self, msg: Any, now: float) -> mapping.Text | None:
@@ -93,7 +100,7 @@ class VehicleCore:
         event = mapping.decode(self.state, msg, now, s.target_system, s.target_component)
         if isinstance(event, mapping.Heartbeat):
             if self.state.link.update(now) == "connected":
-                self._request_streams(now)
+                self._on_connect(now)
             self.commands.on_state(self.state)
             self.notes += self.holds.check(self.state)
         elif isinstance(event, mapping.Ack):
@@ -101,23 +108,49 @@ class VehicleCore:
                 event.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
                 and event.command not in self.commands.pending
             ):
-                self.stream_refusals += event.result != mavlink.MAV_RESULT_ACCEPTED
+                note = self.streams.on_ack(event.result)
+                if note is not None:
+                    self.notes.append(note)
+                self._send_link_upkeep(now)  # the next stream request, at once
             else:
                 self.commands.on_ack(event.command, event.result, now, self.state)
         elif isinstance(event, mapping.ParamValue):
             self.params.on_value(event.name, event.value)
+            self.param_list.on_value(event.name, event.value, event.index, event.count, now)
+        elif isinstance(event, mapping.Origin):
+            if not self.origin.known:
+                self.notes.append(
+                    f"the autopilot's EKF origin: {event.lat_deg:.6f}, {event.lon_deg:.6f}, "
+                    f"{event.alt_m:.1f} m"
+                )
+            self.origin.on_origin(event.lat_deg, event.lon_deg, event.alt_m)
         elif isinstance(event, mapping.Rebooted):
             self.notes.append(
-                "the autopilot restarted (its uptime went back): asking for its streams again"
+                "the autopilot restarted (its uptime went back): asking for its streams, "
+                "parameters and origin again"
             )
-            self._request_streams(now)
+            self._on_connect(now)
         elif isinstance(event, mapping.Text):
             self.commands.on_text(event.text, now)
             return event
         return None
 
     # -- periodic work -------------------------------------------------------------------
-    def heartbeat(self) -> None:
+    def heartbeat_due(self, now: float) -> bool:
+        """A GCS HEARTBEAT is due: ``1/heartbeat_hz`` passed on the service clock or in vehicle
+        time (the autopilot's uptime), whichever is first. A lockstep SITL running faster than
+        the service's clock (or a twin ahead of it) still hears one per second of its time."""
+        if self._hb_at is None:
+            return True
+        period = 1.0 / self.settings.heartbeat_hz
+        at, boot_at = self._hb_at
+        boot = self.state.link.boot_time_s
+        if now - at >= period * 0.999:
+            return True
+        return boot is not None and boot_at is not None and not 0 <= boot - boot_at < period
+
+    def heartbeat(self, now: float = 0.0) -> None:
+        self._hb_at = (now, self.state.link.boot_time_s)
         self.outbox.append(mapping.gcs_heartbeat())
 
     def supervise(self, now: float) -> None:
@@ -132,10 +165,9 @@ class VehicleCore:
             self.motion.end(Outcome("rejected", reason))
             self.holds.end_waiters(None, reason)
         elif change == "connected":
-            self._request_streams(now)
-        if self._stream_retry_at is not None and now >= self._stream_retry_at:
-            self._stream_retry_at = None
-            self._request_streams(now, retry=False)
+            self._on_connect(now)
+        if self.state.link.connected:
+            self._send_link_upkeep(now)
         self._send_due(now)
         self.commands.expire(now)
         self.params.expire(now)
@@ -442,13 +474,44 @@ class VehicleCore:
                     mapping.param_set(s.target_system, s.target_component, p.param, p.value)
                 )
 
-    def _request_streams(self, now: float, retry: bool = True) -> None:
+    @property
+    def stream_refusals(self) -> int:
+        return self.streams.refusals
+
+    def _on_connect(self, now: float) -> None:
+        """A (re)connect or a rebooted autopilot: streams, parameters and origin afresh."""
+        self.streams.restart()
+        if self.settings.read_params:
+            self.param_list.start(now)
+        self.origin.restart(now)
+        self._send_link_upkeep(now)
+
+    def _send_link_upkeep(self, now: float) -> None:
+        """What a GCS keeps up on a live link: stream requests (one in flight, resent until
+        acknowledged), the parameter list, the EKF origin."""
         s = self.settings
-        for msgid, rate in s.streams:
-            self.outbox.append(
-                mapping.message_interval(s.target_system, s.target_component, msgid, rate)
-            )
-        self._stream_retry_at = now + STREAM_RETRY_S if retry and s.streams else None
+        ts, tc = s.target_system, s.target_component
+        asks, notes = self.streams.due(now)
+        self.notes += notes
+        for msgid, rate in asks:
+            self.outbox.append(mapping.message_interval(ts, tc, msgid, rate))
+        whole, indices = self.param_list.due(now)
+        if whole:
+            self.outbox.append(mapping.param_request_list(ts, tc))
+        self.outbox += [mapping.param_request_index(ts, tc, i) for i in indices]
+        o = self.origin
+        for step in o.due(now):
+            if step == "set":
+                if o.sets == 1:
+                    self.notes.append(
+                        f"the autopilot has no EKF origin: setting it to {o.lat_deg:.6f}, "
+                        f"{o.lon_deg:.6f}, {o.alt_m:.1f} m (SET_GPS_GLOBAL_ORIGIN)"
+                    )
+                self.outbox.append(mapping.set_gps_global_origin(ts, o.lat_deg, o.lon_deg, o.alt_m))
+            else:
+                self.outbox.append(
+                    mapping.request_message(ts, tc, mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+                )
 
     def _hold_preconditions(self, what: str, modes: frozenset[int], now: float) -> None:
         self.require_link(now)

@@ -1,7 +1,7 @@
 """MAVLink <-> seapick, as a table of pure functions (after keelson's MAVLink connector).
 
 Inbound: ``DECODERS[msg type](state, msg, now)`` updates the VehicleState and may return an event
-(``Ack``, ``ParamValue``, ``Text``, ``Heartbeat``, ``Rebooted``) for the service to act on. Outbound: functions
+(``Ack``, ``ParamValue``, ``Origin``, ``Text``, ``Heartbeat``, ``Rebooted``) for the service to act on. Outbound: functions
 that build the pymavlink messages the service sends. No I/O here; units are converted once, here.
 """
 
@@ -32,6 +32,17 @@ class Ack:
 class ParamValue:
     name: str
     value: float
+    index: int = 65535  # 65535: the answer to a read by name or a set
+    count: int = 0
+
+
+@dataclass(frozen=True)
+class Origin:
+    """GPS_GLOBAL_ORIGIN: the autopilot has an EKF origin."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
 
 
 @dataclass(frozen=True)
@@ -50,7 +61,7 @@ class Rebooted:
     """The autopilot's uptime went back: it restarted with fresh state."""
 
 
-Event = Ack | ParamValue | Text | Heartbeat | Rebooted | None
+Event = Ack | ParamValue | Origin | Text | Heartbeat | Rebooted | None
 Decoder = Callable[[VehicleState, Any, float], Event]
 
 
@@ -107,6 +118,10 @@ def on_attitude(state: VehicleState, msg: Any, now: float) -> Event:
     return Rebooted() if _boot_time(state, msg) else None
 
 
+def on_system_time(state: VehicleState, msg: Any, now: float) -> Event:
+    return Rebooted() if _boot_time(state, msg) else None
+
+
 def on_local_position_ned(state: VehicleState, msg: Any, now: float) -> Event:
     pos = (finite(msg.x), finite(msg.y), finite(msg.z))
     vel = (finite(msg.vx), finite(msg.vy), finite(msg.vz))
@@ -147,7 +162,13 @@ def on_command_ack(state: VehicleState, msg: Any, now: float) -> Event:
 def on_param_value(state: VehicleState, msg: Any, now: float) -> Event:
     value = finite(msg.param_value)
     name = _text(msg.param_id)
-    return ParamValue(name, value) if value is not None else None
+    if value is None:
+        return None
+    return ParamValue(name, value, int(msg.param_index), int(msg.param_count))
+
+
+def on_gps_global_origin(state: VehicleState, msg: Any, now: float) -> Event:
+    return Origin(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
 
 
 def on_statustext(state: VehicleState, msg: Any, now: float) -> Event:
@@ -176,11 +197,13 @@ DECODERS: dict[str, Decoder] = {
     "SCALED_PRESSURE2": on_scaled_pressure2,
     "ATTITUDE": on_attitude,
     "LOCAL_POSITION_NED": on_local_position_ned,
+    "SYSTEM_TIME": on_system_time,
     "DISTANCE_SENSOR": on_distance_sensor,
     "RANGEFINDER": on_rangefinder,
     "COMMAND_ACK": on_command_ack,
     "PARAM_VALUE": on_param_value,
     "STATUSTEXT": on_statustext,
+    "GPS_GLOBAL_ORIGIN": on_gps_global_origin,
 }
 
 
@@ -313,4 +336,25 @@ def param_set(target_system: int, target_component: int, name: str, value: float
 def param_request_read(target_system: int, target_component: int, name: str) -> Any:
     return mavlink.MAVLink_param_request_read_message(
         target_system, target_component, name.encode(), -1
+    )
+
+
+def param_request_index(target_system: int, target_component: int, index: int) -> Any:
+    return mavlink.MAVLink_param_request_read_message(target_system, target_component, b"", index)
+
+
+def param_request_list(target_system: int, target_component: int) -> Any:
+    return mavlink.MAVLink_param_request_list_message(target_system, target_component)
+
+
+def request_message(target_system: int, target_component: int, msgid: int) -> Any:
+    """MAV_CMD_REQUEST_MESSAGE: send ``msgid`` once (GPS_GLOBAL_ORIGIN when there is one)."""
+    return command_long(
+        target_system, target_component, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(msgid),)
+    )
+
+
+def set_gps_global_origin(target_system: int, lat_deg: float, lon_deg: float, alt_m: float) -> Any:
+    return mavlink.MAVLink_set_gps_global_origin_message(
+        target_system, round(lat_deg * 1e7), round(lon_deg * 1e7), round(alt_m * 1000), 0
     )

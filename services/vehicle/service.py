@@ -25,6 +25,7 @@ from services.vehicle.core import CoreSettings, Refused, VehicleCore, pose_trans
 from services.vehicle.goto import GotoGains
 from services.vehicle.link import Codec, Transport, TransportClosed, make_transport, parse_endpoint
 from services.vehicle.motion import NEUTRAL, Axes
+from services.vehicle.origin import EkfOrigin
 from services.vehicle.tether import MOTION_COMMANDS, TetherPolicy, TetherSettings
 from services.vehicle.tether import step as tether_step
 from shared.bus import Bus, CommandTimeout, Reject
@@ -34,7 +35,13 @@ from shared.config import Config
 from shared.messages import Accepted, Log, Time
 from shared.messages.teleop import LeaseState
 from shared.messages.tether import SurfaceHeartbeat
-from shared.messages.vehicle import ManualInput, MavlinkPacket, ParamReply, StatusText
+from shared.messages.vehicle import (
+    ManualInput,
+    MavlinkPacket,
+    ParamReply,
+    StatusText,
+    VehicleParams,
+)
 from shared.runtime import Health
 from shared.topics import LOG, topic
 
@@ -47,6 +54,7 @@ MAVLINK = topic("vehicle/mavlink")
 MANUAL = topic("vehicle/manual")
 LEASE = topic("teleop/lease")
 TETHER = topic("vehicle/tether")
+PARAMS = topic("vehicle/params")
 SURFACE_HEARTBEAT = topic("teleop/{station}/heartbeat")
 TETHER_HZ = 2.0
 SUPERVISE_HZ = 20.0
@@ -100,6 +108,15 @@ def settings_from(config: Config) -> CoreSettings:
         surface_pressure_pa=config.surface_pressure_pa,
         water_density_kg_m3=config.water_density_kg_m3,
         streams=streams if config.request_streams else (),
+        heartbeat_hz=config.heartbeat_hz,
+        read_params=config.read_params,
+        ekf_origin=EkfOrigin(
+            enabled=config.set_ekf_origin,
+            lat_deg=config.origin_lat_deg,
+            lon_deg=config.origin_lon_deg,
+            alt_m=config.origin_alt_m,
+            wait_s=config.origin_wait_s,
+        ),
     )
 
 
@@ -140,10 +157,6 @@ class VehicleService:
         self.health.degraded(f"waiting for the autopilot on {self.endpoint}")
         tasks = [
             self._maintain_link(),
-            # no surface: no GCS HEARTBEAT, so ArduSub's own FS_GCS stays meaningful
-            self._every(
-                self.config.heartbeat_hz, lambda: self.tether.gcs_alive and self.core.heartbeat()
-            ),
             self._every(TETHER_HZ, self._publish_tether),
             self._manual_stream(),
             self._every(SUPERVISE_HZ, self._supervise),
@@ -299,11 +312,17 @@ class VehicleService:
                 continue
             if text is not None:
                 self._publish_text(text.severity, text.text, stamp)
+        self._heartbeat(now)  # by vehicle time too: its uptime just moved on
         if self.codec.bad != bad:
             self._ratelog.warning(
                 "bad", f"dropped bad bytes on the autopilot link ({self.codec.bad} so far)"
             )
         self._flush()
+
+    def _heartbeat(self, now: float) -> None:
+        # no surface: no GCS HEARTBEAT, so ArduSub's own FS_GCS stays meaningful
+        if self.tether.gcs_alive and self.core.heartbeat_due(now):
+            self.core.heartbeat(now)
 
     def _send(self, msg: Any) -> None:
         data = self.codec.encode(msg)
@@ -337,12 +356,19 @@ class VehicleService:
 
     def _publish_text(self, severity: int, text: str, stamp: int) -> None:
         severity = min(max(severity, 0), 7)
+        name = ardusub.severity_name(severity)
+        self.health.count("statustext")
+        self.health.count(f"statustext.{name.lower()}")
+        if severity <= 4:  # WARNING and worse: the service's status shows the latest
+            self.health.figures["statustext.last_warning_s"] = round(self.clock.now(), 3)
+            if self.health.state == "ok":  # never hide why the service is degraded
+                self.health.last_error = f"autopilot: {text}"
         self.bus.publish(
             STATUSTEXT,
             StatusText(
                 stamp_ns=stamp,
                 severity=severity,
-                severity_name=ardusub.severity_name(severity),
+                severity_name=name,
                 text=text,
             ),
         )
@@ -375,9 +401,30 @@ class VehicleService:
         self.bus.publish(TETHER, t.message(self.clock.now(), time.monotonic(), self.clock.now_ns()))
         self.health.counters["tether.losses"] = t.losses
 
+    def _publish_params(self) -> None:
+        result = self.core.param_list.take_result()
+        if result is None:
+            return
+        values, expected, complete = result
+        self.bus.publish(
+            PARAMS,
+            VehicleParams(
+                stamp_ns=self.clock.now_ns(), params=values, expected=expected, complete=complete
+            ),
+        )
+        self.health.counters["params.read"] = len(values)
+        log.info(
+            "read %d of %d autopilot parameters%s (vehicle/params)",
+            len(values),
+            expected,
+            "" if complete else ", incomplete",
+        )
+
     def _supervise(self) -> None:
         now = self.clock.now()
         self.core.supervise(now)
+        self._heartbeat(now)
+        self._publish_params()
         for note in tether_step(self.tether, self.core, now, time.monotonic()):
             log.warning(note)
         if (self.tether.link, self.tether.action) != self._tether_shown:
@@ -398,6 +445,9 @@ class VehicleService:
         )
         c["link.losses"], c["autopilot.reboots"] = link.losses, link.reboots
         c["streams.refused"] = self.core.stream_refusals
+        c["streams.confirmed"] = len(self.core.streams.confirmed)
+        c["streams.requests"] = self.core.streams.requests
+        c["origin.sets"] = self.core.origin.sets
         c["manual.dropped"] = self.core.pilot_dropped
         c["lease.changes"] = self.core.lease.changes
         if self.core.lease.state is not None:

@@ -56,6 +56,11 @@ class LinkMonitor:
             self.reboots += 1
         return rebooted
 
+    @property
+    def boot_time_s(self) -> float | None:
+        """The autopilot's latest uptime: vehicle time (lockstep SITL, the twin's sim clock)."""
+        return None if self._boot_ms is None else self._boot_ms / 1000.0
+
     def age(self, now: float) -> float | None:
         return None if self.last_heartbeat is None else max(0.0, now - self.last_heartbeat)
 
@@ -220,6 +225,7 @@ class VehicleState:
             link=self.link.state,
             heartbeat_age_s=self.link.age(now),
             autopilot_reboots=self.link.reboots,
+            boot_time_s=self.link.boot_time_s,
             armed=self.armed,
             mode=self.mode,
             custom_mode=self.custom_mode,

@@ -25,6 +25,7 @@ __all__ = [
     "ParamReply",
     "ParamRequest",
     "ReleaseRequest",
+    "VehicleParams",
     "SetModeRequest",
     "StatusText",
     "VehicleTelemetry",
@@ -48,6 +49,9 @@ class VehicleTelemetry(Message):
     link: LinkState = "waiting"
     heartbeat_age_s: float | None = None
     autopilot_reboots: int = 0
+    # the autopilot's uptime (time_boot_ms of its latest timed message): vehicle time, which
+    # SITL in lockstep and the twin on the sim clock advance at their own pace
+    boot_time_s: float | None = None
     armed: bool = False
     mode: str = ""  # ArduSub mode name (mode.h), "MODE_<n>" for a number it does not know
     custom_mode: int = -1
@@ -93,6 +97,15 @@ class StatusText(Message):
     severity: Annotated[int, msgspec.Meta(ge=0, le=7)]  # MAV_SEVERITY: 0 EMERGENCY .. 7 DEBUG
     severity_name: str
     text: str
+
+
+class VehicleParams(Message):
+    """All the autopilot's parameters, read at connect (PARAM_REQUEST_LIST): published once per
+    connection (and boot) when the list is complete, or after a stall with what came."""
+
+    params: dict[str, float]
+    expected: int  # PARAM_VALUE.param_count: how many the autopilot says it has
+    complete: bool  # every index arrived
 
 
 class MavlinkPacket(Message):

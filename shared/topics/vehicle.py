@@ -15,6 +15,7 @@ from shared.messages.vehicle import (
     ReleaseRequest,
     SetModeRequest,
     StatusText,
+    VehicleParams,
     VehicleTelemetry,
 )
 from shared.topics.table import Topic
@@ -60,6 +61,15 @@ TOPICS: list[Topic] = [
         publisher="vehicle",
         subscribers=_USERS,
         description="the autopilot's STATUSTEXT messages (also on vehicle/log as foxglove.Log)",
+    ),
+    Topic(
+        "vehicle/params",
+        VehicleParams,
+        qos="log",
+        publisher="vehicle",
+        subscribers=("logger",),
+        description="all the autopilot's parameters, read at connect (PARAM_REQUEST_LIST); once "
+        "per connection and boot, so the dive log keeps the firmware's settings",
     ),
     Topic(
         "vehicle/mavlink",

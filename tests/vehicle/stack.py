@@ -39,8 +39,15 @@ def _toml(value: Any) -> str:
 
 class SimStack:
     def __init__(
-        self, tmp: Path, speed: float = 6.0, sim: dict | None = None, service: dict | None = None
+        self,
+        tmp: Path,
+        speed: float = 6.0,
+        sim: dict | None = None,
+        service: dict | None = None,
+        twin: bool = True,
     ):
+        """``twin``: sim.clock and sim.vehicle on the sim clock; False: the vehicle service
+        alone on the wall clock, on the autopilot ``service["mavlink"]`` names (ArduSub SITL)."""
         self.zenoh = f"tcp/127.0.0.1:{free_port()}"
         port = free_port()
         # as deploy/sim.toml and ArduSub SITL: the autopilot sends to the port the service listens on
@@ -49,17 +56,16 @@ class SimStack:
         lines = [
             "[launch]",
             'vehicle = "rov1"',
-            "simulation = true",
+            f"simulation = {_toml(twin)}",
             f"speed = {speed}",
             "",
             "[zenoh]",
             f'listen = ["{self.zenoh}"]',
             "",
-            "[sim.clock]",
-            "",
-            "[sim.vehicle]",
         ]
-        lines += [f"{k} = {_toml(v)}" for k, v in sim.items()]
+        if twin:
+            lines += ["[sim.clock]", "", "[sim.vehicle]"]
+            lines += [f"{k} = {_toml(v)}" for k, v in sim.items()]
         lines += ["", "[services.vehicle]"] + [f"{k} = {_toml(v)}" for k, v in service.items()]
         self.path = tmp / "stack.toml"
         self.path.write_text("\n".join(lines) + "\n")

@@ -124,18 +124,108 @@ def test_link_lost_rejects_commands_in_flight_and_new_ones(rig):
     assert rig.core.telemetry(rig.now, 0).link == "connected"
 
 
-def test_streams_are_asked_on_connect_and_again_after_a_reboot():
-    streams = ((30, 20.0), (33, 20.0))
+def _intervals(r) -> list[tuple[float, float]]:
+    return [(m.param1, m.param2) for m in r.take("COMMAND_LONG") if m.command == 511]
+
+
+def test_streams_are_asked_one_at_a_time_each_confirmed_and_again_after_a_reboot():
+    streams = ((30, 20.0), (33, 20.0), (29, 2.0))
     r = Rig(streams=streams)
     r.connect()
-    asked = [(m.param1, m.param2) for m in r.take("COMMAND_LONG") if m.command == 511]
-    assert asked == [(30.0, 50_000.0), (33.0, 50_000.0)]
-    r.run(6.0)  # one retry 5 s later
-    assert len([m for m in r.take("COMMAND_LONG") if m.command == 511]) == 2
+    assert _intervals(r) == [(30.0, 50_000.0)]  # one in flight: an ACK names only the command
+    r.rx(r.ap.ack(511, 0))
+    assert _intervals(r) == [(33.0, 50_000.0)]  # the next at once on the ACK
+    r.run(2.5)  # unanswered: resent every second
+    assert _intervals(r) == [(33.0, 50_000.0)] * 2
+    r.rx(r.ap.ack(511, mavlink.MAV_RESULT_DENIED))
+    assert _intervals(r) == [(29.0, 500_000.0)]
+    assert (
+        r.core.take_notes()[-1]
+        == "the autopilot refused to stream GLOBAL_POSITION_INT (MAV_RESULT_DENIED)"
+    )
+    r.rx(r.ap.ack(511, 0))
+    r.run(3.0)
+    assert _intervals(r) == [] and r.core.streams.confirmed == {30, 29}
+    assert r.core.stream_refusals == 1
     r.rx(r.ap.attitude(0.0, boot_ms=600_000))
-    r.rx(r.ap.attitude(0.0, boot_ms=500))
-    assert len([m for m in r.take("COMMAND_LONG") if m.command == 511]) == 2
+    r.rx(r.ap.attitude(0.0, boot_ms=500))  # rebooted: everything afresh
+    assert _intervals(r) == [(30.0, 50_000.0)] and r.core.streams.confirmed == set()
     assert r.core.take_notes()[-1].startswith("the autopilot restarted")
+
+
+def test_a_stream_never_acknowledged_is_given_up_with_a_note_and_the_rest_still_asked():
+    r = Rig(streams=((30, 20.0), (33, 20.0)))
+    r.connect()
+    r.run(5.5)
+    assert _intervals(r) == [(30.0, 50_000.0)] * 5 + [(33.0, 50_000.0)]
+    assert any(
+        "never answered SET_MESSAGE_INTERVAL for ATTITUDE (5 requests)" in n
+        for n in r.core.take_notes()
+    )
+
+
+def test_all_parameters_are_read_at_connect_missing_ones_asked_by_index_then_published_once():
+    r = Rig()
+    r.connect()
+    assert len(r.take("PARAM_REQUEST_LIST")) == 1
+    names = ["FRAME_CONFIG", "FS_GCS_ENABLE", "FS_GCS_TIMEOUT", "MAV_GCS_SYSID"]
+    for i, name in enumerate(names):
+        if i != 2:  # index 2 is lost on the way
+            r.rx(r.ap.parsed(mavlink.MAVLink_param_value_message(name.encode(), i + 1.0, 9, 4, i)))
+    r.run(2.0)
+    (again,) = r.take("PARAM_REQUEST_READ")
+    assert again.param_index == 2 and r.core.param_list.take_result() is None
+    r.rx(r.ap.parsed(mavlink.MAVLink_param_value_message(b"FS_GCS_TIMEOUT", 3.0, 9, 4, 2)))
+    values, expected, complete = r.core.param_list.take_result()
+    assert complete and expected == 4 and values["FS_GCS_TIMEOUT"] == 3.0 and len(values) == 4
+    r.run(5.0)
+    assert r.core.param_list.take_result() is None and not r.take("PARAM_REQUEST_LIST")
+
+
+def test_the_ekf_origin_is_asked_for_then_set_when_the_vehicle_has_none():
+    from services.vehicle.origin import EkfOrigin
+
+    r = Rig(ekf_origin=EkfOrigin(lat_deg=-35.5, lon_deg=149.25, alt_m=2.0, wait_s=3.0))
+    r.connect()
+    asks = [m for m in r.take("COMMAND_LONG") if m.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
+    assert [m.param1 for m in asks] == [49.0] and not r.take("SET_GPS_GLOBAL_ORIGIN")
+    r.run(4.5)
+    (origin,) = r.take("SET_GPS_GLOBAL_ORIGIN")
+    assert (origin.latitude, origin.longitude, origin.altitude) == (
+        -355_000_000,
+        1_492_500_000,
+        2000,
+    )
+    r.rx(
+        r.ap.parsed(mavlink.MAVLink_gps_global_origin_message(-355_000_000, 1_492_500_000, 2000, 0))
+    )
+    r.run(6.0)
+    assert not r.take("SET_GPS_GLOBAL_ORIGIN") and r.core.origin.known
+
+
+def test_an_autopilot_with_an_origin_keeps_it():
+    from services.vehicle.origin import EkfOrigin
+
+    r = Rig(ekf_origin=EkfOrigin(wait_s=3.0))
+    r.connect()
+    r.rx(r.ap.parsed(mavlink.MAVLink_gps_global_origin_message(10, 20, 30, 0)))
+    r.run(8.0)
+    assert not r.take("SET_GPS_GLOBAL_ORIGIN") and r.core.origin.reported == (1e-6, 2e-6, 0.03)
+
+
+def test_gcs_heartbeat_follows_vehicle_time_when_it_runs_ahead_of_the_service_clock():
+    r = Rig()
+    r.connect()
+    assert r.core.heartbeat_due(r.now)
+    r.core.heartbeat(r.now)
+    assert not r.core.heartbeat_due(r.now + 0.5)
+    assert r.core.heartbeat_due(r.now + 1.0)  # by the service clock
+    r.rx(r.ap.attitude(0.0, boot_ms=10_000))
+    r.core.heartbeat(r.now)
+    r.rx(r.ap.attitude(0.0, boot_ms=10_500))
+    assert not r.core.heartbeat_due(r.now)
+    r.rx(r.ap.attitude(0.0, boot_ms=11_000))  # a lockstep SITL at 5x: 1 s of its time passed
+    assert r.core.heartbeat_due(r.now)
 
 
 def test_hold_depth_needs_armed_alt_hold_and_a_sane_depth(rig):

@@ -78,7 +78,8 @@ def test_without_an_autopilot_telemetry_flows_and_commands_are_refused(service, 
 def test_bad_input_is_refused_clearly_and_nothing_reaches_the_autopilot(service, bus_factory, peer):
     obs = Observer(bus_factory("observer"))
     peer.heartbeat = (True, ALT_HOLD, 4)
-    service()
+    # no link upkeep (stream requests, origin): this peer answers none, so they would be resent
+    service(request_streams=False, set_ekf_origin=False)
     obs.link("connected", 20)
     time.sleep(0.3)
     since = time.monotonic()
