@@ -1,4 +1,4 @@
-"""The surface page's HTTP server (asyncio, standard library only).
+"""The surface page's HTTP server (aiohttp).
 
     GET  /                      the page (static/index.html, app.js, style.css)
     GET  /api/state             the HUD snapshot (JSON)
@@ -11,6 +11,8 @@
 
 Every request must name this server in ``Host`` (no DNS rebinding). Each video client gets
 the newest frame when it is ready for one: a slow client skips frames, never holds others up.
+aiohttp parses the requests: a malformed one, or one with headers over the limits below, gets
+a 400 and the server goes on serving; refusals of this module are JSON ``{"error": reason}``.
 """
 
 from __future__ import annotations
@@ -19,11 +21,13 @@ import asyncio
 import contextlib
 import json
 import logging
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-from urllib.parse import parse_qs, unquote, urlsplit
+
+from aiohttp import web
+from aiohttp.http_exceptions import HttpProcessingError
 
 log = logging.getLogger("seapick.teleop.web")
 
@@ -34,21 +38,26 @@ _TYPES = {
     ".css": "text/css; charset=utf-8",
     ".svg": "image/svg+xml",
 }
-_MAX_HEADER = 16 * 1024
 _MAX_BODY = 16 * 1024
+# the request parser's limits: at most 64 header lines of 8 KiB; idle or half-sent for 10 s: closed
+_LIMITS = {"max_line_size": 8190, "max_field_size": 8190, "max_headers": 64}
+_IDLE_S = 10.0
 _BOUNDARY = "seapickframe"
-_REASONS = {
-    200: "OK",
-    400: "Bad Request",
-    403: "Forbidden",
-    404: "Not Found",
-    405: "Method Not Allowed",
-    409: "Conflict",
-    413: "Payload Too Large",
-    503: "Service Unavailable",
-}
+_HEADERS = {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff"}
 
 Action = Callable[[dict[str, Any]], Awaitable[dict[str, Any]]]
+
+
+class _HttpLog(logging.LoggerAdapter):
+    """aiohttp logs each malformed request (answered 400) at ERROR with a traceback: one line."""
+
+    def exception(self, msg: object, *args: object, exc_info: Any = True, **kw: Any) -> None:
+        if isinstance(exc_info, HttpProcessingError):
+            self.info(
+                "refused a malformed request (%s): %s", args[0] if args else "", exc_info.message
+            )
+        else:
+            super().exception(msg, *args, exc_info=exc_info, **kw)
 
 
 class HttpError(Exception):
@@ -103,10 +112,7 @@ class PageServer:
     ) -> None:
         self.snapshot, self.version, self.frames, self.actions = snapshot, version, frames, actions
         self.host, self.port, self.sse_hz = host, port, sse_hz
-        self._server: asyncio.AbstractServer | None = None
-        self._clients: set[asyncio.Task[Any]] = set()
-        self.requests = 0
-        self.rejected = 0
+        self._runner: web.AppRunner | None = None
 
     @property
     def url(self) -> str:
@@ -114,77 +120,61 @@ class PageServer:
         return f"http://{host}:{self.port}/"
 
     async def start(self) -> None:
-        self._server = await asyncio.start_server(self._handle, self.host, self.port)
-        self.port = self._server.sockets[0].getsockname()[1]  # port 0: the one picked
+        app = web.Application(middlewares=[self._guard], client_max_size=_MAX_BODY)
+        app.on_response_prepare.append(_no_store)
+        app.router.add_get("/", self._index)
+        app.router.add_get("/index.html", self._index)
+        app.router.add_get("/static/{name:.+}", self._static)
+        app.router.add_get("/api/state", self._state)
+        app.router.add_get("/api/events", self._events, allow_head=False)
+        app.router.add_get("/camera/{camera}.mjpg", self._mjpeg, allow_head=False)
+        app.router.add_get("/camera/{camera}.jpg", self._jpeg)
+        app.router.add_post("/api/{action:.+}", self._action)
+        runner = web.AppRunner(
+            app,
+            access_log=None,
+            logger=_HttpLog(log),
+            shutdown_timeout=1.0,
+            keepalive_timeout=_IDLE_S,
+            **_LIMITS,
+        )
+        await runner.setup()
+        try:
+            await web.TCPSite(runner, self.host, self.port).start()
+        except BaseException:
+            await runner.cleanup()
+            raise
+        self._runner = runner
+        self.port = runner.addresses[0][1]  # port 0: the one picked
 
     async def close(self) -> None:
-        if self._server is not None:
-            self._server.close()
-            for task in list(self._clients):
-                task.cancel()
-            with contextlib.suppress(Exception):
-                await asyncio.wait_for(self._server.wait_closed(), 1.0)
-            self._server = None
+        if self._runner is not None:
+            await self._runner.cleanup()  # open streams are cancelled after shutdown_timeout
+            self._runner = None
 
-    # -- one connection: one request --------------------------------------------------------
-    async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        task = asyncio.current_task()
-        if task is not None:
-            self._clients.add(task)
+    # -- every request: Host, CSRF header, methods; refusals as JSON ------------------------
+    @web.middleware
+    async def _guard(self, request: web.Request, handler: Any) -> web.StreamResponse:
         try:
-            method, target, headers, body = await asyncio.wait_for(self._read(reader), 10.0)
-            self.requests += 1
-            self._check_host(headers)
-            await self._route(method, target, headers, body, writer)
+            self._check_host(request.headers.get("Host", ""))
+            if request.method == "POST" and request.headers.get("X-Seapick") != "1":
+                raise HttpError(403, "page actions need the X-Seapick: 1 header")
+            if request.method not in ("GET", "HEAD", "POST"):
+                raise HttpError(405, f"{request.method} is not supported")
+            return await handler(request)
         except HttpError as exc:
-            self.rejected += 1
-            await self._send(
-                writer, exc.status, json.dumps({"error": exc.reason}).encode(), "application/json"
-            )
-        except (TimeoutError, ConnectionError, asyncio.IncompleteReadError):
-            pass
-        except asyncio.CancelledError:
-            raise
+            return _error(exc.status, exc.reason)
+        except web.HTTPException as exc:  # the router's 404/405, the body limit's 413
+            if exc.status == 404:
+                return _error(404, f"no page {request.path}")
+            return _error(exc.status, exc.reason)
         except Exception:
             log.exception("page request failed")
-            with contextlib.suppress(Exception):
-                await self._send(writer, 503, b'{"error": "internal error"}', "application/json")
-        finally:
-            if task is not None:
-                self._clients.discard(task)
-            writer.close()
-            with contextlib.suppress(Exception):
-                await writer.wait_closed()
+            return _error(503, "internal error")
 
-    async def _read(self, reader: asyncio.StreamReader) -> tuple[str, str, dict[str, str], bytes]:
-        try:
-            head = await reader.readuntil(b"\r\n\r\n")
-        except asyncio.LimitOverrunError:
-            raise HttpError(413, "request header too large") from None
-        if len(head) > _MAX_HEADER:
-            raise HttpError(413, "request header too large")
-        lines = head.decode("latin-1").split("\r\n")
-        parts = lines[0].split(" ")
-        if len(parts) != 3 or not parts[2].startswith("HTTP/1."):
-            raise HttpError(400, f"bad request line {lines[0][:80]!r}")
-        headers: dict[str, str] = {}
-        for line in lines[1:]:
-            if line:
-                name, sep, value = line.partition(":")
-                if not sep:
-                    raise HttpError(400, f"bad header line {line[:80]!r}")
-                headers[name.strip().lower()] = value.strip()
-        try:
-            length = int(headers.get("content-length", "0"))
-        except ValueError:
-            raise HttpError(400, "bad Content-Length") from None
-        if length < 0 or length > _MAX_BODY:
-            raise HttpError(413, f"body of {length} bytes (at most {_MAX_BODY})")
-        body = await reader.readexactly(length) if length else b""
-        return parts[0], parts[1], headers, body
-
-    def _check_host(self, headers: dict[str, str]) -> None:
-        host = headers.get("host", "")
+    def _check_host(self, host: str) -> None:
+        if self.host in ("0.0.0.0", "::"):
+            return  # serving every interface on purpose: any name of this host
         allowed = {
             f"{self.host}:{self.port}",
             f"[{self.host}]:{self.port}",
@@ -192,60 +182,34 @@ class PageServer:
         }
         if self.host in ("127.0.0.1", "::1", "localhost"):
             allowed |= {f"127.0.0.1:{self.port}", f"[::1]:{self.port}"}
-        if self.host in ("0.0.0.0", "::"):
-            return  # serving every interface on purpose: any name of this host
         if host not in allowed:
             raise HttpError(403, f"Host {host!r} is not this server")
 
-    async def _route(
-        self,
-        method: str,
-        target: str,
-        headers: dict[str, str],
-        body: bytes,
-        writer: asyncio.StreamWriter,
-    ) -> None:
-        url = urlsplit(target)
-        path = unquote(url.path)
-        if method == "POST":
-            if headers.get("x-seapick") != "1":
-                raise HttpError(403, "page actions need the X-Seapick: 1 header")
-            await self._action(path, url.query, body, writer)
-            return
-        if method not in ("GET", "HEAD"):
-            raise HttpError(405, f"{method} is not supported")
-        if path in ("/", "/index.html"):
-            await self._static("index.html", writer)
-        elif path.startswith("/static/"):
-            await self._static(path[len("/static/") :], writer)
-        elif path == "/api/state":
-            await self._send(writer, 200, json.dumps(self.snapshot()).encode(), "application/json")
-        elif path == "/api/events":
-            await self._events(writer)
-        elif path.startswith("/camera/") and path.endswith(".mjpg"):
-            await self._mjpeg(path[len("/camera/") : -len(".mjpg")], writer)
-        elif path.startswith("/camera/") and path.endswith(".jpg"):
-            frame = self.frames.frames.get(path[len("/camera/") : -len(".jpg")])
-            if frame is None:
-                raise HttpError(404, "no frame from this camera yet")
-            await self._send(writer, 200, frame.data, f"image/{frame.format}")
-        else:
-            raise HttpError(404, f"no page {path}")
+    # -- pages and snapshots -----------------------------------------------------------------
+    async def _index(self, request: web.Request) -> web.Response:
+        return _file("index.html")
 
-    async def _static(self, name: str, writer: asyncio.StreamWriter) -> None:
-        path = (STATIC / name).resolve()
-        if STATIC.resolve() not in path.parents or path.suffix not in _TYPES or not path.is_file():
-            raise HttpError(404, f"no file {name}")
-        await self._send(writer, 200, path.read_bytes(), _TYPES[path.suffix])
+    async def _static(self, request: web.Request) -> web.Response:
+        return _file(request.match_info["name"])
 
-    async def _action(
-        self, path: str, query: str, body: bytes, writer: asyncio.StreamWriter
-    ) -> None:
-        name = path.removeprefix("/api/")
+    async def _state(self, request: web.Request) -> web.Response:
+        return web.json_response(self.snapshot())
+
+    async def _jpeg(self, request: web.Request) -> web.Response:
+        frame = self.frames.frames.get(request.match_info["camera"])
+        if frame is None:
+            raise HttpError(404, "no frame from this camera yet")
+        return web.Response(body=frame.data, content_type=f"image/{frame.format}")
+
+    async def _action(self, request: web.Request) -> web.Response:
+        name = request.match_info["action"]
         action = self.actions.get(name)
         if action is None:
             raise HttpError(404, f"no action {name!r} (have: {', '.join(sorted(self.actions))})")
-        args: dict[str, Any] = {k: v[-1] for k, v in parse_qs(query).items()}
+        if (request.content_length or 0) > _MAX_BODY:
+            raise HttpError(413, f"body of {request.content_length} bytes (at most {_MAX_BODY})")
+        args: dict[str, Any] = dict(request.query)
+        body = await request.read()
         if body:
             try:
                 data = json.loads(body)
@@ -258,52 +222,65 @@ class PageServer:
             result = await action(args)
         except (ValueError, KeyError) as exc:
             raise HttpError(409, str(exc)) from None
-        await self._send(writer, 200, json.dumps(result).encode(), "application/json")
+        return web.json_response(result)
 
-    # -- responses ---------------------------------------------------------------------------
-    @staticmethod
-    async def _send(writer: asyncio.StreamWriter, status: int, body: bytes, ctype: str) -> None:
-        head = (
-            f"HTTP/1.1 {status} {_REASONS.get(status, 'Error')}\r\nContent-Type: {ctype}\r\n"
-            f"Content-Length: {len(body)}\r\nCache-Control: no-store\r\n"
-            "X-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n"
-        )
-        writer.write(head.encode() + body)
-        await writer.drain()
+    # -- streams: until the client goes ------------------------------------------------------
+    async def _events(self, request: web.Request) -> web.StreamResponse:
+        return await _stream(request, "text/event-stream", self._snapshots())
 
-    @staticmethod
-    def _stream_head(ctype: str) -> bytes:
-        return (
-            f"HTTP/1.1 200 OK\r\nContent-Type: {ctype}\r\nCache-Control: no-store\r\n"
-            "X-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n"
-        ).encode()
+    async def _mjpeg(self, request: web.Request) -> web.StreamResponse:
+        ctype = f"multipart/x-mixed-replace; boundary={_BOUNDARY}"
+        return await _stream(request, ctype, self._parts(request.match_info["camera"]))
 
-    async def _events(self, writer: asyncio.StreamWriter) -> None:
-        writer.write(self._stream_head("text/event-stream"))
+    async def _snapshots(self) -> AsyncIterator[bytes]:
         period = 1.0 / self.sse_hz
         sent = -1
         idle = 0.0
         while True:
             version = self.version()
             if version != sent or idle >= 1.0:  # on change, and at 1 Hz anyway (ages move)
-                writer.write(b"data: " + json.dumps(self.snapshot()).encode() + b"\n\n")
-                await writer.drain()
+                yield b"data: " + json.dumps(self.snapshot()).encode() + b"\n\n"
                 sent, idle = version, 0.0
             await asyncio.sleep(period)
             idle += period
 
-    async def _mjpeg(self, camera: str, writer: asyncio.StreamWriter) -> None:
-        writer.write(self._stream_head(f"multipart/x-mixed-replace; boundary={_BOUNDARY}"))
-        writer.write(f"--{_BOUNDARY}\r\n".encode())
-        await writer.drain()
+    async def _parts(self, camera: str) -> AsyncIterator[bytes]:
+        yield f"--{_BOUNDARY}\r\n".encode()
         last = 0
         while True:
+            # the newest frame once this client took the last one: a slow client skips frames
             frame = await self.frames.next(camera, last)
             last = frame.n
             # the closing boundary right after the data: the browser shows the frame at once
-            writer.write(
+            yield (
                 f"Content-Type: image/{frame.format}\r\nContent-Length: {len(frame.data)}\r\n\r\n".encode()
                 + frame.data
                 + f"\r\n--{_BOUNDARY}\r\n".encode()
             )
-            await writer.drain()
+
+
+async def _stream(
+    request: web.Request, ctype: str, chunks: AsyncIterator[bytes]
+) -> web.StreamResponse:
+    """Each chunk once the client took the one before (``write`` waits for a full socket)."""
+    response = web.StreamResponse(headers={"Content-Type": ctype})
+    await response.prepare(request)
+    with contextlib.suppress(ConnectionError):  # the client went
+        async for chunk in chunks:
+            await response.write(chunk)
+    return response
+
+
+async def _no_store(request: web.Request, response: web.StreamResponse) -> None:
+    response.headers.update(_HEADERS)
+
+
+def _error(status: int, reason: str) -> web.Response:
+    return web.json_response({"error": reason}, status=status)
+
+
+def _file(name: str) -> web.Response:
+    path = (STATIC / name).resolve()
+    if STATIC.resolve() not in path.parents or path.suffix not in _TYPES or not path.is_file():
+        raise HttpError(404, f"no file {name}")
+    return web.Response(body=path.read_bytes(), headers={"Content-Type": _TYPES[path.suffix]})
