@@ -3,10 +3,12 @@ recorder of what they publish, and Debian's Chromium driven by Playwright."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import pytest
@@ -21,7 +23,6 @@ from tests.teleop.vpad_teleop import VPAD, VPadCommand
 MANUAL = topic("vehicle/manual")
 LEASE = topic("teleop/lease")
 STATUS = topic("teleop/{station}/status")
-CHROMIUM = "/usr/bin/chromium"
 
 
 class Recorder:
@@ -136,17 +137,45 @@ def _answers(bus, station: str) -> bool:
         return False
 
 
+@dataclass(frozen=True)
+class NoBrowser:
+    """Why the page test cannot run, and whether that fails the run (under CI) or skips it."""
+
+    reason: str
+    fatal: bool
+
+
+def browser_or_reason(
+    env: Mapping[str, str], which: Callable[[str], str | None]
+) -> str | NoBrowser:
+    """Debian's Chromium on ``PATH``, or why not. Outside CI a machine without it skips the page
+    test; under CI (``CI`` set, and not false/0/no) it fails the run: CI installs the browser
+    (.ci/run), so it cannot go green without the page test."""
+    path = which("chromium")
+    if path:
+        return path
+    ci = env.get("CI", "").strip().lower() not in ("", "0", "false", "no", "off")
+    if ci:
+        return NoBrowser(
+            f"CI={env['CI']} but no Chromium on PATH: CI must run the page test "
+            "(apt-get install chromium, as .ci/run does)",
+            fatal=True,
+        )
+    return NoBrowser("needs Chromium: apt-get install chromium (Debian's)", fatal=False)
+
+
 @pytest.fixture(scope="session")
 def chromium() -> Iterator[Any]:
     """Headless Chromium (Debian's, as CI installs it: apt-get install chromium)."""
-    path = shutil.which("chromium") or CHROMIUM
-    assert shutil.which(path), (
-        f"the page test needs Chromium at {CHROMIUM} (apt-get install chromium)"
-    )
+    found = browser_or_reason(os.environ, shutil.which)
+    if isinstance(found, NoBrowser):
+        if found.fatal:
+            pytest.fail(found.reason, pytrace=False)
+        pytest.skip(found.reason)
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=path, headless=True, args=["--no-sandbox"])
+        browser = p.chromium.launch(executable_path=found, headless=True, args=["--no-sandbox"])
         try:
             yield browser
         finally:
