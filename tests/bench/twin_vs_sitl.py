@@ -192,6 +192,11 @@ def settled(samples: list[tuple[float, float]], target: float, band: float, hold
     return None
 
 
+def mean_since(samples: list[tuple[float, float]], t0: float) -> float | None:
+    values = [v for t, v in samples if t >= t0]
+    return sum(values) / len(values) if values else None
+
+
 def ask(gcs: Gcs, key: str, send: Callable[[], None], what: str, vehicle_s: float = 10.0) -> Any:
     """Send every 1 s of vehicle time until ``gcs.state[key]`` appears; its value."""
     gcs.state.pop(key, None)
@@ -255,11 +260,10 @@ def fly(gcs: Gcs, out: dict[str, Any]) -> None:
     goal = yaw0 + math.radians(YAW_DEG)
     gcs.every("attitude", 0.5, lambda: gcs.send(mapping.attitude_target(1, 1, goal)))
     t_yaw, n0 = gcs.t, len(gcs.yaw)
-    turned = (
-        lambda: [  # noqa: E731
-            (t, math.degrees(math.remainder(y - yaw0, math.tau))) for t, y, _ in gcs.yaw[n0:]
-        ]
-    )
+
+    def turned() -> list[tuple[float, float]]:
+        return [(t, math.degrees(math.remainder(y - yaw0, math.tau))) for t, y, _ in gcs.yaw[n0:]]
+
     gcs.pump(lambda: settled(turned(), YAW_DEG, YAW_BAND_DEG, YAW_HOLD_S), 30, "90 deg")
     start, _ = settled(turned(), YAW_DEG, YAW_BAND_DEG, YAW_HOLD_S)
     out["yaw 90 deg, +/-3 deg (s)"] = start - t_yaw
@@ -274,13 +278,13 @@ def fly(gcs: Gcs, out: dict[str, Any]) -> None:
     t_surge, n_gpi, n_hud = gcs.t, len(gcs.speed), len(gcs.ground)
     gcs.pump(lambda: gcs.t >= t_surge + SURGE_S, SURGE_S + 5, "surge")
     gcs.quiet("stick")
-    speed = gcs.speed[n_gpi:]
+    speed, ground = gcs.speed[n_gpi:], gcs.ground[n_hud:]
     if not any(v > 0 for _, v in speed):  # no velocity in GLOBAL_POSITION_INT (no EKF origin)
-        speed = gcs.ground[n_hud:]
+        speed = ground
         out["surge speed source"] = "VFR_HUD"
-    last = [v for t, v in speed if t >= t_surge + SURGE_S - 1.0]
-    out["surge speed, last 1 s (m/s)"] = sum(last) / len(last) if last else None
+    out["surge speed, last 1 s (m/s)"] = mean_since(speed, t_surge + SURGE_S - 1.0)
     out["peak surge speed (m/s)"] = max((v for _, v in speed), default=None)
+    out["VFR_HUD groundspeed, last 1 s (m/s)"] = mean_since(ground, t_surge + SURGE_S - 1.0)
     gcs.sleep(1.0)
     out["streams in flight"] = rates(gcs, flight_t0, gcs.t)
 
@@ -368,6 +372,7 @@ ROWS = (
     "peak yaw rate (deg/s)",
     "surge speed, last 1 s (m/s)",
     "peak surge speed (m/s)",
+    "VFR_HUD groundspeed, last 1 s (m/s)",
     "GCS failsafe after (s)",
 )
 
@@ -380,7 +385,7 @@ def compare(a: Any, b: Any) -> tuple[str, str]:
     if not isinstance(a, (int, float)) or not isinstance(b, (int, float)):
         return "-", "-"
     if b == 0:
-        return "-", "yes" if a == 0 else "no"
+        return "-", "yes" if a == 0 else "NO"
     ratio = a / b
     return f"{ratio:.2f}", "yes" if abs(ratio - 1) <= TOLERANCE else "NO"
 
