@@ -91,22 +91,22 @@ def launch_file(source: Path, small: bool, workdir: Path) -> tuple[dict[str, Any
     data.setdefault("zenoh", {})["listen"] = [zenoh]
     mav_port = launchfile.free_port()
     pty = f"/tmp/seapick-bench-cpu-{os.getpid()}-pneumatic"
-    for kind in ("sim", "services"):
-        for name, section in data.get(kind, {}).items():
-            if not isinstance(section, dict):
-                continue
-            module = section.get("module", f"{kind}.{section.get('component', name)}")
-            comp = launchfile.find_component(module, str(source), f"{kind}.{name}")
-            keys = comp.params.by_name
-            if "mavlink" in keys:
-                way = "udpout" if kind == "sim" else "udpin"
-                section["mavlink"] = f"{way}:127.0.0.1:{mav_port}"
-            if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
-                section["port"] = pty
-            if comp.name == "logger" and "directory" in keys:
-                section["directory"] = str(workdir / "dive-logs")  # not in the checkout
-            if not small and name in VEHICLE_CAMERAS:
-                section.update({k: v for k, v in VEHICLE_CAMERAS[name].items() if k in keys})
+    spec = launchfile.load(str(source), {"speed": None, "duration_s": None})
+    for e in spec.entries:
+        sim = e.instance.startswith("sim.")
+        kind, name = ("sim", e.instance[4:]) if sim else ("services", e.instance)
+        section = data.get(kind, {}).get(name)
+        if not isinstance(section, dict):
+            continue
+        comp, keys = e.component, e.component.params.by_name
+        if "mavlink" in keys:
+            section["mavlink"] = f"{'udpout' if sim else 'udpin'}:127.0.0.1:{mav_port}"
+        if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
+            section["port"] = pty
+        if comp.name == "logger" and "directory" in keys:
+            section["directory"] = str(workdir / "dive-logs")  # not in the checkout
+        if not small and name in VEHICLE_CAMERAS:
+            section.update({k: v for k, v in VEHICLE_CAMERAS[name].items() if k in keys})
     return data, zenoh
 
 
