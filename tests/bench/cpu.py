@@ -17,7 +17,9 @@ included; psutil if installed, else /proc/<pid>/stat) at the start and the end o
 wall time. Printed: CPU % of one core per process, the vehicle-side total (vehicle,
 manipulator, camera_top, camera_side, perception, sequencer, logger), the sim-side total (every
 sim.*), the launcher (it runs the Zenoh router), and the sim/wall speed reached over the window
-(from sim/clock on the bus; the clock is lockstep, so --speed is a ceiling). A process that
+(from sim/clock on the bus; the clock is lockstep, so --speed is a ceiling). The "at 1x"
+column divides by that speed: CPU % of one core per sim second, what real time would cost
+(a busy machine slows the lockstep clock, so compare that column across runs). A process that
 restarted during the window is marked: its figure is not meaningful.
 """
 
@@ -272,19 +274,28 @@ def table(result: dict[str, Any]) -> str:
     vehicle = [n for n in VEHICLE_SIDE if n in rows]
     sim = sorted(n for n in rows if n.startswith("sim."))
     other = sorted(set(rows) - set(vehicle) - set(sim) - {"launcher"}) + ["launcher"]
-    lines = [f"{'process':22s} {'pid':>8s} {'CPU % of one core':>18s}"]
+    speed = result["sim_wall_speed"]
+    scale = 1.0 / speed if speed else None  # CPU % of one core per sim s: the cost at 1x
+
+    def at_1x(pct: float | None) -> str:
+        return "-" if pct is None or scale is None else f"{pct * scale:.1f}"
+
+    lines = [f"{'process':22s} {'pid':>8s} {'CPU % of one core':>18s} {'at 1x (per sim s)':>18s}"]
     for group in (vehicle, sim, other):
         for n in group:
             r = rows[n]
             pct = "-" if r["cpu_pct"] is None else f"{r['cpu_pct']:.1f}"
             mark = "  (restarted: not meaningful)" if r["restarted"] else ""
-            lines.append(f"{n:22s} {r['pid']:>8d} {pct:>18s}{mark}")
+            lines.append(f"{n:22s} {r['pid']:>8d} {pct:>18s} {at_1x(r['cpu_pct']):>18s}{mark}")
         lines.append("")
     missing = [n for n in VEHICLE_SIDE if n not in rows]
-    lines.append(f"{'vehicle-side total':22s} {'':8s} {total(rows, vehicle):>18.1f}")
-    lines.append(f"{'sim-side total':22s} {'':8s} {total(rows, sim):>18.1f}")
-    lines.append(f"{'everything':22s} {'':8s} {total(rows, rows):>18.1f}")
-    speed = result["sim_wall_speed"]
+    for label, names in (
+        ("vehicle-side total", vehicle),
+        ("sim-side total", sim),
+        ("everything", rows),
+    ):
+        pct = total(rows, names)
+        lines.append(f"{label:22s} {'':8s} {pct:>18.1f} {at_1x(pct):>18s}")
     lines.append(
         f"cameras: {result['cameras']}; {result['wall_s']:.1f} s of wall time at --speed "
         f"{result['speed_asked']:g}; sim/wall speed reached: "
