@@ -392,7 +392,7 @@ def compare(a: Any, b: Any) -> tuple[str, str]:
 
 def table(twin: dict[str, Any], sitl: dict[str, Any] | None) -> str:
     s = sitl or {}
-    lines = [f"{'row':34s} {'twin':>9s} {'SITL':>9s} {'ratio':>6s}  within 25 %"]
+    lines = [f"{'row':40s} {'twin':>9s} {'SITL':>9s} {'ratio':>6s}  within 25 %"]
     rows = [(r, twin.get(r), s.get(r)) for r in ROWS]
     rows += [(f"param {p}", twin.get(p), s.get(p)) for p in ("FS_GCS_ENABLE", "FS_GCS_TIMEOUT")]
     for phase in ("streams at boot", "streams in flight"):
@@ -402,12 +402,12 @@ def table(twin: dict[str, Any], sitl: dict[str, Any] | None) -> str:
             rows.append((f"{kind} {label} (Hz)", ta.get(kind), sa.get(kind)))
     for name, a, b in rows:
         ratio, ok = compare(a, b) if sitl is not None else ("-", "-")
-        lines.append(f"{name:34s} {_fmt(a):>9s} {_fmt(b):>9s} {ratio:>6s}  {ok}")
+        lines.append(f"{name:40s} {_fmt(a):>9s} {_fmt(b):>9s} {ratio:>6s}  {ok}")
     lines.append("")
     fa, fb = twin.get("first seen (s after boot)", {}), s.get("first seen (s after boot)", {})
-    lines.append(f"{'first seen (vehicle s)':34s} {'twin':>9s} {'SITL':>9s}")
+    lines.append(f"{'first seen (vehicle s)':40s} {'twin':>9s} {'SITL':>9s}")
     for kind in sorted(set(fa) | set(fb)):
-        lines.append(f"{kind:34s} {_fmt(fa.get(kind)):>9s} {_fmt(fb.get(kind)):>9s}")
+        lines.append(f"{kind:40s} {_fmt(fa.get(kind)):>9s} {_fmt(fb.get(kind)):>9s}")
     for who, res in (("twin", twin), ("SITL", sitl)):
         if res is None:
             continue
