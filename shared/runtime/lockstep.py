@@ -27,6 +27,7 @@ import heapq
 import logging
 import select
 import struct
+import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -162,6 +163,8 @@ class Participant:
         self._acked = -1
         self.steps = 0
         self.slow_settles = 0
+        self.step_ms = 0.0  # smoothed wall time from a tick's arrival to its acknowledgement
+        self.settle_rounds = 0.0  # smoothed loop rounds a step needed to go idle
         self._started = asyncio.Event()  # the component runs: its start-up is step one's work
         self._install_loop_hooks()
 
@@ -219,6 +222,7 @@ class Participant:
         self._stepping = self.loop.create_task(self._step(tick, stamp_ns, set_time))
 
     async def _step(self, tick: int, stamp_ns: int, set_time: Callable[[int], None]) -> None:
+        began = time.perf_counter()
         try:
             self.tick, self.stamp_ns = tick, stamp_ns
             self._stamp = encode_stamp(tick, self.phase_index, self.instance)
@@ -231,8 +235,10 @@ class Participant:
                     log.exception("input handler failed")
             self.timers.fire(stamp_ns)
             await self._started.wait()
-            await self._settle()
+            rounds = await self._settle()
             self.steps += 1
+            self.step_ms = 0.98 * self.step_ms + 0.02 * (time.perf_counter() - began) * 1e3
+            self.settle_rounds = 0.98 * self.settle_rounds + 0.02 * rounds
             self._acked = tick
             self._on_ack(tick, self.phase)
         finally:
@@ -257,10 +263,10 @@ class Participant:
                     except Exception:
                         log.exception("reader for fd %s failed", fd)
 
-    async def _settle(self) -> None:
-        """Until the loop has nothing left to do for this step."""
+    async def _settle(self) -> int:
+        """Until the loop has nothing left to do for this step; returns the rounds it took."""
         ready = getattr(self.loop, "_ready", None)
-        for _ in range(MAX_SETTLE_ROUNDS):
+        for n in range(MAX_SETTLE_ROUNDS):
             await asyncio.sleep(0)
             if self._jobs:
                 await self._idle.wait()
@@ -270,7 +276,7 @@ class Participant:
             # one more round: a callback that ran just now may have queued a reader's data
             await asyncio.sleep(0)
             if not ready and not self._jobs:
-                return
+                return n + 1
         self.slow_settles += 1
         log.warning(
             "%s: still busy after %d rounds: acknowledging", self.instance, MAX_SETTLE_ROUNDS

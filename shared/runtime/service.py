@@ -25,8 +25,8 @@ from shared.messages import Clock, ClockAck
 from shared.runtime.buslog import BusLogHandler
 from shared.runtime.component import Component
 from shared.runtime.health import Health
-from shared.runtime.lockstep import Participant, phase_of
-from shared.topics import CLOCK, CLOCK_ACK, HEALTH, LOG
+from shared.runtime.lockstep import ENV_PARTICIPANTS, Participant, phase_of
+from shared.topics import CLOCK, CLOCK_ACK, CLOCK_TWINS, HEALTH, LOG
 
 log = logging.getLogger("seapick.runtime")
 
@@ -120,7 +120,12 @@ def make_clock(
             last_ack[0] = now
             bus.publish(CLOCK_ACK, ClockAck(stamp_ns=m.stamp_ns, instance=instance))
 
-    bus.subscribe(CLOCK, on_clock, gated=False)
+    # a twin in a lockstep launch (the launcher says so) needs only the sim phase's ticks
+    twin_only = phase_of(component.name) == "sim" and os.environ.get(ENV_PARTICIPANTS)
+    if not twin_only:
+        bus.subscribe(CLOCK, on_clock, gated=False)
+    if phase_of(component.name) == "sim":
+        bus.subscribe(CLOCK_TWINS, on_clock, gated=False)
     return clock
 
 
@@ -162,6 +167,10 @@ async def _main(component: Component, instance: str, config: Config, common: Com
                 "bus.errors": bus.errors,
                 "log.suppressed": handler.suppressed,
             }
+            step = clock.lockstep if isinstance(clock, SimClock) else None
+            if step is not None:  # where a lockstep tick's time goes (docs/architecture.md)
+                health.figures["lockstep.step_ms"] = round(step.step_ms, 3)
+                health.figures["lockstep.settle_rounds"] = round(step.settle_rounds, 2)
             with contextlib.suppress(Exception):
                 bus.publish(HEALTH, health.message(clock.now_ns(), extra), service=instance)
             await asyncio.sleep(1.0)

@@ -39,10 +39,12 @@ HEALTH = topic("{service}/health")
 LOG = topic("{service}/log")
 CLOCK = topic("sim/clock")
 CLOCK_ACK = topic("sim/clock/ack")
+CLOCK_TWINS = topic("sim/clock/twins")
 
 __all__ = [
     "CLOCK",
     "CLOCK_ACK",
+    "CLOCK_TWINS",
     "HEALTH",
     "LOG",
     "TOPICS",

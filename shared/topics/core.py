@@ -30,8 +30,19 @@ TOPICS = [
         rate_hz=100.0,
         publisher="sim.clock",
         subscribers=("every service in sim time",),
-        description="simulated time (like ROS /clock): lockstep ticks per phase, or a fixed wall rate",
+        description="simulated time (like ROS /clock): in lockstep the service phase's ticks, "
+        "else at a fixed wall rate",
         access="control",  # every sim-time service's clock
+    ),
+    Topic(
+        "sim/clock/twins",
+        Clock,
+        qos="telemetry",
+        rate_hz=200.0,
+        publisher="sim.clock",
+        subscribers=("the simulated twins (sim.*)",),
+        description="lockstep: the sim phase's ticks (the twins step before the services)",
+        access="control",
     ),
     Topic(
         "sim/clock/ack",

@@ -26,7 +26,7 @@ from shared.config import Config
 from shared.messages import Clock, ClockAck
 from shared.runtime import Health
 from shared.runtime.lockstep import ENV_PARTICIPANTS, parse_participants
-from shared.topics import CLOCK, CLOCK_ACK
+from shared.topics import CLOCK, CLOCK_ACK, CLOCK_TWINS
 from sim.clock.lockstep import Barrier
 
 # Set by the launcher: the launch's speed and start, shared by a restarted clock.
@@ -149,8 +149,11 @@ async def run_lockstep(
     loop = asyncio.get_running_loop()
     changed = asyncio.Event()
 
+    last: dict[str, str] = {}  # phase -> who acknowledged last (who the tick waited for)
+
     def on_ack(m: ClockAck) -> None:
         barrier.ack(m.instance, m.tick, m.phase)
+        last[m.phase] = m.instance
         changed.set()
 
     def on_token(sample) -> None:  # Zenoh's thread
@@ -178,19 +181,27 @@ async def run_lockstep(
             for phase in ("sim", "service"):
                 msg = Clock(stamp_ns=now, speed=speed, paused=paused, lockstep=True,
                             tick=tick, phase=phase)  # fmt: skip
-                bus.publish(CLOCK, msg)
+                key = CLOCK_TWINS if phase == "sim" else CLOCK  # each phase its own key
+                bus.publish(key, msg)
                 held_since = time.monotonic()
                 while waiting := barrier.waiting(tick, phase):
                     changed.clear()
                     try:
                         await asyncio.wait_for(changed.wait(), config.republish_s)
                     except TimeoutError:  # a new participant, or a lost message: again
-                        bus.publish(CLOCK, msg)
+                        bus.publish(key, msg)
                         for name in waiting:
                             health.count(f"held_by.{name}")
                         if time.monotonic() - held_since > config.stall_warn_s:
                             health.degraded(f"time waits for {', '.join(waiting)}")
                 health.ok()
+                phase_ms = (time.monotonic() - held_since) * 1e3
+                key = f"{phase}_phase_ms"  # a smoothed wall time per phase: where time goes
+                health.figures[key] = round(
+                    0.98 * health.figures.get(key, phase_ms) + 0.02 * phase_ms, 3
+                )
+                if phase in last:
+                    health.count(f"last.{last[phase]}")
             health.count("ticks")
             elapsed = time.monotonic() - started_wall
             if elapsed > 1.0:

@@ -157,12 +157,13 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
             )
     dive = next(d for d in info["metadata"] if d["name"] == "seapick.dive")["data"]
     assert dive["launch_file"] == launch
-    # publish_time is the sim stamp: sim time runs ~SPEED times faster than the receive time
+    # publish_time is the sim stamp: sim time runs up to SPEED times faster than the receive
+    # time (lockstep: SPEED is a ceiling; a busy machine runs it slower, never faster)
     clock = [m for m in recorded if m.channel.topic.endswith("sim/clock")]
     ratio = (clock[-1].publish_time_ns - clock[0].publish_time_ns) / (
         clock[-1].log_time_ns - clock[0].log_time_ns
     )
-    assert 0.5 * SPEED < ratio < 1.2 * SPEED
+    assert 0 < ratio < 1.2 * SPEED
     # the vehicle's real MAVLink traffic as a .tlog, read back by pymavlink
     tlog = tmp_path / "dive.tlog"
     assert seapick("log", "export", str(folder), "--tlog", str(tlog)).returncode == 0

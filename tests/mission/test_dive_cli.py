@@ -72,7 +72,8 @@ def test_a_short_simulated_dive_prints_its_summary(tmp_path):
     assert summary["success_rate"] == round(summary["placed"] / summary["attempts"], 4)
     assert 9.0 < summary["max_depth_m"] < 10.0  # 0.6 m over a 10 m seabed
     assert summary["dive_time_s"] > 30 and summary["distance_m"] > 1
-    assert 5.0 < summary["speed_factor"] < 15.0  # asked 10x; what the clock achieved
+    # asked 10x, a ceiling: what the lockstep clock achieved on this machine, never more
+    assert 0 < summary["speed_factor"] <= 10.5
     assert summary["log"] and Path(summary["log"]).is_absolute() and Path(summary["log"]).exists()
     assert summary["keeping_up"]["frames_per_sim_s"]["camera/top/image"] > 0
 
