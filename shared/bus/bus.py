@@ -446,6 +446,8 @@ class Bus:
             if not fut.done():
                 fut.set_exception(exc) if exc else fut.set_result(result)
 
+        last_stamp: list[bytes | None] = [None]  # lockstep: the step of the newest reply
+
         def on_reply(reply: zenoh.Reply) -> None:  # Zenoh's thread
             try:
                 value, exc = self._parse_reply(topic, key, reply), None
@@ -453,7 +455,8 @@ class Bus:
                 value, exc = None, failed
             gate = self.gate
             if gate is not None:  # lockstep: the answer counts at the step after the reply's
-                gate.submit(_reply_stamp(reply), settle, value, exc)
+                last_stamp[0] = _reply_stamp(reply)
+                gate.submit(last_stamp[0], settle, value, exc)
             else:
                 loop.call_soon_threadsafe(settle, value, exc)
 
@@ -463,15 +466,25 @@ class Bus:
         def send() -> None:
             sent = time.monotonic()
 
-            def on_done() -> None:  # Zenoh's thread, after the last reply
+            def after_replies() -> None:  # on the loop
                 if fut.done():
                     return
                 try:
                     self._retry_unavailable(key, sent, deadline, timeout)
                 except CommandFailed as exc:
-                    loop.call_soon_threadsafe(settle, None, exc)
-                else:
-                    loop.call_soon_threadsafe(loop.call_later, _RETRY_S, send)
+                    settle(None, exc)
+                else:  # nobody answered yet (a service starting): ask again
+                    if self.gate is not None:
+                        send()  # at the next step: time-stepped, not a wall-clock race
+                    else:
+                        loop.call_later(_RETRY_S, send)
+
+            def on_done() -> None:  # Zenoh's thread, after the last reply
+                gate = self.gate
+                if gate is not None:  # after the reply it follows, at the same step
+                    gate.submit(last_stamp[0], after_replies)
+                elif not fut.done():
+                    loop.call_soon_threadsafe(after_replies)
 
             if fut.done():
                 return
