@@ -29,10 +29,16 @@ class AnimalState(msgspec.Struct, kw_only=True):
 
 
 class WorldState(Message):
-    """Every animal's place; ``seed`` names the world (sim/world generates it from the seed)."""
+    """Every animal's place; ``seed`` names the world (sim/world generates it from the seed).
+
+    ``lookalikes`` (optional): the places of the world's look-alikes (stones shaped like
+    animals, empty shells; ``id`` indexes ``World.lookalikes``) that have left the seabed or
+    moved; one in the basket counts as a non-animal placed.
+    """
 
     seed: Annotated[int, msgspec.Meta(ge=0)]
     animals: list[AnimalState] = []
+    lookalikes: list[AnimalState] = []
 
 
 # -- the simulated pneumatic driver and soft arm (sim/pneumatic, sim/arm) ----------------------
@@ -136,10 +142,16 @@ class SimWorldEvent(Message):
     ``probability`` from the contact model (sim/arm/contact.py) with the errors that fed it.
     ``basket``: the held animal dropped into the basket; ``release``: it fell on the seabed;
     ``moved``: a test moved an animal (``sim/world/cmd/inject``).
+    ``stone`` / ``shell``: the gripper closed on a look-alike (a stone like an animal, an empty
+    shell; ``lookalike_id`` indexes ``World.lookalikes``, ``species`` the species it looks
+    like), ``success`` whether it came up in the gripper. ``basket`` and ``release`` of a held
+    look-alike carry its ``lookalike_id`` (``animal_id`` -1): a look-alike in the basket is a
+    non-animal placed.
     """
 
-    kind: Literal["grasp", "basket", "release", "moved"]
+    kind: Literal["grasp", "basket", "release", "moved", "stone", "shell"]
     animal_id: int = -1
+    lookalike_id: int = -1  # optional: set on events about a look-alike
     species: str = ""
     success: bool = False
     probability: float = 0.0

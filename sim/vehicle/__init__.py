@@ -76,6 +76,16 @@ OWN_PARAMS = (
         help="net buoyancy when submerged (positive floats up)",
     ),
     param(
+        "skid_height_m",
+        float,
+        0.0,
+        unit="m",
+        min=0.0,
+        max=0.6,
+        help="landing skids / legs under the hull: a landed hull's bottom is this high above "
+        "the seabed (its friction on the sand is the world's sand_friction)",
+    ),
+    param(
         "water_density_kg_m3",
         float,
         1025.0,

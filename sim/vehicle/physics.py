@@ -46,7 +46,9 @@ class Hull:
     thruster_x_m: float = 0.2  # horizontal thrusters at (+-x, +-y)
     thruster_y_m: float = 0.15
     water_density_kg_m3: float = 1025.0
-    friction: float = 0.5  # sliding friction coefficient on the seabed
+    friction: float = 0.5  # Coulomb friction coefficient on the seabed (sand: ~0.5)
+    skid_height_m: float = 0.0  # landing skids / legs below the hull (0: it rests on its belly)
+    contact_radius_m: float = 0.2  # friction's lever against yawing on the seabed
 
     @property
     def max_surge_force_n(self) -> float:
@@ -117,6 +119,34 @@ class RovPhysics:
         half = self.hull.height_m / 2
         return min(max((self.state.down_m + half) / self.hull.height_m, 0.0), 1.0)
 
+    def _friction(
+        self, dt: float, press_n: float, u: float, v: float, r: float
+    ) -> tuple[float, float, float]:
+        """Stick or slide: the impulse that would stop the hull this step (its virtual masses
+        times the velocities the free step gave) against the friction's limit
+        ``mu * N * dt``. Within it the hull stays put (static friction); beyond it it slides,
+        slowed by that limit (kinetic friction, the same coefficient). Yaw likewise, with the
+        friction acting at ``contact_radius_m``."""
+        h = self.hull
+        m_u, m_v, _, m_r = self._m
+        limit = h.friction * press_n * dt
+        px, py = m_u * u, m_v * v
+        p = math.hypot(px, py)
+        if p <= limit:
+            u = v = 0.0
+        else:
+            keep = 1.0 - limit / p
+            u, v = u * keep, v * keep
+        pr = abs(m_r * r)
+        r = 0.0 if pr <= limit * h.contact_radius_m else r * (1.0 - limit * h.contact_radius_m / pr)
+        return u, v, r
+
+    def holding_force_n(self, down_thrust_n: float) -> float:
+        """The friction (N) that holds the landed hull with this much downward thrust: mu times
+        its weight in water plus the thrust."""
+        h = self.hull
+        return h.friction * max(down_thrust_n - h.buoyancy_n, 0.0)
+
     def step(self, dt: float, commands: list[float]) -> None:
         h, s, f = self.hull, self.state, self.thrust_n
         if dt != self._lag_dt:
@@ -150,19 +180,15 @@ class RovPhysics:
         r = (r + dt * mz / m_r) / (1.0 + dt * (lin[3] + quad[3] * abs(r)) / m_r)
         u, v, w = ur + cu, vr + cv, wr + cd
 
-        if self.contact:  # sliding friction on the seabed, from the force pressing it down
-            press = max(fz, 0.0)
-            speed = math.hypot(u, v)
-            if speed > 0.0:
-                keep = max(speed - dt * h.friction * press / h.mass_kg, 0.0) / speed
-                u, v = u * keep, v * keep
+        if self.contact:  # Coulomb friction on the seabed, from the force pressing it down
+            u, v, r = self._friction(dt, max(fz, 0.0), u, v, r)
 
         s.surge_m_s, s.sway_m_s, s.heave_m_s, s.yaw_rate_rad_s = u, v, w, r
         s.north_m += dt * (c * u - sn * v)
         s.east_m += dt * (sn * u + c * v)
         s.down_m += dt * w
         s.yaw_rad = math.remainder(s.yaw_rad + dt * r, math.tau)
-        lowest = self.seabed_depth_m - h.height_m / 2
+        lowest = self.seabed_depth_m - h.height_m / 2 - h.skid_height_m
         self.contact = s.down_m >= lowest
         if self.contact:  # the hull rests on the seabed: it cannot go through
             s.down_m = lowest

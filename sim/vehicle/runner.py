@@ -61,7 +61,12 @@ class ScaledClock:
 
 def hull_from_config(config: Mapping[str, Any]) -> Hull:
     """The hull of a checked ``sim.vehicle`` config (the twin's and the JSON backend's)."""
-    return Hull(buoyancy_n=config["buoyancy_n"], water_density_kg_m3=config["water_density_kg_m3"])
+    return Hull(
+        buoyancy_n=config["buoyancy_n"],
+        water_density_kg_m3=config["water_density_kg_m3"],
+        friction=config.get("sand_friction", Hull.friction),
+        skid_height_m=config.get("skid_height_m", Hull.skid_height_m),
+    )
 
 
 def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:

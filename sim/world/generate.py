@@ -14,9 +14,12 @@ import numpy as np
 
 from sim.world.current import CurrentField
 from sim.world.model import (
+    LOOKALIKE_KINDS,
+    LOOKALIKE_MIMICS,
     SPECIES,
     TRAITS,
     Animal,
+    Lookalike,
     Sand,
     Species,
     Stone,
@@ -26,11 +29,14 @@ from sim.world.model import (
 )
 from sim.world.params import world_config
 
-_ANIMALS, _STONES, _LOOKS, _ENVIRONMENT = 1, 2, 3, 4
+_ANIMALS, _STONES, _LOOKS, _ENVIRONMENT, _LOOKALIKES = 1, 2, 3, 4, 5
 _PLACE_TRIES = 400
 STONE_RADIUS_M = (0.02, 0.20)
 PURE_WATER_PER_M = (0.35, 0.06, 0.03)  # absorption of clear sea water (RGB)
 TURBID_PER_M = (0.35, 0.30, 0.50)  # added per unit of turbidity (coastal particles)
+SNOW_PER_TURBIDITY = 10  # marine snow particles per frame per unit of turbidity
+SNOW_PER_SUSPENSION = 40  # sand grains per frame per unit of turbidity from suspended sand
+SHELL_HEIGHT_RATIO = 0.35  # an open valve lies flatter than a live scallop
 
 
 def _rng(seed: int, stream: int) -> np.random.Generator:
@@ -44,6 +50,7 @@ def generate(params: Mapping[str, Any] | None = None, **overrides: Any) -> World
     animals = _animals(cfg, _rng(seed, _ANIMALS), _rng(seed, _LOOKS))
     stones = _stones(cfg, animals, _rng(seed, _STONES))
     sand, water, current = _environment(cfg, _rng(seed, _ENVIRONMENT))
+    lookalikes = _lookalikes(cfg, animals, _rng(seed, _LOOKALIKES))
     return World(
         seed=seed,
         depth_m=cfg.depth_m,
@@ -53,6 +60,8 @@ def generate(params: Mapping[str, Any] | None = None, **overrides: Any) -> World
         sand=sand,
         water=water,
         current=current,
+        lookalikes=tuple(lookalikes),
+        sand_friction=cfg.sand_friction,
     )
 
 
@@ -115,6 +124,49 @@ def _place(
     return float(north), float(east)  # a crowded patch: let it touch a neighbour
 
 
+def _lookalikes(cfg: Any, animals: list[Animal], rng: np.random.Generator) -> list[Lookalike]:
+    """Stones shaped and coloured like urchins / sea cucumbers, and empty scallop shells, with
+    their species' sizes; clear of the animals (and of each other) like the animals are."""
+    area = cfg.patch_size_m**2
+    stones = int(round(cfg.lookalikes_per_m2 * area))
+    shells = int(round(cfg.empty_shells_per_m2 * area))
+    kinds = [LOOKALIKE_KINDS[int(rng.integers(0, 2))] for _ in range(stones)]
+    kinds += ["empty_shell"] * shells
+    half = cfg.patch_size_m / 2
+    placed = [(a.north_m, a.east_m, a.length_m / 2) for a in animals]
+    out: list[Lookalike] = []
+    for kind in kinds:
+        t = TRAITS[LOOKALIKE_MIMICS[kind]]
+        length = float(rng.uniform(*t.length_m))
+        width = length * float(rng.uniform(*t.width_ratio))
+        north, east = _place(rng, placed, length / 2, half, False)
+        placed.append((north, east, length / 2))
+        shell = kind == "empty_shell"
+        out.append(
+            Lookalike(
+                id=len(out),
+                kind=kind,
+                north_m=north,
+                east_m=east,
+                yaw_rad=float(rng.uniform(-math.pi, math.pi)),
+                length_m=length,
+                width_m=width,
+                height_m=width * (SHELL_HEIGHT_RATIO * t.height_ratio if shell else t.height_ratio),
+                stiffness_pa=float(rng.uniform(1e9, 3e10)),  # shell or rock: rigid
+                burial=float(t.max_burial * cfg.max_burial * rng.beta(1.3, 2.5)),
+                look_seed=int(rng.integers(0, 2**31 - 1)),
+                tint=float(rng.uniform(-1.0, 1.0)),
+            )
+        )
+    return out
+
+
+def suspended_turbidity(current_mps: float, onset_mps: float, per_mps: float) -> float:
+    """Turbidity added by sand the current lifts into suspension: none below the onset speed,
+    then growing linearly with the mean current above it."""
+    return per_mps * max(current_mps - onset_mps, 0.0)
+
+
 def _stones(cfg: Any, animals: list[Animal], rng: np.random.Generator) -> list[Stone]:
     half = cfg.patch_size_m / 2
     count = int(round(cfg.stones_per_m2 * cfg.patch_size_m**2))
@@ -161,7 +213,10 @@ def _environment(cfg: Any, rng: np.random.Generator) -> tuple[Sand, Water, Curre
         ripple_strength=float(rng.uniform(0.3, 0.7)),
         texture_seed=int(rng.integers(0, 2**31 - 1)),
     )
-    turb = cfg.turbidity
+    suspended = suspended_turbidity(
+        cfg.current_mps, cfg.suspension_onset_mps, cfg.suspension_per_mps
+    )
+    turb = cfg.turbidity + suspended
     att = tuple(p + turb * t for p, t in zip(PURE_WATER_PER_M, TURBID_PER_M, strict=True))
     ambient = 0.9 * math.exp(-0.08 * cfg.depth_m)  # daylight fades with depth
     veil = (0.10 + 0.02 * turb, 0.31, 0.27 - 0.02 * min(turb, 3.0))
@@ -170,11 +225,15 @@ def _environment(cfg: Any, rng: np.random.Generator) -> tuple[Sand, Water, Curre
         veil_rgb=tuple(v * (0.4 + ambient) for v in veil),
         ambient=ambient,
         lamp=1.0,
-        snow_per_frame=int(round(10 * turb)),
+        snow_per_frame=int(
+            round(SNOW_PER_TURBIDITY * cfg.turbidity + SNOW_PER_SUSPENSION * suspended)
+        ),
+        turbidity=turb,
     )
     current = CurrentField(
         mean_mps=cfg.current_mps,
         heading_rad=cfg.current_heading_deg * math.pi / 180.0,
+        gust_fraction=cfg.gust_fraction,
         phase_rad=float(rng.uniform(0, 2 * math.pi)),
         swing_phase_rad=float(rng.uniform(0, 2 * math.pi)),
     )

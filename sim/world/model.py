@@ -1,4 +1,5 @@
-"""The seabed world's data model: species, animals, stones, sand, water, basket (pure data).
+"""The seabed world's data model: species, animals, stones, look-alikes, sand, water, basket
+(pure data).
 
 Positions are NED metres (``ned`` frame, origin at the dive start on the surface); the seabed is
 the plane at ``World.depth_m``. Yaw is the angle of an object's long axis from north towards
@@ -72,6 +73,45 @@ class Stone:
     shade: float  # grey level variation, -1..1
 
 
+LookalikeKind = Literal["urchin_stone", "cucumber_stone", "empty_shell"]
+LOOKALIKE_KINDS: tuple[LookalikeKind, ...] = ("urchin_stone", "cucumber_stone", "empty_shell")
+LOOKALIKE_MIMICS: dict[LookalikeKind, Species] = {
+    "urchin_stone": "urchin",
+    "cucumber_stone": "sea_cucumber",
+    "empty_shell": "scallop",
+}
+
+
+@dataclass(frozen=True)
+class Lookalike:
+    """Something on the sand that looks like an animal and is none: a dark rounded stone the
+    size of an urchin, an elongated dark stone like a sea cucumber, or an empty scallop shell
+    (its two valves lying open). ``event`` names what grasping it reports ("stone" or
+    "shell"); ``mimics`` the species it resembles. Sizes, tint and burial follow that
+    species' ranges."""
+
+    id: int
+    kind: LookalikeKind
+    north_m: float
+    east_m: float
+    yaw_rad: float
+    length_m: float
+    width_m: float
+    height_m: float
+    stiffness_pa: float
+    burial: float
+    look_seed: int
+    tint: float  # -1..1
+
+    @property
+    def mimics(self) -> Species:
+        return LOOKALIKE_MIMICS[self.kind]
+
+    @property
+    def event(self) -> str:
+        return "shell" if self.kind == "empty_shell" else "stone"
+
+
 @dataclass(frozen=True)
 class Sand:
     """The sand's look: base colour (RGB 0..1), ripples, and the texture seed."""
@@ -93,6 +133,7 @@ class Water:
     ambient: float
     lamp: float  # lamp irradiance at 1 m, relative to a fully lit surface
     snow_per_frame: int  # marine snow particles in view
+    turbidity: float = 1.0  # the world's turbidity plus the sand the current holds in suspension
 
 
 @dataclass(frozen=True)
@@ -128,6 +169,8 @@ class World:
     water: Water
     current: CurrentField
     basket: Basket = field(default_factory=Basket)
+    lookalikes: tuple[Lookalike, ...] = ()
+    sand_friction: float = 0.5  # sliding friction coefficient on the sand
 
     def seabed_depth_m(self, north_m: np.ndarray | float, east_m: np.ndarray | float) -> np.ndarray:
         """Depth of the seabed (m) at these NED positions (flat: the same everywhere)."""
@@ -143,6 +186,14 @@ class World:
                 f"world {self.seed} has no animal {animal_id} (it has {len(self.animals)})"
             )
         return self.animals[animal_id]
+
+    def lookalike(self, lookalike_id: int) -> Lookalike:
+        if not 0 <= lookalike_id < len(self.lookalikes):
+            raise KeyError(
+                f"world {self.seed} has no look-alike {lookalike_id} "
+                f"(it has {len(self.lookalikes)})"
+            )
+        return self.lookalikes[lookalike_id]
 
     def count(self, species: Species) -> int:
         return sum(a.species == species for a in self.animals)

@@ -58,6 +58,33 @@ WORLD_PARAMS = Params(
         ),
         param("stones_per_m2", float, 1.0, unit="1/m2", min=0.0, max=20.0, help="stone density"),
         param(
+            "lookalikes_per_m2",
+            float,
+            0.02,
+            unit="1/m2",
+            min=0.0,
+            max=5.0,
+            help="stones the size and colour of an urchin or a sea cucumber (perception must "
+            "reject them)",
+        ),
+        param(
+            "empty_shells_per_m2",
+            float,
+            0.01,
+            unit="1/m2",
+            min=0.0,
+            max=5.0,
+            help="empty scallop shells (open valves, no animal) on the sand",
+        ),
+        param(
+            "sand_friction",
+            float,
+            0.5,
+            min=0.05,
+            max=1.5,
+            help="sliding friction coefficient of a hull or an object on the sand",
+        ),
+        param(
             "max_burial",
             float,
             1.0,
@@ -72,6 +99,24 @@ WORLD_PARAMS = Params(
             min=0.0,
             max=5.0,
             help="scales the water's attenuation (1: coastal water, a few metres of visibility)",
+        ),
+        param(
+            "suspension_onset_mps",
+            float,
+            0.5,
+            unit="m/s",
+            min=0.0,
+            max=3.0,
+            help="current above which the sand goes into suspension (turbidity grows)",
+        ),
+        param(
+            "suspension_per_mps",
+            float,
+            1.2,
+            unit="s/m",
+            min=0.0,
+            max=10.0,
+            help="turbidity added per m/s of mean current above suspension_onset_mps",
         ),
         param(
             "current_mps",
@@ -90,6 +135,14 @@ WORLD_PARAMS = Params(
             min=0.0,
             max=360.0,
             help="direction the current flows towards, from north",
+        ),
+        param(
+            "gust_fraction",
+            float,
+            0.25,
+            min=0.0,
+            max=0.6,
+            help="the current's speed swings by +- this fraction (travelling gusts)",
         ),
     )
 )
