@@ -35,7 +35,7 @@ async def run(config, bus, clock, health) -> None:
         for event in dyn.on_arm(msg):
             bus.publish(EVENT, event)
             health.count(f"{event.kind}.{'ok' if event.success else 'failed'}")
-        if dyn.changed and dyn.state.held() is None:
+        if dyn.changed and not _carrying(dyn):
             publish()
 
     def on_inject(req: SimWorldInject) -> Accepted:
@@ -70,8 +70,13 @@ async def run(config, bus, clock, health) -> None:
     period = 1.0 / config.rate_hz
     last = clock.now()
     async for now in clock.every(1.0 / CARRY_RATE_HZ):
-        carrying = dyn.state.held() is not None
+        carrying = _carrying(dyn)
         if (carrying and dyn.changed) or now - last >= period:
             publish()
             last = now
         health.figures["in_basket"] = len(dyn.state.in_basket())
+        health.figures["lookalikes_in_basket"] = len(dyn.state.lookalikes_in_basket())
+
+
+def _carrying(dyn: WorldDynamics) -> bool:
+    return dyn.state.held() is not None or dyn.state.held_lookalike() is not None

@@ -5,11 +5,17 @@ Fed the vehicle's true pose (``sim/vehicle/truth``) and the arm's true tip and g
 
 - *closing* (closure rises past ``CLOSED``): the animal nearest the gripper's axis is grasped
   or not, by the contact model (sim/arm/contact.py) from the position error at closing, the
-  animal's size (its width, across which the fingers close) and stiffness, and the current at
-  the animal. The position error is the gripper axis' horizontal offset from the animal's
-  centre, plus how far the palm (the tip) is outside the band from ``PALM_ABOVE_M`` above the
-  animal's visible top to ``PALM_INTO_M`` into it. A failed grasp nudges the animal up to
-  ``disturb_m`` along the current (it lies on the sand afterwards);
+  animal's size (its width, across which the fingers close), stiffness and burial, and the
+  water's speed past the arm (the current at the tip less the vehicle's velocity: it bends
+  and swings the soft arm). The position error is the gripper axis' horizontal offset from
+  the animal's centre, plus how far the palm (the tip) is outside the band from
+  ``PALM_ABOVE_M`` above the animal's visible top to ``PALM_INTO_M`` into it; a buried animal
+  moves that band down by ``burial_reach_m`` (the fingers must dig under it) and needs more
+  closure. A failed grasp nudges the animal up to ``disturb_m`` along the current (it lies on
+  the sand afterwards);
+- closing on a *look-alike* (a stone shaped like an animal, an empty shell: World.lookalikes)
+  reports a ``stone`` / ``shell`` event; the same contact model decides whether it comes up,
+  and one dropped into the basket counts there as a non-animal;
 - *held*: the animal moves with the gripper;
 - *opening* (closure falls below ``OPEN``): over the basket's mouth it drops in; elsewhere it
   falls to the seabed under the gripper.
@@ -27,7 +33,7 @@ import numpy as np
 
 from shared.frames import DEFAULT_MOUNTS, arm_to_body, body_to_ned
 from shared.messages import ArmTruth, SimVehicleTruth, SimWorldEvent
-from sim.arm.contact import CLOSED, grasp
+from sim.arm.contact import CLOSED, burial_reach_m, grasp
 from sim.world.model import World
 from sim.world.state import DynamicState
 
@@ -126,9 +132,9 @@ class WorldDynamics:
             event = self._open(tip, np.asarray(truth.tip_m, float), truth.stamp_ns)
             if event is not None:
                 events.append(event)
-        held = self.state.held()
-        if held is not None:
-            a = self.state.animal(held)
+        held, fake = self.state.held(), self.state.held_lookalike()
+        if held is not None or fake is not None:
+            a = self.state.animal(held) if held is not None else self.state.lookalike(fake)
             if math.hypot(a.north_m - tip[0], a.east_m - tip[1]) > 1e-3:
                 a.north_m, a.east_m = float(tip[0]), float(tip[1])
                 self.changed = True
@@ -140,7 +146,11 @@ class WorldDynamics:
             return SimWorldEvent(
                 stamp_ns=stamp_ns, kind="grasp", reason="the gripper already holds an animal"
             )
-        found = self.state.nearest_on_seabed(float(tip[0]), float(tip[1]), 0.02)
+        if self.state.held_lookalike() is not None:
+            return SimWorldEvent(
+                stamp_ns=stamp_ns, kind="grasp", reason="the gripper already holds a look-alike"
+            )
+        found = self.state.nearest_thing(float(tip[0]), float(tip[1]), 0.02)
         if found is None:
             return SimWorldEvent(
                 stamp_ns=stamp_ns,
@@ -149,30 +159,42 @@ class WorldDynamics:
                 east_m=float(tip[1]),
                 reason="nothing under the gripper",
             )
-        a, s = self.world.animals[found], self.state.animal(found)
+        what, ident = found
+        fake = what == "lookalike"
+        a = self.world.lookalikes[ident] if fake else self.world.animals[ident]
+        s = self.state.lookalike(ident) if fake else self.state.animal(ident)
+        moved = self.state.lookalike_moved(ident) if fake else self.state.moved(ident)
         at_north, at_east = s.north_m, s.east_m  # where it lay when the gripper closed
-        burial = 0.0 if self.state.moved(found) else a.burial
+        burial = 0.0 if moved else a.burial
         seabed = float(self.world.seabed_depth_m(s.north_m, s.east_m))
         top = seabed - a.height_m * (1.0 - burial)  # depth of the visible top
-        palm = float(tip[2])
+        palm = float(tip[2]) - burial_reach_m(burial, a.height_m)  # as if over an unburied one
         vertical = max(0.0, (top - PALM_ABOVE_M) - palm, palm - (top + PALM_INTO_M))
         horizontal = math.hypot(float(tip[0]) - s.north_m, float(tip[1]) - s.east_m)
         error = math.hypot(horizontal, vertical)
         flow = self.world.current.velocity_ned_mps(s.north_m, s.east_m, top, t_s, seabed)
-        current = float(np.hypot(flow[0], flow[1]))
+        current = self.flow_past_arm(tip, t_s)
         outcome = grasp(
-            error, a.width_m, stiffness_fraction(a.stiffness_pa), current, closure, self.rng
+            error,
+            a.width_m,
+            stiffness_fraction(a.stiffness_pa),
+            current,
+            closure,
+            self.rng,
+            burial=burial,
+            gust_fraction=self.world.current.gust_fraction,
         )
         if outcome.success:
-            self.state.grasp(found)
+            (self.state.grasp_lookalike if fake else self.state.grasp)(ident)
         elif self.disturb_m > 0:
             self._nudge(found, flow)
         self.changed = True
         return SimWorldEvent(
             stamp_ns=stamp_ns,
-            kind="grasp",
-            animal_id=found,
-            species=a.species,
+            kind=a.event if fake else "grasp",  # type: ignore[union-attr]
+            animal_id=-1 if fake else ident,
+            lookalike_id=ident if fake else -1,
+            species=a.mimics if fake else a.species,  # type: ignore[union-attr]
             success=outcome.success,
             probability=round(outcome.probability, 4),
             position_error_m=round(error, 5),
@@ -184,8 +206,18 @@ class WorldDynamics:
             east_m=at_east,
         )
 
-    def _nudge(self, animal_id: int, flow: np.ndarray) -> None:
-        s = self.state.animal(animal_id)
+    def flow_past_arm(self, tip_ned: np.ndarray, t_s: float) -> float:
+        """Horizontal speed (m/s) of the water past the arm: the current at the tip less the
+        vehicle's own velocity (a vehicle drifting with the flow feels less of it)."""
+        n, e, d = (float(v) for v in tip_ned)
+        seabed = float(self.world.seabed_depth_m(n, e))
+        flow = self.world.current.velocity_ned_mps(n, e, min(d, seabed - 0.02), t_s, seabed)
+        vel = self.pose.velocity_ned_m_s if self.pose is not None else (0.0, 0.0, 0.0)
+        return math.hypot(float(flow[0]) - vel[0], float(flow[1]) - vel[1])
+
+    def _nudge(self, found: tuple[str, int], flow: np.ndarray) -> None:
+        what, ident = found
+        s = self.state.lookalike(ident) if what == "lookalike" else self.state.animal(ident)
         speed = math.hypot(float(flow[0]), float(flow[1]))
         heading = (
             math.atan2(float(flow[1]), float(flow[0]))
@@ -194,34 +226,42 @@ class WorldDynamics:
         )
         heading += self.rng.normal(0.0, 0.5)
         d = self.disturb_m * float(self.rng.uniform(0.2, 1.0))
-        self.move(animal_id, s.north_m + d * math.cos(heading), s.east_m + d * math.sin(heading))
+        n, e = s.north_m + d * math.cos(heading), s.east_m + d * math.sin(heading)
+        if what == "lookalike":
+            self.state.move_lookalike(ident, n, e)
+        else:
+            self.move(ident, n, e)
 
     def _open(self, tip: np.ndarray, tip_arm: np.ndarray, stamp_ns: int) -> SimWorldEvent | None:
-        held = self.state.held()
-        if held is None:
+        held, fake = self.state.held(), self.state.held_lookalike()
+        if held is None and fake is None:
             return None
-        species = self.world.animals[held].species
+        if held is not None:
+            ids, species = {"animal_id": held}, self.world.animals[held].species
+        else:
+            ids, species = {"lookalike_id": fake}, self.world.lookalikes[fake].mimics
         self.changed = True
         if self.over_basket(tip_arm):
             self.state.drop_in_basket()
             return SimWorldEvent(
                 stamp_ns=stamp_ns,
                 kind="basket",
-                animal_id=held,
                 species=species,
                 success=True,
                 north_m=float(tip[0]),
                 east_m=float(tip[1]),
+                reason="" if held is not None else "a look-alike, not an animal, in the basket",
+                **ids,
             )
         self.state.release(float(tip[0]), float(tip[1]))
         return SimWorldEvent(
             stamp_ns=stamp_ns,
             kind="release",
-            animal_id=held,
             species=species,
             north_m=float(tip[0]),
             east_m=float(tip[1]),
             reason="let go away from the basket: it fell on the seabed",
+            **ids,
         )
 
     def over_basket(self, tip_arm_m: np.ndarray) -> bool:

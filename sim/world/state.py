@@ -75,9 +75,14 @@ class DynamicState:
                 raise WorldStateError(f"look-alike {a.id} has a non-finite position")
             seen.add(a.id)
             state._lookalikes[a.id] = _copy(a)
-        held = state.held_all() + [f"look-alike {i}" for i in state.held_lookalikes()]
-        if len(held) > 1:
-            raise WorldStateError(f"world state has {len(held)} things in the gripper ({held})")
+        held, fakes = state.held_all(), state.held_lookalikes()
+        if len(held) > 1 and not fakes:
+            raise WorldStateError(f"world state has {len(held)} animals in the gripper ({held})")
+        if len(held) + len(fakes) > 1:
+            raise WorldStateError(
+                f"world state has {len(held) + len(fakes)} things in the gripper "
+                f"(animals {held}, look-alikes {fakes})"
+            )
         return state
 
     def to_message(self, stamp_ns: int = 0) -> WorldState:

@@ -74,7 +74,9 @@ def test_grasp_factors_size_stiffness_current_closure():
     assert grasp_probability(0.004, 0.20, 0.0) == 0.0  # does not fit
     assert grasp_probability(0.004, 0.01, 0.0) < 0.5 * base  # too small, slips
     assert grasp_probability(0.004, 0.08, 1.0) < base  # rigid: slips a little more
-    assert grasp_probability(0.004, 0.08, 0.0, current_m_s=0.4) == pytest.approx(base / 2)
+    # the current swings the soft arm: little at 0.2 m/s, much at the paper's 2 m/s
+    assert grasp_probability(0.004, 0.08, 0.0, current_m_s=0.2) > 0.99 * base
+    assert grasp_probability(0.004, 0.08, 0.0, current_m_s=2.0) < 0.4 * base
     assert grasp_probability(0.004, 0.08, 0.0, closure=0.5) == 0.0
     # a bigger animal tolerates a bigger offset
     assert grasp_probability(0.016, 0.12, 0.0) > grasp_probability(0.016, 0.05, 0.0)

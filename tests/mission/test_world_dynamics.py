@@ -7,6 +7,7 @@ import pytest
 
 from shared.frames import DEFAULT_MOUNTS, body_to_arm
 from shared.messages import ArmTruth, SimVehicleTruth
+from sim.arm.contact import burial_reach_m
 from sim.world import generate
 from sim.world.dynamics import PALM_ABOVE_M, WorldDynamics, stiffness_fraction
 
@@ -90,7 +91,9 @@ def test_vertical_band_and_nothing_under_the_gripper():
     dyn = WorldDynamics(world)
     a = world.animals[1]
     (high,) = grasp_once(dyn, a, palm_above_m=PALM_ABOVE_M + 0.04)
-    assert high.vertical_error_m == pytest.approx(0.04, abs=1e-6) and not high.success
+    # a buried animal needs the palm deeper still (the fingers dig under it)
+    deeper = burial_reach_m(a.burial, a.height_m)
+    assert high.vertical_error_m == pytest.approx(0.04 + deeper, abs=1e-5) and not high.success
     dyn.on_vehicle(vehicle_over(100.0, 100.0, 9.0, 5.0))
     dyn.on_arm(arm((0.0, 0.0, -0.29), 0.0, 5.0))
     (none,) = dyn.on_arm(arm((0.0, 0.0, -0.29), 1.0, 5.1))
