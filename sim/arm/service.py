@@ -1,5 +1,7 @@
 """sim.arm's adapter: true channel pressures (sim/pneumatic/truth) and the vehicle's depth in,
-the arm's true pose (sim/arm/truth) out.
+the arm's true pose (sim/arm/truth) out. The water flowing past the arm (the simulated
+vehicle's current less its velocity) bends the soft arm along the flow (sim/arm/contact.py's
+cantilever); the truth's tip and backbone include that deflection.
 
 The arm's true depth is the simulated vehicle's (sim/vehicle/truth, with its attitude turning
 the mount's offset) while that is published; without a simulated vehicle (a lab bench, the
@@ -19,6 +21,7 @@ from shared.kinematics import default_calibration
 from shared.messages import ArmTruth, PneumaticTruth, SimVehicleTruth, VehicleTelemetry
 from shared.runtime import Health
 from shared.topics import topic
+from sim.arm.contact import drag_offset_arm_m
 from sim.arm.model import TrueArm, gripper_closure
 
 PNEUMATIC = topic("sim/pneumatic/truth")
@@ -28,17 +31,34 @@ VEHICLE_TRUTH = topic("sim/vehicle/truth")
 TRUTH_FRESH_S = 1.0  # sim/vehicle/truth older than this: fall back to the telemetry (auto)
 
 
+def flow_arm_m_s(msg: SimVehicleTruth) -> tuple[float, float]:
+    """The horizontal water velocity past the arm (the current at the vehicle less its own
+    velocity) in the arm frame (x forward, y port), m/s."""
+    rel = np.asarray(msg.current_ned_m_s, float)[:3] - np.asarray(msg.velocity_ned_m_s, float)[:3]
+    rel[2] = 0.0
+    body = rot_zyx(msg.roll_rad, msg.pitch_rad, msg.yaw_rad).T @ rel  # FRD
+    return float(body[0]), float(-body[1])  # arm: y to port
+
+
 class ArmDepth:
     """The arm mount's true depth (m, >= 0) from whichever source is configured and alive."""
 
     def __init__(self, source: str, mount_m: tuple[float, float, float]) -> None:
         self.source, self.mount = source, np.asarray(mount_m, float)
         self.truth: tuple[float, float] | None = None  # (depth, time received)
+        self.flow: tuple[float, float] = (0.0, 0.0)
         self.telemetry: float | None = None
 
     def on_truth(self, msg: SimVehicleTruth, now_s: float) -> None:
         drop = (rot_zyx(msg.roll_rad, msg.pitch_rad, msg.yaw_rad) @ self.mount)[2]
         self.truth = (msg.depth_m + float(drop), now_s)
+        if len(msg.current_ned_m_s) == 3 and len(msg.velocity_ned_m_s) == 3:
+            self.flow = flow_arm_m_s(msg)
+
+    def flow_m_s(self, now_s: float) -> tuple[float, float]:
+        """The flow past the arm (arm frame) while the simulated vehicle's truth is fresh."""
+        fresh = self.truth is not None and now_s - self.truth[1] <= TRUTH_FRESH_S
+        return self.flow if fresh else (0.0, 0.0)
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
         if msg.depth_m is not None:
@@ -80,16 +100,18 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     bus.subscribe(TELEMETRY, depths.on_telemetry, latest=True)
     bus.subscribe(VEHICLE_TRUTH, lambda m: depths.on_truth(m, clock.now()), latest=True)
     health.ok()
-    drawn: tuple[np.ndarray, list] = (np.zeros(4), [])  # re-drawn only when the lengths move
+    drawn: tuple[np.ndarray, list, tuple] = (np.full(4, -1.0), [], (0.0, 0.0))  # re-drawn on change
     async for _ in clock.every(1.0 / config.rate_hz):
         depth = depths.depth_m(clock.now())
         diff = arm.differential_pa(latest["pressures"][index], depth)
         lengths = arm.lengths(diff[:4])
-        if np.max(np.abs(lengths - drawn[0])) > 1e-5:
-            drawn = (lengths, arm.backbone(lengths, config.backbone_points).tolist())
+        flow = depths.flow_m_s(clock.now())  # the current bends the soft arm
+        if np.max(np.abs(lengths - drawn[0])) > 1e-5 or flow != drawn[2]:
+            bent = drag_offset_arm_m(arm.backbone(lengths, config.backbone_points), flow)
+            drawn = (lengths, bent.tolist(), flow)
         closure = gripper_closure(float(diff[4]), config.gripper_close_pa)
         bus.publish(TRUTH, ArmTruth(
-            stamp_ns=clock.now_ns(), tip_m=arm.tip(lengths).tolist(),
+            stamp_ns=clock.now_ns(), tip_m=drag_offset_arm_m(arm.tip(lengths), flow).tolist(),
             backbone_m=drawn[1],
             chamber_lengths_m=lengths.tolist(), differential_pa=diff.tolist(), depth_m=depth,
             gripper_closure=closure, gripper_closed=closure >= 0.9,

@@ -27,7 +27,13 @@ from sim.camera.geometry import (
 )
 from sim.camera.light import GRID_PX, Lighting, LightMaps
 from sim.camera.parts import ArmView, BasketLayer, draw_arm
-from sim.camera.species import DOT_RGB, animal_sprite, stone_rgb, stone_sprite
+from sim.camera.species import (
+    DOT_RGB,
+    animal_sprite,
+    lookalike_sprite,
+    stone_rgb,
+    stone_sprite,
+)
 from sim.camera.sprites import Sprite
 from sim.camera.textures import PATCH_M_PER_PX, PATCH_TILE_PX, TILE_M_PER_PX, TILE_PX, SandTexture
 from sim.world import DynamicState, World
@@ -37,7 +43,7 @@ NOISE_SIGMA = 2.2
 MAX_RANGE_M = 12.0
 MIN_CONTRAST = 0.02  # beyond the range where the water leaves this much, nothing is drawn
 # objects smaller than this on screen (radius, px) are drawn as dots; stones sooner than animals
-DOT_RADIUS_PX = {"stone": 6.0, "animal": 4.0}
+DOT_RADIUS_PX = {"stone": 6.0, "animal": 4.0, "lookalike": 4.0}
 MAX_CANVAS_PX = 4096
 EXPOSURE_RANGE_M = {"top": 0.4, "side": 1.3}
 
@@ -46,8 +52,8 @@ EXPOSURE_RANGE_M = {"top": 0.4, "side": 1.3}
 class Placed:
     """One object in view: where it is, how far, how big on screen."""
 
-    kind: str  # "stone" or "animal"
-    index: int  # into world.stones / world.animals
+    kind: str  # "stone", "animal" or "lookalike"
+    index: int  # into world.stones / world.animals / world.lookalikes
     north_m: float
     east_m: float
     yaw_rad: float
@@ -113,13 +119,13 @@ class Renderer:
         )
         img = cv2.add(cv2.multiply(img, gain8, scale=1.0 / 128.0), veil8)
         contents = [animal_sprite(self.world.animals[i], buried=False) for i in state.in_basket()]
+        contents += [
+            lookalike_sprite(self.world.lookalikes[i], buried=False)
+            for i in state.lookalikes_in_basket()
+        ]
         self.basket.draw(img, contents, lighting)
         if arm is not None:
-            held = state.held()
-            held_sprite = (
-                animal_sprite(self.world.animals[held], buried=False) if held is not None else None
-            )
-            draw_arm(img, self.rig, lighting, arm, held_sprite)
+            draw_arm(img, self.rig, lighting, arm, self._held_sprite(state))
         rng = np.random.Generator(
             np.random.PCG64(np.random.SeedSequence([self.world.seed, 37, frame_index]))
         )
@@ -224,6 +230,17 @@ class Renderer:
                 float,
             )
             out += self._in_view(view, seabed, "animal", ids, rows)
+        fakes = state.lookalike_poses()
+        if len(fakes):
+            ids = fakes[:, 0].astype(int)
+            rows = np.array(
+                [
+                    (n, e, world.lookalikes[i].length_m / 2, world.lookalikes[i].height_m, yaw)
+                    for i, (_, n, e, yaw) in zip(ids, fakes, strict=True)
+                ],
+                float,
+            )
+            out += self._in_view(view, seabed, "lookalike", ids, rows)
         out.sort(key=lambda p: (-p.range_m, p.kind))
         return out
 
@@ -272,11 +289,25 @@ class Renderer:
     def _sprite(self, obj: Placed, state: DynamicState) -> Sprite:
         if obj.kind == "stone":
             return stone_sprite(self.world.stones[obj.index])
+        if obj.kind == "lookalike":
+            return lookalike_sprite(
+                self.world.lookalikes[obj.index], buried=not state.lookalike_moved(obj.index)
+            )
         return animal_sprite(self.world.animals[obj.index], buried=not state.moved(obj.index))
+
+    def _held_sprite(self, state: DynamicState) -> Sprite | None:
+        held, fake = state.held(), state.held_lookalike()
+        if held is not None:
+            return animal_sprite(self.world.animals[held], buried=False)
+        if fake is not None:
+            return lookalike_sprite(self.world.lookalikes[fake], buried=False)
+        return None
 
     def _dot(self, img: np.ndarray, obj: Placed) -> None:
         if obj.kind == "stone":
             rgb = stone_rgb(self.world.stones[obj.index])
+        elif obj.kind == "lookalike":
+            rgb = DOT_RGB[self.world.lookalikes[obj.index].mimics]
         else:
             rgb = DOT_RGB[self.world.animals[obj.index].species]
         colour = tuple(255.0 * c for c in rgb[::-1])

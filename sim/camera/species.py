@@ -5,7 +5,11 @@
 - urchin: round, a dark purple test under a halo of radiating spines;
 - scallop: fan-shaped, light cream to pink-orange, radial ribs from the hinge, growth rings and
   two "ears" at the hinge;
-- stone: an irregular grey boulder or pebble, speckled.
+- stone: an irregular grey boulder or pebble, speckled;
+- look-alikes (sim/world's ``Lookalike``): a round dark purple-grey stone the size of an
+  urchin (no spines: a smooth, speckled outline), an elongated dark brown stone like a sea
+  cucumber (no papillae), and an empty scallop shell: its two valves lying open at the hinge,
+  showing their pale, bare insides.
 Sizes come from the world (sim/world); variation (tint, bow, spine count, ribs) from the
 object's seed.
 """
@@ -20,6 +24,7 @@ import numpy as np
 
 from sim.camera.sprites import Canvas, Sprite, finish
 from sim.world import Animal, Stone
+from sim.world.model import Lookalike
 
 ANIMAL_M_PER_PX = 0.001
 STONE_M_PER_PX = 0.0015
@@ -196,6 +201,64 @@ def paint_stone(s: Stone) -> Sprite:
     speck = 1.0 + 0.18 * c.noise(0.002) + 0.12 * c.noise(0.02)
     c.rgb[:] = base * speck[..., None]
     return finish(c, s.burial, shadow=0.55)
+
+
+def _lookalike_stone(k: Lookalike, dark: tuple, light: tuple, buried: bool) -> Sprite:
+    half_l, half_w = k.length_m / 2, k.width_m / 2
+    if k.kind == "urchin_stone":  # the urchin's footprint counts its spines: the stone is less
+        half_l = half_w = 0.75 * half_l
+    c = Canvas.make(half_l, half_w, 0.008, ANIMAL_M_PER_PX, k.look_seed)
+    rng = c.rng
+    theta = np.arctan2(c.y * half_l / half_w, c.x)
+    bound = np.ones_like(theta)
+    for j in range(2, 6):
+        bound += float(rng.uniform(0, 0.08)) / j * np.cos(j * theta + float(rng.uniform(0, 6.3)))
+    r = np.hypot(c.x / half_l, c.y / half_w)
+    c.body[:] = _smooth_edge((bound - r) * half_w, 1.5 * c.m_per_px)
+    c.height[:] = k.height_m * np.clip(1 - (r / bound) ** 2, 0, 1) ** 0.6
+    base = _lerp(dark, light, 0.5 + 0.5 * k.tint)
+    speck = 1.0 + 0.15 * c.noise(0.002) + 0.12 * c.noise(0.015)
+    c.rgb[:] = base * speck[..., None]
+    return finish(c, k.burial if buried else 0.0, shadow=0.5)
+
+
+def _empty_shell(k: Lookalike, buried: bool) -> Sprite:
+    """Two fan-shaped valves hinged at the centre, opened flat: one each side of the hinge."""
+    radius = 0.47 * k.length_m
+    c = Canvas.make(k.length_m * 0.55, radius * 2.0, 0.008, ANIMAL_M_PER_PX, k.look_seed)
+    rng = c.rng
+    t = 0.5 + 0.5 * k.tint
+    outside = _lerp((0.86, 0.77, 0.62), (0.90, 0.62, 0.50), t)
+    inside = _lerp((0.93, 0.91, 0.86), (0.95, 0.88, 0.82), t)  # bare nacre: no mantle, no gills
+    ribs = int(rng.integers(16, 24))
+    for side, colour in ((-1.0, outside), (1.0, inside)):
+        cy = side * radius * 0.98
+        d = np.hypot(c.x, (c.y - cy) * 1.05)
+        valve = _smooth_edge(radius - d, 1.5 * c.m_per_px) * (side * c.y > -0.02 * radius)
+        phi = np.arctan2(c.y - side * 0.02 * radius, c.x)
+        rib = np.cos(phi * ribs)
+        dish = np.clip(1 - (d / radius) ** 2, 0, 1)
+        # the upper valve's outside is domed; the lower shows its hollow inside (lit rim)
+        h = k.height_m * (np.sqrt(dish) if side < 0 else 1.0 - np.sqrt(dish)) * valve
+        c.height[:] = np.maximum(c.height, h + 0.1 * k.height_m * rib * valve)
+        tone = (1.0 + (0.10 if side < 0 else 0.04) * rib) * (1.0 + 0.05 * c.noise(0.01))
+        c.rgb[:] = np.where(valve[..., None] > c.body[..., None], colour * tone[..., None], c.rgb)
+        c.body[:] = np.maximum(c.body, valve)
+    return finish(c, k.burial if buried else 0.0, shadow=0.35)
+
+
+def paint_lookalike(k: Lookalike, buried: bool = True) -> Sprite:
+    if k.kind == "empty_shell":
+        return _empty_shell(k, buried)
+    if k.kind == "urchin_stone":
+        return _lookalike_stone(k, (0.14, 0.09, 0.14), (0.24, 0.15, 0.24), buried)
+    return _lookalike_stone(k, (0.11, 0.10, 0.08), (0.24, 0.19, 0.13), buried)
+
+
+@lru_cache(maxsize=1024)
+def lookalike_sprite(k: Lookalike, buried: bool = True) -> Sprite:
+    """The look-alike's sprite (cached); ``buried=False`` once it has been moved."""
+    return paint_lookalike(k, buried)
 
 
 PAINTERS = {"sea_cucumber": paint_sea_cucumber, "urchin": paint_urchin, "scallop": paint_scallop}
