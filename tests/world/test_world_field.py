@@ -151,3 +151,24 @@ def test_a_state_with_two_things_in_the_gripper_is_refused():
     msg.lookalikes[0].place = "gripper"
     with pytest.raises(WorldStateError, match="2 things in the gripper"):
         DynamicState.from_message(w, msg)
+
+
+def test_the_arm_feels_the_current_less_the_vehicles_own_drift():
+    from sim.arm.service import ArmDepth, flow_arm_m_s
+
+    east = SimVehicleTruth(
+        position_ned_m=(0.0, 0.0, 9.0),
+        velocity_ned_m_s=(0.0, 0.0, 0.0),
+        current_ned_m_s=(0.0, 1.0, 0.0),
+        yaw_rad=0.0,
+    )
+    assert flow_arm_m_s(east) == pytest.approx((0.0, -1.0))  # to starboard: arm y is port
+    east.yaw_rad = math.pi / 2  # facing east: the flow comes from behind
+    assert flow_arm_m_s(east) == pytest.approx((1.0, 0.0), abs=1e-9)
+    east.velocity_ned_m_s = (0.0, 1.0, 0.0)  # drifting with the water: no flow past the arm
+    assert flow_arm_m_s(east) == pytest.approx((0.0, 0.0), abs=1e-9)
+    depth = ArmDepth("auto", DEFAULT_MOUNTS.arm_mount_m)
+    east.velocity_ned_m_s = (0.0, 0.0, 0.0)
+    depth.on_truth(east, now_s=10.0)
+    assert depth.flow_m_s(10.5) == pytest.approx((1.0, 0.0), abs=1e-9)
+    assert depth.flow_m_s(20.0) == (0.0, 0.0)  # stale truth: no simulated current
