@@ -219,28 +219,20 @@ class Renderer:
         """Stones and animals on the seabed that reach into the image, far to near."""
         world = self.world
         out = self._in_view(view, seabed, "stone", np.arange(len(self._stones)), self._stones)
-        poses = state.seabed_poses()
-        if len(poses):
-            ids = poses[:, 0].astype(int)
-            rows = np.array(
-                [
-                    (n, e, world.animals[i].length_m / 2, world.animals[i].height_m, yaw)
-                    for i, (_, n, e, yaw) in zip(ids, poses, strict=True)
-                ],
-                float,
-            )
-            out += self._in_view(view, seabed, "animal", ids, rows)
-        fakes = state.lookalike_poses()
-        if len(fakes):
-            ids = fakes[:, 0].astype(int)
-            rows = np.array(
-                [
-                    (n, e, world.lookalikes[i].length_m / 2, world.lookalikes[i].height_m, yaw)
-                    for i, (_, n, e, yaw) in zip(ids, fakes, strict=True)
-                ],
-                float,
-            )
-            out += self._in_view(view, seabed, "lookalike", ids, rows)
+        for kind, poses, things in (
+            ("animal", state.seabed_poses(), world.animals),
+            ("lookalike", state.lookalike_poses(), world.lookalikes),
+        ):
+            if len(poses):
+                ids = poses[:, 0].astype(int)
+                rows = np.array(
+                    [
+                        (n, e, things[i].length_m / 2, things[i].height_m, yaw)
+                        for i, (_, n, e, yaw) in zip(ids, poses, strict=True)
+                    ],
+                    float,
+                )
+                out += self._in_view(view, seabed, kind, ids, rows)
         out.sort(key=lambda p: (-p.range_m, p.kind))
         return out
 
