@@ -54,23 +54,40 @@ class ClockAck(Message):
     phase: Literal["sim", "service"] = "sim"
 
 
+#: Bounds of one ``launcher/history`` answer (docs/logging.md, "What a history request returns").
+HISTORY_MAX_SAMPLES = 5_000  # samples in one answer
+HISTORY_MAX_BYTES = 8 << 20  # B of kept payloads in one answer (8 MiB)
+
+
 class HistoryRequest(Message):
     """Ask the launcher (``launcher/history``) for the samples it kept that arrived after
     ``since_ns`` and up to ``until_ns`` (wall clock ns; 0: up to now): a restarted logger
-    fetches what it missed while it was down."""
+    fetches what it missed while it was down.
+
+    One answer holds at most ``max_samples`` samples and ``max_bytes`` bytes of payloads (both
+    bounded by ``HISTORY_MAX_*``) and spans at most what the launcher keeps (``history_s`` of
+    the launch file, <= 600 s). A longer answer is cut, never silently: its last reply has
+    ``more = true``, and asking again with ``since_ns`` = that reply's ``log_time_ns`` gives the
+    rest (``shared.runtime.history.fetch`` does so).
+    """
 
     since_ns: Annotated[int, msgspec.Meta(ge=0)]
     until_ns: Annotated[int, msgspec.Meta(ge=0)] = 0
+    max_samples: Annotated[int, msgspec.Meta(ge=1, le=HISTORY_MAX_SAMPLES)] = HISTORY_MAX_SAMPLES
+    max_bytes: Annotated[int, msgspec.Meta(ge=1, le=HISTORY_MAX_BYTES)] = HISTORY_MAX_BYTES
 
 
 class HistorySample(Message):
     """One kept sample as it came (one reply each): its key, Zenoh encoding, payload text
-    and when the launcher received it (``log_time_ns``, wall clock)."""
+    and when the launcher received it (``log_time_ns``, wall clock). ``more``: the answer was
+    cut after this sample (at ``max_samples`` / ``max_bytes``); ask again from its
+    ``log_time_ns`` for the rest."""
 
     key: str
     encoding: str
     payload: str
     log_time_ns: Annotated[int, msgspec.Meta(ge=0)]
+    more: bool = False
 
 
 class Empty(Message):

@@ -169,7 +169,11 @@ class Launcher:
             self.health.counters[f"restarts.{c.entry.instance}"] = c.restarts
             self.health.counters[f"pid.{c.entry.instance}"] = c.pid or 0
         if self.history is not None:
-            self.health.counters["history.served"] = self.history.served
+            h = self.history
+            self.health.counters["history.served"] = h.served
+            self.health.counters["history.refused"] = h.refused
+            self.health.counters["history.busy"] = h.busy
+            self.health.counters["history.cut"] = h.cut
             self.health.figures["history.samples"] = float(len(self.history.recent))
             self.health.figures["history.mib"] = round(self.history.recent.bytes / MIB, 2)
         try:

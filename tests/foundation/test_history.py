@@ -4,12 +4,24 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 import pytest
 import zenoh
 
 from shared.bus import ZenohSettings
-from shared.messages import CompressedImage, Time, VehicleTelemetry, encode, encoding_of
+from shared.messages import (
+    CommandError,
+    CompressedImage,
+    HistoryRequest,
+    HistorySample,
+    Time,
+    VehicleTelemetry,
+    decode,
+    encode,
+    encoding_of,
+)
+from shared.messages.core import HISTORY_MAX_SAMPLES
 from shared.runtime.history import NS, HistoryServer, Kept, RecentSamples, fetch
 from shared.runtime.launcher import Launcher
 from shared.runtime.launchfile import free_port, load
@@ -131,3 +143,109 @@ def test_the_launcher_keeps_a_history_only_for_a_recorder_and_not_what_it_leaves
         client.close()
     finally:
         logged.stop()
+
+
+def test_a_page_is_bounded_in_samples_and_bytes_and_goes_on_exactly_after_its_cut():
+    ring = RecentSamples(keep_s=60.0, max_bytes=1 << 20)
+    for i in range(100):
+        ring.add(kept(10.0 + i * 0.01, size=10))
+    ring.add(kept(5.0))  # a wall clock step back: kept after the last, never out of order
+    ring.add(kept(5.0))
+    times = [k.log_time_ns for k in ring.between(0)]
+    assert len(times) == 102 and all(b > a for a, b in zip(times, times[1:], strict=False))
+    page = ring.page(0, max_samples=30)
+    assert len(page.items) == 30 and page.more
+    rest = ring.page(page.items[-1].log_time_ns, max_samples=1000)
+    assert not rest.more and [*page.items, *rest.items] == ring.between(0)
+    by_bytes = ring.page(0, max_bytes=95)  # 10 B each: 9 fit
+    assert len(by_bytes.items) == 9 and by_bytes.more
+    assert ring.page(0, max_bytes=1).items == ring.between(0)[:1]  # always at least one
+    upto = ring.page(0, until_ns=times[4], max_samples=5)
+    assert len(upto.items) == 5 and not upto.more  # nothing more in the range asked for
+
+
+def _ask(session, payload: bytes, timeout_s: float = 20.0) -> list:
+    return list(
+        session.get(
+            "seapick/rov1/launcher/history",
+            payload=payload,
+            encoding=zenoh.Encoding(encoding_of(HistoryRequest)),
+            timeout=timeout_s,
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+    )
+
+
+def _error(reply) -> CommandError:
+    assert reply.ok is None
+    return decode(reply.err.payload.to_bytes(), CommandError)
+
+
+def test_an_answer_is_capped_and_says_so_and_fetch_gets_the_rest(bus_factory):
+    launcher, logger = bus_factory("launcher"), bus_factory("logger")
+    server = HistoryServer(launcher.session, "rov1", keep_s=600.0, max_bytes=256 << 20)
+    try:
+        for i in range(12_000):
+            server.recent.add(kept(1000.0 + i * 1e-3, size=20))
+        replies = _ask(logger.session, encode(HistoryRequest(since_ns=0)))
+        got = [decode(r.ok.payload.to_bytes(), HistorySample) for r in replies]
+        assert len(got) == HISTORY_MAX_SAMPLES  # the declared cap, not everything
+        assert got[-1].more and not any(s.more for s in got[:-1])  # cut, and it says so
+        few = _ask(logger.session, encode(HistoryRequest(since_ns=0, max_samples=7)))
+        assert len(few) == 7
+        small = _ask(logger.session, encode(HistoryRequest(since_ns=0, max_bytes=100)))
+        assert len(small) == 5  # 20 B payloads
+        every = fetch(logger.session, "rov1", 0)
+        assert [s.log_time_ns for s in every] == [k.log_time_ns for k in server.recent.between(0)]
+        assert server.cut >= 3
+    finally:
+        server.close()
+
+
+def test_oversized_or_malformed_requests_get_a_clear_error_and_never_stall_it(bus_factory):
+    launcher, client = bus_factory("launcher"), bus_factory("fuzz")
+    server = HistoryServer(launcher.session, "rov1", keep_s=600.0, max_bytes=256 << 20)
+    try:
+        for i in range(20_000):
+            server.recent.add(kept(1000.0 + i * 1e-3, size=200))
+        huge = b'{"since_ns": 0, "pad": "' + b"x" * (4 << 20) + b'"}'
+        (reply,) = _ask(client.session, huge)
+        err = _error(reply)
+        assert err.code == "invalid" and f"request of {len(huge)} B, at most" in err.reason
+        for payload, what in (
+            (b'{"since_ns": 0, "max_samples": 1000000}', "max_samples"),
+            (b'{"since_ns": 0, "max_bytes": 0}', "max_bytes"),
+            (b'{"since_ns": 5, "until_ns": 4}', "until_ns 4 is before since_ns 5"),
+            (b'{"since_ns": 1e400}', "since_ns"),
+            (b"[" * 500, "Expected `object`, got `array`"),
+            (b'{"since_ns": ', "malformed JSON"),
+        ):
+            (reply,) = _ask(client.session, payload)
+            err = _error(reply)
+            assert err.code == "invalid" and what in err.reason, (payload, err)
+        # a burst of the largest answers and oversized requests at once: every query answered
+        # (samples, or refused as busy), none left to time out, and it still answers after
+        handlers = [
+            client.session.get(
+                "seapick/rov1/launcher/history",
+                payload=huge if i % 2 else encode(HistoryRequest(since_ns=0)),
+                timeout=60.0,
+                consolidation=zenoh.ConsolidationMode.NONE,
+            )
+            for i in range(40)
+        ]
+        outcomes = Counter()
+        for h in handlers:
+            replies = list(h)
+            assert replies, "a query went unanswered"
+            if replies[0].ok is not None:
+                assert len(replies) == HISTORY_MAX_SAMPLES and all(r.ok for r in replies)
+                outcomes["answered"] += 1
+            else:
+                outcomes[_error(replies[0]).code] += 1
+        assert outcomes["invalid"] == 20 and outcomes["answered"] >= 1
+        assert outcomes["answered"] + outcomes["unavailable"] == 20
+        assert server.busy == outcomes["unavailable"]
+        assert len(fetch(client.session, "rov1", 0)) == 20_000
+    finally:
+        server.close()
