@@ -1,20 +1,22 @@
 """The manipulator's controller (pure): commands, depth and link in, 10 channel setpoints out.
 
 Every control tick (>= 50 Hz) it advances the motion and compensates every setpoint with the
-paper's Eq. 15 at the arm's own depth (vehicle depth + the mount's offset, predicted
-``depth_lead_s`` ahead with the vehicle's depth rate): ``gauge = p0 + rho g h``. Safety rules,
-in order:
+paper's Eq. 15 at the depth of the arm's tip (the vehicle's depth, predicted ``depth_lead_s``
+ahead with its depth rate, plus the mount + tip offset rotated by the vehicle's roll and pitch:
+``shared.kinematics.depth.tip_depth_m``): ``gauge = p0 + rho g h_tip``. Safety rules, in order:
 
 - driver link not connected: abort, vent (every channel 0) and stay vented until a command;
 - depth older than ``depth_max_age_s`` (or none yet): abort the motion and hold the setpoints
   exactly as last sent (they are not re-compensated with a depth we no longer know);
 - commands are checked against the limits with a margin of ``depth_margin_m`` of water
   (a 1 m/s ascent or descent during the depth's lag), so between two depth updates no chamber's
-  differential pressure passes its limit and no channel passes 500 kPa;
+  differential pressure passes its limit and no channel passes 500 kPa; the differential is
+  checked where it is largest, at the arm's shallowest end (mount or tip), every point of the
+  path at its own depth;
 - should a descent still push a channel past 500 kPa, it is capped there (less differential:
   the arm relaxes towards rest) and the motion is aborted, with the fault reported;
-- a final guard clips every output to 0..500 kPa and to the water head plus the chamber's
-  differential limit (it never binds when the rules above hold; it is tested that it doesn't).
+- a final guard clips every output to 0..500 kPa and to the water head at the arm's
+  shallowest end plus the chamber's differential limit (it never binds when the rules above hold; it is tested that it doesn't).
 
 Motion commands are refused with the reason while the link is down or the depth stale.
 Completion is reported as :class:`Event` s (the service answers ``wait=True`` requests with them).
@@ -28,7 +30,7 @@ import numpy as np
 
 from services.manipulator.motion import Motion, Planner
 from shared.kinematics import DepthCompensation, PressureLimitError, UnreachableError
-from shared.kinematics.depth import G0
+from shared.kinematics.depth import G0, tip_depth_m
 
 N_CHANNELS = 10
 
@@ -47,7 +49,7 @@ class ControllerConfig:
     gripper_channel: int = 4
     control_period_s: float = 1.0 / 60.0
     depth_max_age_s: float = 1.0
-    mount_depth_offset_m: float = 0.15
+    mount_m: tuple[float, float, float] = (0.20, 0.0, 0.15)  # arm mount in base_link (FRD)
     water_density_kg_m3: float = 1025.0
     channel_max_pa: float = 500e3
     differential_max_pa: tuple[float, float, float, float] = (150e3, 150e3, 150e3, 150e3)
@@ -111,6 +113,8 @@ class ArmController:
     vehicle_depth_m: float | None = None
     depth_stamp_s: float | None = None
     depth_rate_m_s: float = 0.0
+    roll_rad: float = 0.0  # the vehicle's attitude with that depth (0: level or not known)
+    pitch_rad: float = 0.0
     link: str = "disconnected"
     measured_pa: np.ndarray | None = None
     measured_at_s: float = -1.0
@@ -128,10 +132,16 @@ class ArmController:
 
     # -- inputs ------------------------------------------------------------------------------
     def set_depth(
-        self, vehicle_depth_m: float | None, stamp_s: float, rate_m_s: float | None = None
+        self,
+        vehicle_depth_m: float | None,
+        stamp_s: float,
+        rate_m_s: float | None = None,
+        roll_rad: float | None = None,
+        pitch_rad: float | None = None,
     ) -> None:
         """The vehicle's depth (m, positive down) at ``stamp_s`` and, if known, its rate (m/s,
-        positive descending), which predicts the depth between samples."""
+        positive descending), which predicts the depth between samples, and its roll and pitch
+        (rad; None: level), which turn the mount + tip offset."""
         if vehicle_depth_m is None or not np.isfinite(vehicle_depth_m):
             return
         if self.depth_stamp_s is not None and stamp_s < self.depth_stamp_s:
@@ -143,6 +153,7 @@ class ArmController:
             and abs(rate_m_s) <= self.cfg.max_depth_rate_m_s
         )
         self.depth_rate_m_s = float(rate_m_s) if ok else 0.0
+        self.roll_rad, self.pitch_rad = _angle(roll_rad), _angle(pitch_rad)
 
     def set_link(self, state: str) -> None:
         """The driver link's state; anything but ``connected`` vents at once."""
@@ -156,21 +167,39 @@ class ArmController:
         self.measured_at_s = now_s
 
     # -- derived -----------------------------------------------------------------------------
-    @property
-    def arm_depth_m(self) -> float:
-        """The arm's depth (m, >= 0) now: the vehicle's plus the mount's offset below it,
-        predicted ``depth_lead_s`` ahead with the reported rate (so the valves' lag does not
-        turn a steady ascent into a differential error)."""
+    def _vehicle_depth_now_m(self) -> float:
+        """The vehicle's depth predicted ``depth_lead_s`` ahead with the reported rate (so the
+        valves' lag does not turn a steady ascent into a differential error)."""
         if self.vehicle_depth_m is None or self.depth_stamp_s is None:
             return 0.0
         ahead = min(max(self._now_s - self.depth_stamp_s, 0.0), self.cfg.depth_max_age_s)
-        ahead += self.cfg.depth_lead_s
-        h = self.vehicle_depth_m + self.depth_rate_m_s * ahead + self.cfg.mount_depth_offset_m
-        return max(h, 0.0)
+        return self.vehicle_depth_m + self.depth_rate_m_s * (ahead + self.cfg.depth_lead_s)
+
+    def depths_m(self, points_m) -> tuple[np.ndarray, np.ndarray]:
+        """For tip points (..., 3, arm_mount): the tip's depth (what Eq. 15 compensates for)
+        and the depth of the arm's shallowest end, mount or tip (where the chambers'
+        differential pressure is largest), both >= 0. No depth yet: as at the surface."""
+        if self.vehicle_depth_m is None:
+            zeros = np.zeros(np.shape(points_m)[:-1])
+            return zeros, zeros
+        d, mount = self._vehicle_depth_now_m(), self.cfg.mount_m
+        tip = tip_depth_m(d, self.roll_rad, self.pitch_rad, mount, points_m)
+        top = np.minimum(tip, tip_depth_m(d, self.roll_rad, self.pitch_rad, mount))
+        return np.maximum(tip, 0.0), np.maximum(top, 0.0)
+
+    @property
+    def arm_depth_m(self) -> float:
+        """The depth (m, >= 0) of the arm's tip now (at the setpoint ``point_m``)."""
+        return float(self.depths_m(self.point_m)[0])
 
     @property
     def head_pa(self) -> float:
         return self._rho_g * self.arm_depth_m
+
+    @property
+    def top_head_pa(self) -> float:
+        """The water head at the arm's shallowest end (mount or tip) now."""
+        return self._rho_g * float(self.depths_m(self.point_m)[1])
 
     def depth_age_s(self, now_s: float) -> float | None:
         return None if self.depth_stamp_s is None else max(now_s - self.depth_stamp_s, 0.0)
@@ -207,7 +236,7 @@ class ArmController:
         self._check_allowed(now_s)
         speed = self._speed(speed_m_s)
         motion = self._plan(
-            lambda: self.planner.line(self.point_m, point_m, speed, self.arm_depth_m)
+            lambda: self._checked(self.planner.line(self.point_m, point_m, speed, self.arm_depth_m))
         )
         return self._start(motion, now_s), motion
 
@@ -226,10 +255,19 @@ class ArmController:
         self._check_allowed(now_s)
         speed = self._speed(speed_m_s)
         approach = self._speed(approach_speed_m_s or speed)
-        motion = self._plan(lambda: self.planner.path(
+        motion = self._plan(lambda: self._checked(self.planner.path(
             kind, points_m, speed, self.arm_depth_m, start_m=self.point_m, spacing_m=spacing_m,
-            approach_speed_m_s=approach, center_xy_m=center_xy_m, clockwise=clockwise))  # fmt: skip
+            approach_speed_m_s=approach, center_xy_m=center_xy_m, clockwise=clockwise)))  # fmt: skip
         return self._start(motion, now_s), motion
+
+    def _checked(self, motion: Motion) -> Motion:
+        """Every sample of a planned motion against the limits at its own tip depth: channel
+        ``p0 + rho g h_tip``, and the differential at the arm's shallowest end, ``p0`` plus the
+        head between it and the tip (raises PressureLimitError)."""
+        tip, top = self.depths_m(motion.points_m)
+        spread = (self._rho_g * (tip - top))[:, None]
+        self.planner.compensation.compensate(motion.differential_pa + spread, top)
+        return motion
 
     def _plan(self, make) -> Motion:
         try:
@@ -364,13 +402,18 @@ class ArmController:
             gauge[self._arm] = arm
         if self.gripper_p0 is not None:
             gauge[self.cfg.gripper_channel] = min(self.gripper_p0 + head, cap)
-        return self.guard(gauge, head)
+        return self.guard(gauge, head, self.top_head_pa)
 
-    def guard(self, gauge: np.ndarray, head_pa: float) -> np.ndarray:
-        """Clip to 0..500 kPa and to the head plus each chamber's differential limit."""
+    def guard(
+        self, gauge: np.ndarray, head_pa: float, top_head_pa: float | None = None
+    ) -> np.ndarray:
+        """Clip to 0..500 kPa, the arm's chambers to the head at its shallowest end
+        (``top_head_pa``, default ``head_pa``) plus their differential limit, the gripper (at
+        the tip) to the tip's head plus its limit."""
         top = np.full(N_CHANNELS, self.cfg.channel_max_pa)
+        shallow = head_pa if top_head_pa is None else top_head_pa
         top[self._arm] = np.minimum(
-            top[self._arm], head_pa + np.asarray(self.cfg.differential_max_pa)
+            top[self._arm], shallow + np.asarray(self.cfg.differential_max_pa)
         )
         top[self.cfg.gripper_channel] = min(
             self.cfg.channel_max_pa, head_pa + self.cfg.gripper_max_pa
@@ -400,3 +443,8 @@ class ArmController:
                 self.gripper_mode = "closed" if self.gripper_mode == "closing" else "open"
                 self._gripper_settle_since_s = None
                 self._emit(self.gripper_command_id, True, f"gripper {self.gripper_mode}")
+
+
+def _angle(rad: float | None) -> float:
+    """A roll or pitch to rotate the mount offset with (0 when not known or not finite)."""
+    return float(rad) if rad is not None and np.isfinite(rad) and abs(rad) <= np.pi else 0.0

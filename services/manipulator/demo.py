@@ -123,7 +123,7 @@ def _experiment(rig: Rig, args: argparse.Namespace) -> Result:
 
 def _text(out: dict) -> str:
     lines = [f"seapick arm demo {out['experiment']} at {out['depth_m']:g} m "
-             f"(arm at {out['arm_depth_m']:.2f} m), tip from {out['source']}"]  # fmt: skip
+             f"(tip at {out['arm_depth_m']:.2f} m), tip from {out['source']}"]  # fmt: skip
     paper = out.get("paper_max_error_mm")
     if out["experiment"] == "fig6":
         lines.append("  d (mm)  mean error (mm)  max error (mm)")

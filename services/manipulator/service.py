@@ -60,7 +60,8 @@ def build_controller(config: Config) -> ArmController:
     cfg = ControllerConfig(
         arm_channels=tuple(config.channels), gripper_channel=config.gripper_channel,
         control_period_s=1.0 / config.control_hz, depth_max_age_s=config.depth_max_age_s,
-        mount_depth_offset_m=config.mount_z_m, water_density_kg_m3=config.water_density_kg_m3,
+        mount_m=(config.mount_x_m, config.mount_y_m, config.mount_z_m),
+        water_density_kg_m3=config.water_density_kg_m3,
         differential_max_pa=tuple(calibration.differential_limits_pa),
         depth_margin_m=config.depth_margin_m, depth_lead_s=config.depth_lead_s,
         default_speed_m_s=config.default_speed_m_s,
@@ -269,7 +270,8 @@ class Manipulator:
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
         stamp_s = msg.stamp_ns / 1e9 if msg.stamp_ns else self.clock.now()
-        self.ctrl.set_depth(msg.depth_m, stamp_s, msg.depth_rate_m_s)
+        attitude = (msg.roll_rad, msg.pitch_rad) if msg.attitude_valid else (None, None)
+        self.ctrl.set_depth(msg.depth_m, stamp_s, msg.depth_rate_m_s, *attitude)
 
     def vent_on_exit(self) -> None:
         with contextlib.suppress(Exception):

@@ -192,6 +192,37 @@ class DepthCompensation:
 
 DEFAULT_COMPENSATION = DepthCompensation()
 
+# arm_mount (x forward, y port, z up) -> base_link (FRD): a rotation of pi about x
+_BODY_FROM_ARM = np.array([1.0, -1.0, -1.0])
+
+
+def depth_below_m(offset_body_m: Any, roll_rad: float, pitch_rad: float) -> np.ndarray:
+    """How far below the vehicle's reference point (m, positive down) a point of the vehicle
+    at ``offset_body_m`` (..., 3) in base_link (FRD, m) is when the vehicle is rolled and
+    pitched (ArduPilot's Euler angles, rad; yaw does not change depth): the z (down) component
+    of ``R_y(pitch) R_x(roll) offset``, ``-sin(p) x + cos(p) sin(r) y + cos(p) cos(r) z``."""
+    x, y, z = np.moveaxis(np.asarray(offset_body_m, float), -1, 0)
+    cr, sr, cp, sp = np.cos(roll_rad), np.sin(roll_rad), np.cos(pitch_rad), np.sin(pitch_rad)
+    return -sp * x + cp * sr * y + cp * cr * z
+
+
+def tip_depth_m(
+    vehicle_depth_m: float,
+    roll_rad: float,
+    pitch_rad: float,
+    mount_m: Any,
+    tip_arm_m: Any = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """The depth (m, positive down) of the arm's tip ``tip_arm_m`` (..., 3, arm_mount frame: z
+    up, y port) on a mount at ``mount_m`` (base_link, FRD) of a vehicle at ``vehicle_depth_m``
+    with attitude ``roll_rad``/``pitch_rad``: the vehicle's depth plus the rotated offset of
+    mount + tip (``tip_arm_m`` = 0: the mount's own depth). Not clipped at the surface.
+
+    Eq. 15 takes this depth: ``p_d = p_0 + rho g h_tip`` (pitched nose down, the tip of an arm
+    under the bow is deeper than the vehicle's depth sensor by more than its height below it)."""
+    offset = np.asarray(mount_m, float) + np.asarray(tip_arm_m, float) * _BODY_FROM_ARM
+    return float(vehicle_depth_m) + depth_below_m(offset, roll_rad, pitch_rad)
+
 
 def compensate(
     pressures_pa: Any, depth_m: Any, compensation: DepthCompensation | None = None

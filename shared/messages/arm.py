@@ -135,7 +135,7 @@ class ArmState(Message):
     link: LinkState = "disconnected"
     driver: str = ""  # port and firmware version once connected
     driver_status: list[str] = []  # the driver's status and fault flags
-    depth_m: float = 0.0  # the arm's depth used for compensation (m, positive down)
+    depth_m: float = 0.0  # the arm tip's depth used for compensation (m, positive down)
     depth_age_s: float = -1.0  # age of that depth (-1: never received)
     motion_allowed: bool = False
     refuse_reason: str = ""  # why new motion is refused now ("" when allowed)

@@ -1,10 +1,12 @@
 """sim.arm's adapter: true channel pressures (sim/pneumatic/truth) and the vehicle's depth in,
 the arm's true pose (sim/arm/truth) out.
 
-The arm's true depth is the simulated vehicle's (sim/vehicle/truth, with its attitude turning
-the mount's offset) while that is published; without a simulated vehicle (a lab bench, the
-demo, tests) it is the reported depth (vehicle/telemetry) plus the mount's z. Until a depth
-arrives the arm is taken to be at the surface.
+The arm's true depth is its tip's (as the manipulator compensates for): the simulated
+vehicle's depth (sim/vehicle/truth) plus the mount + tip offset turned by its attitude while
+that is published; without a simulated vehicle (a lab bench, the demo, tests) the reported
+depth and attitude (vehicle/telemetry; level when not valid). The tip is the one of the
+previous step (it moves little in a step). Until a depth arrives the arm is taken to be at the
+surface.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ import numpy as np
 from shared.bus import Bus
 from shared.clock import Clock
 from shared.config import Config
-from shared.frames import rot_zyx
 from shared.kinematics import default_calibration
+from shared.kinematics.depth import tip_depth_m
 from shared.messages import ArmTruth, PneumaticTruth, SimVehicleTruth, VehicleTelemetry
 from shared.runtime import Health
 from shared.topics import topic
@@ -29,28 +31,35 @@ TRUTH_FRESH_S = 1.0  # sim/vehicle/truth older than this: fall back to the telem
 
 
 class ArmDepth:
-    """The arm mount's true depth (m, >= 0) from whichever source is configured and alive."""
+    """The true depth (m, >= 0) of the arm's tip, or of its mount, from whichever source is
+    configured and alive."""
 
     def __init__(self, source: str, mount_m: tuple[float, float, float]) -> None:
         self.source, self.mount = source, np.asarray(mount_m, float)
-        self.truth: tuple[float, float] | None = None  # (depth, time received)
-        self.telemetry: float | None = None
+        # (depth, roll, pitch) and, for the truth, when it was received
+        self.truth: tuple[float, float, float, float] | None = None
+        self.telemetry: tuple[float, float, float] | None = None
 
     def on_truth(self, msg: SimVehicleTruth, now_s: float) -> None:
-        drop = (rot_zyx(msg.roll_rad, msg.pitch_rad, msg.yaw_rad) @ self.mount)[2]
-        self.truth = (msg.depth_m + float(drop), now_s)
+        self.truth = (msg.depth_m, msg.roll_rad, msg.pitch_rad, now_s)
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
         if msg.depth_m is not None:
-            self.telemetry = msg.depth_m + float(self.mount[2])
+            level = not msg.attitude_valid
+            roll, pitch = (0.0, 0.0) if level else (msg.roll_rad, msg.pitch_rad)
+            self.telemetry = (msg.depth_m, roll, pitch)
 
-    def depth_m(self, now_s: float) -> float:
-        fresh = self.truth is not None and now_s - self.truth[1] <= TRUTH_FRESH_S
+    def depth_m(self, now_s: float, tip_arm_m=(0.0, 0.0, 0.0)) -> float:
+        """The depth of the tip at ``tip_arm_m`` (arm_mount frame; 0: of the mount)."""
+        fresh = self.truth is not None and now_s - self.truth[3] <= TRUTH_FRESH_S
         if self.source == "sim" or (self.source == "auto" and fresh):
-            value = self.truth[0] if self.truth is not None else 0.0
+            state = self.truth[:3] if self.truth is not None else None
         else:
-            value = self.telemetry if self.telemetry is not None else 0.0
-        return max(value, 0.0)
+            state = self.telemetry
+        if state is None:
+            return 0.0
+        depth, roll, pitch = state
+        return max(float(tip_depth_m(depth, roll, pitch, self.mount, tip_arm_m)), 0.0)
 
 
 def check_channels(channels: list[int], gripper: int) -> None:
@@ -81,15 +90,17 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     bus.subscribe(VEHICLE_TRUTH, lambda m: depths.on_truth(m, clock.now()), latest=True)
     health.ok()
     drawn: tuple[np.ndarray, list] = (np.zeros(4), [])  # re-drawn only when the lengths move
+    tip = arm.tip(arm.lengths(np.zeros(4)))  # at rest until the first step
     async for _ in clock.every(1.0 / config.rate_hz):
-        depth = depths.depth_m(clock.now())
+        depth = depths.depth_m(clock.now(), tip)
         diff = arm.differential_pa(latest["pressures"][index], depth)
         lengths = arm.lengths(diff[:4])
+        tip = arm.tip(lengths)
         if np.max(np.abs(lengths - drawn[0])) > 1e-5:
             drawn = (lengths, arm.backbone(lengths, config.backbone_points).tolist())
         closure = gripper_closure(float(diff[4]), config.gripper_close_pa)
         bus.publish(TRUTH, ArmTruth(
-            stamp_ns=clock.now_ns(), tip_m=arm.tip(lengths).tolist(),
+            stamp_ns=clock.now_ns(), tip_m=tip.tolist(),
             backbone_m=drawn[1],
             chamber_lengths_m=lengths.tolist(), differential_pa=diff.tolist(), depth_m=depth,
             gripper_closure=closure, gripper_closed=closure >= 0.9,

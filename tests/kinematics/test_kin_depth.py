@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from shared.kinematics import DepthCompensation, PressureLimitError, compensate, default_calibration
-from shared.kinematics.depth import G0
+from shared.kinematics.depth import G0, depth_below_m, tip_depth_m
 
 
 def test_eq15_numbers():
@@ -58,3 +58,27 @@ def test_bad_values():
         compensate(np.array([-1.0, 0, 0, 0]), 1.0)
     with pytest.raises(ValueError, match="density"):
         DepthCompensation(density_kg_m3=0.0)
+
+
+def test_tip_depth_follows_the_vehicles_pitch_and_roll():
+    """The default mount (0.20, 0, 0.15) in base_link, the tip 0.28 m straight below it
+    (arm_mount (0, 0, -0.28)): body offset (0.20, 0, 0.43). Pitched 20 degrees nose down at
+    10 m, by hand: 10 + sin(20) 0.20 + cos(20) 0.43 = 10 + 0.068404 + 0.404068 = 10.472472 m;
+    nose up: 10 - 0.068404 + 0.404068 = 10.335664 m. Level: 10.43 m (0.43 below the vehicle)."""
+    mount, tip = (0.20, 0.0, 0.15), (0.0, 0.0, -0.28)
+    down = -np.radians(20.0)  # ArduPilot: positive pitch is nose up
+    assert tip_depth_m(10.0, 0.0, down, mount, tip) == pytest.approx(10.472472, abs=1e-6)
+    assert tip_depth_m(10.0, 0.0, -down, mount, tip) == pytest.approx(10.335664, abs=1e-6)
+    assert tip_depth_m(10.0, 0.0, 0.0, mount, tip) == pytest.approx(10.43)
+    assert tip_depth_m(10.0, 0.0, 0.0, mount) == pytest.approx(10.15)  # the mount itself
+    # Eq. 15 takes the tip's depth: p_d = p_0 + rho g h_tip = 50 kPa + 1025 * 9.80665 * 10.472472
+    p0 = np.array([50e3, 0.0, 0.0, 20e3])
+    pd = compensate(p0, tip_depth_m(10.0, 0.0, down, mount, tip))
+    np.testing.assert_allclose(pd[0], 50e3 + 105267.36, atol=0.01)
+    # roll to starboard 20 degrees moves a port-side (y < 0 in body) point up
+    assert depth_below_m((0.0, -0.1, 0.0), np.radians(20.0), 0.0) == pytest.approx(
+        -0.1 * np.sin(np.radians(20.0))
+    )
+    # batches of tip points (a path), with a y to port in arm_mount = -y in base_link
+    many = tip_depth_m(5.0, np.radians(20.0), 0.0, mount, [[0, 0.1, -0.28], [0, -0.1, -0.28]])
+    assert many.shape == (2,) and many[0] < many[1]

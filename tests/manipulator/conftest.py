@@ -190,7 +190,12 @@ class Stack:
 
     def set_depth(self, depth: float) -> None:
         self.depth = depth
-        self.wait_state(lambda s: abs(s.depth_m - (depth + 0.15)) < 1e-6, 5, f"depth {depth} m")
+        # level: the tip's depth, 0.15 m (the mount) + its setpoint's z below the vehicle
+        self.wait_state(
+            lambda s: abs(s.depth_m - (depth + 0.15 - s.setpoint_m[2])) < 1e-6,
+            5,
+            f"depth {depth} m",
+        )
 
     def ramp_depth(self, to: float, rate_m_s: float = 1.0) -> None:
         """Change the published depth at ``rate_m_s`` of sim time."""

@@ -68,17 +68,41 @@ def test_goto_compensates_with_eq15_and_arrives():
     ctrl = make(depth=10.0)
     target = [0.12, 0.0, -0.30]
     cid, motion = ctrl.goto(target, 0.05, 0.0)
-    head = RHO_G * (10.0 + MOUNT)
     arm = list(PARAMS.defaults().channels)
-    assert ctrl.mode == "moving" and ctrl.gauge_pa[arm].min() >= head - 1.0  # first frame at once
+    # the first frame at once, at least the head at the mount (the tip is below it)
+    assert ctrl.mode == "moving" and ctrl.gauge_pa[arm].min() >= RHO_G * (10.0 + MOUNT) - 1.0
     t = run(ctrl, 0.0, motion.duration_s + 0.1)
     assert ctrl.mode == "at_target" and ctrl.take_events()[-1].ok
     p0 = default_calibration().lengths_to_pressures(inverse(target))
+    head = RHO_G * (10.0 + MOUNT + 0.30)  # level: the tip is 0.30 m below the mount
     assert np.allclose(ctrl.gauge_pa[arm], p0 + head, atol=1.0)
     assert np.allclose(ctrl.point_m, target)
     run(ctrl, t, 0.1, depth=20.0)  # deeper: every setpoint follows the water head
-    assert np.allclose(ctrl.gauge_pa[arm], p0 + RHO_G * (20.0 + MOUNT), atol=1.0)
+    assert np.allclose(ctrl.gauge_pa[arm], p0 + RHO_G * (20.0 + MOUNT + 0.30), atol=1.0)
     assert ctrl.gauge_pa[[5, 6, 7, 8, 9]].max() == 0.0
+
+
+def test_pitched_20_degrees_the_tip_depth_is_compensated():
+    """Nose down 20 degrees at 10 m, the tip at (0.12, 0, -0.30) in arm_mount on the mount at
+    (0.20, 0, 0.15) in base_link: body offset (0.32, 0, 0.45); by hand its depth below the
+    vehicle is sin(20) 0.32 + cos(20) 0.45 = 0.109446 + 0.422862 = 0.532308 m."""
+    ctrl = make(depth=10.0)
+    target = [0.12, 0.0, -0.30]
+    _, motion = ctrl.goto(target, 0.05, 0.0)
+    t = run(ctrl, 0.0, motion.duration_s + 0.1)
+    pitch = -np.radians(20.0)  # ArduPilot: positive pitch is nose up
+    for _ in range(3):
+        t += DT
+        ctrl.set_depth(10.0, t, 0.0, 0.0, pitch)
+        ctrl.set_measured(ctrl.tick(t), t)
+    assert ctrl.arm_depth_m == pytest.approx(10.532308, abs=1e-6)
+    p0 = default_calibration().lengths_to_pressures(inverse(target))
+    arm = list(PARAMS.defaults().channels)
+    assert np.allclose(ctrl.gauge_pa[arm], p0 + RHO_G * 10.532308, atol=0.5)
+    ctrl.set_depth(10.0, t + DT, 0.0, 0.0, -pitch)  # nose up: the tip rises
+    ctrl.tick(t + DT)
+    # -sin(20) 0.32 + cos(20) 0.45 = -0.109446 + 0.422862 = 0.313416 m
+    assert ctrl.arm_depth_m == pytest.approx(10.313416, abs=1e-6)
 
 
 def test_refusals_name_the_reason():
@@ -92,7 +116,7 @@ def test_refusals_name_the_reason():
     with pytest.raises(Refused, match="arc takes exactly 2 points"):
         ctrl.trajectory("arc", [[0, 0, -0.3]] * 3, 0.03, 0.0, spacing_m=5e-4)
     ctrl = make(depth=49.0)
-    with pytest.raises(Refused, match="gripper needs .* kPa at 49.1 m depth"):
+    with pytest.raises(Refused, match="gripper needs .* kPa at 49.4 m depth"):
         ctrl.gripper(True, 0.0)
 
 

@@ -38,7 +38,7 @@ def test_fig8_line_tracks_within_the_papers_error(tmp_path):
 
 def test_fig8_arc_at_depth(tmp_path):
     out = demo("fig8-arc", "--depth", "20", "--plot", str(tmp_path / "arc.png"))
-    assert out["depth_m"] == 20.0 and out["arm_depth_m"] == pytest.approx(20.15)
+    assert out["depth_m"] == 20.0 and 20.15 + 0.18 < out["arm_depth_m"] < 20.15 + 0.40  # the tip
     assert out["speed_mm_s"] == 45.0 and out["path_length_mm"] > 200
     assert 0.5 < out["mean_error_mm"] < 5.0 and out["max_error_mm"] < 13.4
     assert is_png(out["plot"])

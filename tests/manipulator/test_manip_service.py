@@ -52,7 +52,8 @@ def test_streams_state_and_setpoints_fast_enough(stack):
     s = states[-1]
     assert s.link == "connected" and "firmware 1.0.0" in s.driver and "ARMED" in s.driver_status
     assert len(s.setpoints_pa) == 10 and len(s.measured_pa) == 10
-    assert s.depth_m == pytest.approx(0.15) and 0 <= s.depth_age_s < 1.0
+    assert s.depth_m == pytest.approx(0.15 - s.setpoint_m[2])  # level: mount + tip below it
+    assert 0 <= s.depth_age_s < 1.0
     assert scenes and scenes[-1].entities[0].frame_id == "arm_mount"
     assert [t.child_frame_id for t in tfs[-1].transforms] == ["arm_mount", "gripper"]
 
