@@ -10,9 +10,18 @@ channel metadata. The logger counts both.
 
 Foxglove reads a JSON Schema only as far as its own parser goes (every property needs a
 ``type``; no ``$ref``, ``anyOf``, ``null``, tuples or arrays of arrays), and refuses the whole
-channel otherwise. ``foxglove_schema`` rewrites a schema into that subset without changing what
-validates: what Foxglove cannot read moves into an object-level ``allOf`` that Foxglove ignores
-and validators still apply.
+channel otherwise. ``foxglove_schema`` rewrites a schema into that subset:
+
+- a nullable field (``X | None``: ``anyOf [X, {"type": "null"}]``) becomes X's readable form
+  marked ``"nullable": true`` (OpenAPI's keyword; Foxglove and validators ignore it), so
+  Foxglove plots it and shows a null as no value;
+- what Foxglove cannot read at all (``tuple[int, str]``, ``int | str``, arrays of arrays) moves
+  into an object-level ``allOf`` that Foxglove ignores and validators still apply.
+
+``validation_schema`` turns ``nullable`` back into ``anyOf [X, null]``: with it, a Foxglove
+schema validates exactly the documents the type's own schema validates (``seapick log info
+--validate`` and the tests use it). A validator given the declared schema as is refuses a null
+where the type allows one, and nothing else.
 """
 
 from __future__ import annotations
@@ -157,12 +166,24 @@ def _object(node: dict[str, Any]) -> dict[str, Any]:
             readable[name] = converted
     out["properties"] = readable
     if hidden:
-        out["allOf"] = [*node.get("allOf", []), {"properties": hidden}]
+        extra: dict[str, Any] = {"properties": hidden}
+        if node.get("additionalProperties") is False:  # it must see every name: moved along
+            del out["additionalProperties"]
+            extra = {"properties": {**dict.fromkeys(readable, True), **hidden},
+                     "additionalProperties": False}  # fmt: skip
+        out["allOf"] = [*node.get("allOf", []), extra]
     return out
 
 
 def _property(prop: dict[str, Any]) -> dict[str, Any] | None:
     """The Foxglove-readable form of one property schema, or None if there is none."""
+    nullable = _nullable_branch(prop)
+    if nullable is not None:
+        inner = _property(nullable)
+        if inner is None:
+            return None
+        outer = {k: v for k, v in prop.items() if k != "anyOf"}
+        return {**inner, **outer, "nullable": True}
     prop = _typed_enum(prop)
     kind = prop.get("type")
     if kind in _FOXGLOVE_SCALARS:
@@ -183,6 +204,30 @@ def _property(prop: dict[str, Any]) -> dict[str, Any] | None:
         out["items"] = items
         return out
     return None
+
+
+def _nullable_branch(prop: dict[str, Any]) -> dict[str, Any] | None:
+    """X of ``{"anyOf": [X, {"type": "null"}]}`` (either order), else None."""
+    options = prop.get("anyOf")
+    if not isinstance(options, list) or len(options) != 2 or "type" in prop:
+        return None
+    rest = [o for o in options if o != {"type": "null"}]
+    return rest[0] if len(rest) == 1 and isinstance(rest[0], dict) else None
+
+
+def validation_schema(schema: Any) -> Any:
+    """A Foxglove schema for validators: every ``"nullable": true`` node becomes
+    ``anyOf [node, {"type": "null"}]`` again (what the type's own schema says)."""
+    if isinstance(schema, list):
+        return [validation_schema(s) for s in schema]
+    if not isinstance(schema, dict):
+        return schema
+    nullable = schema.get("nullable") is True  # (a field named "nullable" maps to a dict)
+    out = {k: validation_schema(v) for k, v in schema.items() if not (nullable and k == "nullable")}
+    if nullable:
+        keep = {k: out.pop(k) for k in ("default", "description", "title") if k in out}
+        return {"anyOf": [out, {"type": "null"}], **keep}
+    return out
 
 
 def _array_items(prop: dict[str, Any]) -> dict[str, Any] | None:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from services.logger.channels import validation_schema
 from services.logger.logfile import DiveLog, LogMessage
 
 NS = 1_000_000_000
@@ -129,7 +130,7 @@ class Validator:
             return ""
         v = self._by_schema.get(ch.schema_data)
         if v is None:
-            v = self._by_schema[ch.schema_data] = self._cls(schema)
+            v = self._by_schema[ch.schema_data] = self._cls(validation_schema(schema))
         err = next(iter(v.iter_errors(doc)), None)
         return (
             ""

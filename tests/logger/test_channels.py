@@ -15,6 +15,7 @@ from services.logger.channels import (
     inline_refs,
     probe_stamp,
     schema_bytes,
+    validation_schema,
 )
 from shared.messages import (
     CompressedImage,
@@ -125,8 +126,9 @@ BAD = [
 
 def test_foxglove_schema_validates_exactly_what_the_type_schema_validates():
     original = jsonschema.Draft202012Validator(json_schema(Odd))
-    readable = jsonschema.Draft202012Validator(foxglove_schema(json_schema(Odd)))
-    foxglove_parse(readable.schema)
+    declared = foxglove_schema(json_schema(Odd))
+    foxglove_parse(declared)
+    readable = jsonschema.Draft202012Validator(validation_schema(declared))
     for msg in GOOD:
         doc = json.loads(encode(msg))
         assert original.is_valid(doc) and readable.is_valid(doc), doc
@@ -142,8 +144,10 @@ def test_foxglove_schema_validates_exactly_what_the_type_schema_validates():
     }
     assert props["mode"]["type"] == "string" and props["level"]["type"] == "integer"
     assert props["blob"]["contentEncoding"] == "base64" and props["table"]["properties"] == {}
-    hidden = readable.schema["allOf"][-1]["properties"]
-    assert set(hidden) == {"pair", "maybe", "either", "grid", "blobs"}
+    # a nullable field is readable (marked nullable; validation_schema restores the null)
+    assert declared["properties"]["maybe"] == {"type": "number", "default": None, "nullable": True}
+    hidden = declared["allOf"][-1]["properties"]
+    assert set(hidden) == {"pair", "either", "grid", "blobs"}
 
 
 class Node(msgspec.Struct):
