@@ -3,8 +3,15 @@
 ``Timeline`` maps a message's log time (when the logger received it) to the wall time it is due:
 ``wall = anchor_wall + (log - anchor_log) / rate``. Every pause, resume, rate change or step
 re-anchors at the current position, so position never jumps, and deadlines are absolute, so
-timing errors never add up over a long replay. The player sleeps on a condition until shortly
-before a message is due and spins the last fraction of a millisecond.
+timing errors never add up over a long replay. The player sleeps on a condition until
+``SPIN_NS`` before a message is due and spins the rest.
+
+Where the lateness went (tests/bench/replay.py, a log with both cameras' frames): the timeline
+was anchored before the reader thread had opened the file and decompressed its first chunk, so
+the first messages were all due before they could be read, up to ~200 ms (the p99 and max the
+replay printed); the player now waits until the reader is ``READY_ITEMS`` ahead (or done), at
+the start and at every loop, and anchors then. Reading and decompressing stay on their own
+thread, bounded in bytes (``Prefetch``); publishers are declared once per key.
 
 With ``--clock`` the player's position also drives a published ``sim/clock``: in a log of a
 simulation, the recorded clock gives sim time for each log time (interpolated); in a log of a
@@ -26,7 +33,8 @@ from shared.topics import TOPICS
 
 NS = 1_000_000_000
 RATE_MIN, RATE_MAX = 0.1, 50.0
-SPIN_NS = 300_000  # busy-wait this close to a deadline (sleep wake-ups are coarser)
+SPIN_NS = 1_000_000  # spin this close to a deadline (timer wake-ups are coarser under load)
+READY_ITEMS = 256  # messages read ahead before the timeline starts (or the whole pass)
 RATE_STEPS = (0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 4.0, 5.0, 10.0, 20.0, 50.0)
 
 
@@ -183,6 +191,21 @@ class Prefetch:
             with self._cond:
                 self._cond.notify_all()
 
+    def wait_ready(self, items: int = READY_ITEMS, timeout_s: float = 10.0) -> None:
+        """Until ``items`` messages (or the end of a pass, or as many bytes as it may hold) are
+        read ahead, the reader failed or ``timeout_s`` passed."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while (
+                len(self._items) < items
+                and None not in self._items
+                and self._bytes < self._max_bytes // 2
+                and self.error is None
+                and self._thread.is_alive()
+                and (left := deadline - time.monotonic()) > 0
+            ):
+                self._cond.wait(min(left, 0.1))
+
     def get(self, timeout_s: float = 0.5) -> LogMessage | None | bool:
         """The next message, None at the end of a pass, False on timeout."""
         with self._cond:
@@ -237,12 +260,15 @@ class Player:
         self._cond = threading.Condition()
         self._steps = 0
         self._quit = False
+        self._ready = False  # until the reader is ahead the position stays where it starts
         self.stats = ReplayStats()
         self.done = threading.Event()
 
     # -- control ------------------------------------------------------------------------
     def toggle(self) -> None:
         with self._cond:
+            if not self._ready:  # the timeline has not started: it stays at its position
+                self.timeline.seek(self.timeline.anchor_log)
             (self.timeline.resume if self.timeline.paused else self.timeline.pause)()
             self._cond.notify_all()
 
@@ -264,18 +290,32 @@ class Player:
             self._quit = True
             self._cond.notify_all()
 
+    def _position(self) -> int:
+        pos = self.timeline.position() if self._ready else self.timeline.anchor_log
+        return min(max(pos, self.start_ns), self.end_ns)
+
     def position(self) -> int:
         with self._cond:
-            return min(max(self.timeline.position(), self.start_ns), self.end_ns)
+            return self._position()
 
     def state(self) -> tuple[int, float, bool]:
         with self._cond:
-            pos = min(max(self.timeline.position(), self.start_ns), self.end_ns)
-            return pos, self.timeline.rate, self.timeline.paused
+            return self._position(), self.timeline.rate, self.timeline.paused
 
     # -- the publishing thread ------------------------------------------------------------
+    def _start_when_ready(self) -> None:
+        """Anchor the timeline at its position once the reader is ahead (position unchanged)."""
+        with self._cond:
+            self._ready = False
+        self.prefetch.wait_ready()
+        with self._cond:
+            if not self.timeline.paused:
+                self.timeline.seek(self.timeline.anchor_log)
+            self._ready = True
+
     def run(self) -> None:
         try:
+            self._start_when_ready()
             while not self._quit:
                 item = self.prefetch.get()
                 if item is False:
@@ -286,6 +326,7 @@ class Player:
                     with self._cond:
                         self.timeline.seek(self.start_ns)
                     self.stats.loops += 1
+                    self._start_when_ready()
                     continue
                 assert isinstance(item, LogMessage)
                 due = self._wait_until_due(item)
@@ -318,6 +359,6 @@ class Player:
                 if left <= SPIN_NS:
                     break
                 self._cond.wait(min((left - SPIN_NS) / NS, 0.2))
-        while time.monotonic_ns() < due:  # the last fraction of a millisecond
+        while time.monotonic_ns() < due:  # the last millisecond (the GIL switches every 0.2 ms)
             pass
         return due

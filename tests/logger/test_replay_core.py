@@ -72,3 +72,32 @@ def test_qos_comes_from_the_topic_table():
     assert qos_class("seapick/rov1/vehicle/mavlink") == "log"
     assert qos_class("seapick/rov1/nothing/here") == "log"
     assert qos_class("blueos/x") == "log"
+
+
+def test_the_timeline_starts_only_once_the_reader_is_ahead():
+    """A slow first read (opening a file, decompressing its first chunk) must not make the
+    first messages late: the position stays at the start until the reader is ahead."""
+    import threading
+
+    from services.logger.logfile import LogMessage
+    from services.logger.replay import Player, Prefetch
+
+    clock = FakeClock()
+    opened = threading.Event()
+    msgs = [LogMessage(None, 5 * S + i * MS, 0, i, b"{}", 0) for i in range(3)]
+
+    def slow_pass():
+        opened.wait(30.0)
+        yield from msgs
+
+    prefetch = Prefetch(slow_pass, loop=False)
+    tl = Timeline(5 * S, rate=1.0, now_ns=clock)
+    sent: list[int] = []
+    player = Player(prefetch, tl, 5 * S, lambda m: sent.append(m.sequence), 6 * S)
+    thread = threading.Thread(target=player.run, daemon=True)
+    thread.start()
+    clock.t = 3 * S  # the reader still opening: 3 s of wall time pass
+    assert player.position() == 5 * S and not sent  # not started: nothing due yet
+    opened.set()  # ready (the pass is read): anchored at the start, then played
+    thread.join(30.0)
+    assert sent == [0, 1, 2] and player.stats.published == 3
