@@ -181,21 +181,28 @@ def _error(reply) -> CommandError:
     return decode(reply.err.payload.to_bytes(), CommandError)
 
 
+def _filled(bus_factory, n: int, size: int) -> tuple[HistoryServer, zenoh.Session]:
+    """A history server on one bus holding ``n`` samples of ``size`` B, and a client session."""
+    server = HistoryServer(
+        bus_factory("launcher").session, "rov1", keep_s=600.0, max_bytes=256 << 20
+    )
+    for i in range(n):
+        server.recent.add(kept(1000.0 + i * 1e-3, size=size))
+    return server, bus_factory("client").session
+
+
 def test_an_answer_is_capped_and_says_so_and_fetch_gets_the_rest(bus_factory):
-    launcher, logger = bus_factory("launcher"), bus_factory("logger")
-    server = HistoryServer(launcher.session, "rov1", keep_s=600.0, max_bytes=256 << 20)
+    server, session = _filled(bus_factory, 12_000, 20)
     try:
-        for i in range(12_000):
-            server.recent.add(kept(1000.0 + i * 1e-3, size=20))
-        replies = _ask(logger.session, encode(HistoryRequest(since_ns=0)))
+        replies = _ask(session, encode(HistoryRequest(since_ns=0)))
         got = [decode(r.ok.payload.to_bytes(), HistorySample) for r in replies]
         assert len(got) == HISTORY_MAX_SAMPLES  # the declared cap, not everything
         assert got[-1].more and not any(s.more for s in got[:-1])  # cut, and it says so
-        few = _ask(logger.session, encode(HistoryRequest(since_ns=0, max_samples=7)))
+        few = _ask(session, encode(HistoryRequest(since_ns=0, max_samples=7)))
         assert len(few) == 7
-        small = _ask(logger.session, encode(HistoryRequest(since_ns=0, max_bytes=100)))
+        small = _ask(session, encode(HistoryRequest(since_ns=0, max_bytes=100)))
         assert len(small) == 5  # 20 B payloads
-        every = fetch(logger.session, "rov1", 0)
+        every = fetch(session, "rov1", 0)
         assert [s.log_time_ns for s in every] == [k.log_time_ns for k in server.recent.between(0)]
         assert server.cut >= 3
     finally:
@@ -203,13 +210,10 @@ def test_an_answer_is_capped_and_says_so_and_fetch_gets_the_rest(bus_factory):
 
 
 def test_oversized_or_malformed_requests_get_a_clear_error_and_never_stall_it(bus_factory):
-    launcher, client = bus_factory("launcher"), bus_factory("fuzz")
-    server = HistoryServer(launcher.session, "rov1", keep_s=600.0, max_bytes=256 << 20)
+    server, session = _filled(bus_factory, 20_000, 200)
     try:
-        for i in range(20_000):
-            server.recent.add(kept(1000.0 + i * 1e-3, size=200))
         huge = b'{"since_ns": 0, "pad": "' + b"x" * (4 << 20) + b'"}'
-        (reply,) = _ask(client.session, huge)
+        (reply,) = _ask(session, huge)
         err = _error(reply)
         assert err.code == "invalid" and f"request of {len(huge)} B, at most" in err.reason
         for payload, what in (
@@ -220,13 +224,13 @@ def test_oversized_or_malformed_requests_get_a_clear_error_and_never_stall_it(bu
             (b"[" * 500, "Expected `object`, got `array`"),
             (b'{"since_ns": ', "malformed JSON"),
         ):
-            (reply,) = _ask(client.session, payload)
+            (reply,) = _ask(session, payload)
             err = _error(reply)
             assert err.code == "invalid" and what in err.reason, (payload, err)
         # a burst of the largest answers and oversized requests at once: every query answered
         # (samples, or refused as busy), none left to time out, and it still answers after
         handlers = [
-            client.session.get(
+            session.get(
                 "seapick/rov1/launcher/history",
                 payload=huge if i % 2 else encode(HistoryRequest(since_ns=0)),
                 timeout=60.0,
@@ -246,6 +250,6 @@ def test_oversized_or_malformed_requests_get_a_clear_error_and_never_stall_it(bu
         assert outcomes["invalid"] == 20 and outcomes["answered"] >= 1
         assert outcomes["answered"] + outcomes["unavailable"] == 20
         assert server.busy == outcomes["unavailable"]
-        assert len(fetch(client.session, "rov1", 0)) == 20_000
+        assert len(fetch(session, "rov1", 0)) == 20_000
     finally:
         server.close()
