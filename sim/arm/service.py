@@ -3,10 +3,12 @@ the arm's true pose (sim/arm/truth) out. The water flowing past the arm (the sim
 vehicle's current less its velocity) bends the soft arm along the flow (sim/arm/contact.py's
 cantilever); the truth's tip and backbone include that deflection.
 
-The arm's true depth is the simulated vehicle's (sim/vehicle/truth, with its attitude turning
-the mount's offset) while that is published; without a simulated vehicle (a lab bench, the
-demo, tests) it is the reported depth (vehicle/telemetry) plus the mount's z. Until a depth
-arrives the arm is taken to be at the surface.
+The arm's true depth is its tip's (as the manipulator compensates for): the simulated
+vehicle's depth (sim/vehicle/truth) plus the mount + tip offset turned by its attitude while
+that is published; without a simulated vehicle (a lab bench, the demo, tests) the reported
+depth and attitude (vehicle/telemetry; level when not valid). The tip is the one of the
+previous step (it moves little in a step). Until a depth arrives the arm is taken to be at the
+surface.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from shared.clock import Clock
 from shared.config import Config
 from shared.frames import rot_zyx
 from shared.kinematics import default_calibration
+from shared.kinematics.depth import tip_depth_m
 from shared.messages import ArmTruth, PneumaticTruth, SimVehicleTruth, VehicleTelemetry
 from shared.runtime import Health
 from shared.topics import topic
@@ -41,36 +44,43 @@ def flow_arm_m_s(msg: SimVehicleTruth) -> tuple[float, float]:
 
 
 class ArmDepth:
-    """The arm mount's true depth (m, >= 0) from whichever source is configured and alive."""
+    """The true depth (m, >= 0) of the arm's tip, or of its mount, from whichever source is
+    configured and alive."""
 
     def __init__(self, source: str, mount_m: tuple[float, float, float]) -> None:
         self.source, self.mount = source, np.asarray(mount_m, float)
-        self.truth: tuple[float, float] | None = None  # (depth, time received)
+        # (depth, roll, pitch) and, for the truth, when it was received
+        self.truth: tuple[float, float, float, float] | None = None
         self.flow: tuple[float, float] = (0.0, 0.0)
-        self.telemetry: float | None = None
+        self.telemetry: tuple[float, float, float] | None = None
 
     def on_truth(self, msg: SimVehicleTruth, now_s: float) -> None:
-        drop = (rot_zyx(msg.roll_rad, msg.pitch_rad, msg.yaw_rad) @ self.mount)[2]
-        self.truth = (msg.depth_m + float(drop), now_s)
+        self.truth = (msg.depth_m, msg.roll_rad, msg.pitch_rad, now_s)
         if len(msg.current_ned_m_s) == 3 and len(msg.velocity_ned_m_s) == 3:
             self.flow = flow_arm_m_s(msg)
 
     def flow_m_s(self, now_s: float) -> tuple[float, float]:
         """The flow past the arm (arm frame) while the simulated vehicle's truth is fresh."""
-        fresh = self.truth is not None and now_s - self.truth[1] <= TRUTH_FRESH_S
+        fresh = self.truth is not None and now_s - self.truth[3] <= TRUTH_FRESH_S
         return self.flow if fresh else (0.0, 0.0)
 
     def on_telemetry(self, msg: VehicleTelemetry) -> None:
         if msg.depth_m is not None:
-            self.telemetry = msg.depth_m + float(self.mount[2])
+            level = not msg.attitude_valid
+            roll, pitch = (0.0, 0.0) if level else (msg.roll_rad, msg.pitch_rad)
+            self.telemetry = (msg.depth_m, roll, pitch)
 
-    def depth_m(self, now_s: float) -> float:
-        fresh = self.truth is not None and now_s - self.truth[1] <= TRUTH_FRESH_S
+    def depth_m(self, now_s: float, tip_arm_m=(0.0, 0.0, 0.0)) -> float:
+        """The depth of the tip at ``tip_arm_m`` (arm_mount frame; 0: of the mount)."""
+        fresh = self.truth is not None and now_s - self.truth[3] <= TRUTH_FRESH_S
         if self.source == "sim" or (self.source == "auto" and fresh):
-            value = self.truth[0] if self.truth is not None else 0.0
+            state = self.truth[:3] if self.truth is not None else None
         else:
-            value = self.telemetry if self.telemetry is not None else 0.0
-        return max(value, 0.0)
+            state = self.telemetry
+        if state is None:
+            return 0.0
+        depth, roll, pitch = state
+        return max(float(tip_depth_m(depth, roll, pitch, self.mount, tip_arm_m)), 0.0)
 
 
 def check_channels(channels: list[int], gripper: int) -> None:
@@ -101,17 +111,19 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
     bus.subscribe(VEHICLE_TRUTH, lambda m: depths.on_truth(m, clock.now()), latest=True)
     health.ok()
     drawn: tuple[np.ndarray, list, tuple] = (np.full(4, -1.0), [], (0.0, 0.0))  # re-drawn on change
+    tip = arm.tip(arm.lengths(np.zeros(4)))  # at rest until the first step
     async for _ in clock.every(1.0 / config.rate_hz):
-        depth = depths.depth_m(clock.now())
+        depth = depths.depth_m(clock.now(), tip)
         diff = arm.differential_pa(latest["pressures"][index], depth)
         lengths = arm.lengths(diff[:4])
+        tip = arm.tip(lengths)
         flow = depths.flow_m_s(clock.now())  # the current bends the soft arm
         if np.max(np.abs(lengths - drawn[0])) > 1e-5 or flow != drawn[2]:
             bent = drag_offset_arm_m(arm.backbone(lengths, config.backbone_points), flow)
             drawn = (lengths, bent.tolist(), flow)
         closure = gripper_closure(float(diff[4]), config.gripper_close_pa)
         bus.publish(TRUTH, ArmTruth(
-            stamp_ns=clock.now_ns(), tip_m=drag_offset_arm_m(arm.tip(lengths), flow).tolist(),
+            stamp_ns=clock.now_ns(), tip_m=drag_offset_arm_m(tip, flow).tolist(),
             backbone_m=drawn[1],
             chamber_lengths_m=lengths.tolist(), differential_pa=diff.tolist(), depth_m=depth,
             gripper_closure=closure, gripper_closed=closure >= 0.9,
