@@ -19,6 +19,20 @@ PARAMS = Params((
           help="basket's open top centre in base_link (m), masked out of the image"),
     param("basket_size_m", list, [0.16, 0.10, 0.10], item_type=float,
           help="basket length (x), width (y), depth (z), m"),
+    param("track_radius_m", float, 0.15, unit="m", min=0.01, max=2.0,
+          help="a detection this close to a track's last point (ned, else base_link) keeps its id"),
+    param("track_timeout_s", float, 3.0, unit="s", min=0.1, max=60.0,
+          help="a track not seen for this long ends (seen again: a new id)"),
+    param("held_change", float, 10.0, min=0.0, max=255.0,
+          help="grasp verdict: a view change between the fingers (grey levels) meaning held"),
+    param("empty_change", float, 5.0, min=0.0, max=255.0,
+          help="grasp verdict: at most this change, the gripper is empty"),
+    param("full_change", float, 25.0, min=0.0, max=255.0,
+          help="grasp verdict: at least this change, held even with an animal at the spot"),
+    param("seen_again", int, 2, min=1, max=20,
+          help="grasp verdict: frames with an animal at the spot meaning it is still there"),
+    param("stone_max_chroma", float, 14.0, min=0.0, max=255.0,
+          help="grasp verdict: what is held is a stone if its colour channels differ this little"),
 ))  # fmt: skip
 
 COMPONENT = Component(

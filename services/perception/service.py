@@ -11,8 +11,11 @@ import msgspec
 import numpy as np
 
 from services.perception.detector import make_detector, seabed_m_per_px
+from services.perception.grasp import GraspRules
+from services.perception.judging import GraspJudge
 from services.perception.localise import CameraModel, Pose, place_pixels
 from services.perception.selfmask import SelfMask
+from services.perception.tracks import FrameTracker
 from shared.config import Config
 from shared.frames import DEFAULT_MOUNTS
 from shared.messages import (
@@ -27,6 +30,8 @@ from shared.messages.mission import visible_height_m
 from shared.topics import topic
 
 TARGETS = topic("perception/targets")
+GRASP = topic("perception/grasp")
+JUDGE = topic("perception/cmd/judge_grasp")
 
 
 def position_time_ns(t: VehicleTelemetry) -> int:
@@ -61,6 +66,15 @@ class Perception:
         self.gripper_shut = False  # closing or closed: it may hold an animal
         self._mask_key: tuple | None = None
         self._mask: np.ndarray | None = None
+        self.tracker = FrameTracker(config.track_radius_m, config.track_timeout_s)
+        self.recent: deque[Targets] = deque(maxlen=32)  # the newest outputs (grasp verdicts)
+        self.rules = GraspRules(
+            held_change=config.held_change,
+            empty_change=config.empty_change,
+            full_change=config.full_change,
+            seen_again=config.seen_again,
+            stone_max_chroma=config.stone_max_chroma,
+        )
 
     def on_calibration(self, cal: CameraCalibration) -> None:
         if (
@@ -166,9 +180,11 @@ class Perception:
             for d in self.detector.detect(img, m_per_px, self.mask())
             if d.confidence >= self.config.min_confidence and not _touches(d.box_px, held)
         ]
-        detections = [self._place(d, t, altitude, m_per_px) for d in found]
+        detections = self._identify(
+            frame.stamp_ns, [self._place(d, t, altitude, m_per_px) for d in found]
+        )
         pose_ok = fresh and t is not None and t.local_position_valid
-        return Targets(
+        out = Targets(
             stamp_ns=frame.stamp_ns,
             camera=self.config.camera,
             sequence=frame.sequence,
@@ -180,6 +196,25 @@ class Perception:
             gripper_patch=self.selfmask.gripper_patch(img, self.backbone),
             latency_ms=round((time.perf_counter() - started) * 1e3, 2),
         )
+        self.recent.append(out)
+        return out
+
+    def _identify(self, stamp_ns: int, detections: list[Detection]) -> list[Detection]:
+        """The detections with their track ids (tracks.py)."""
+        ids = self.tracker.assign(
+            stamp_ns / 1e9,
+            [
+                (
+                    d.species,
+                    None if d.position_ned_m is None else d.position_ned_m[:2],
+                    None if d.position_base_link_m is None else d.position_base_link_m[:2],
+                )
+                for d in detections
+            ],
+        )
+        return [
+            msgspec.structs.replace(d, track_id=i) for d, i in zip(detections, ids, strict=True)
+        ]
 
     def _place(
         self, d, t: VehicleTelemetry | None, altitude: float | None, m_per_px: float | None
@@ -237,6 +272,8 @@ async def run(config: Config, bus, clock, health) -> None:
         health.figures["latency_ms"] = out.latency_ms
         health.figures["detections"] = float(len(out.detections))
 
+    judge = GraspJudge(clock, p.recent, p.rules, lambda v: bus.publish(GRASP, v))
+    bus.serve(JUDGE, judge.handle)
     bus.subscribe(topic("vehicle/telemetry"), p.on_telemetry)
     bus.subscribe(topic("manipulator/state"), p.on_arm, latest=True)
     bus.subscribe(topic("camera/{camera}/calibration"), p.on_calibration, camera=config.camera)

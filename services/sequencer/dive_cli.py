@@ -104,6 +104,8 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
                 # dive; a dive left open by an earlier run (its heartbeat older) is not resumed
                 section["resume_window_s"] = RESUME_WINDOW_S
             if comp.name == "sequencer":
+                if args.current is not None and "current_m_s" in keys:
+                    section["current_m_s"] = args.current  # what the operator tells the mission
                 if args.mission:
                     section["mission"] = args.mission
                 if args.depth is not None and "max_depth_m" in keys:
@@ -203,6 +205,13 @@ def _print(summary: dict[str, Any], as_json: bool) -> None:
     print(
         f"  success      {100 * s['success_rate']:.0f} % placed/tried, "
         f"{100 * s['grasp_rate']:.0f} % per grasp"
+    )
+    in_area, got = s.get("animals_in_area"), s.get("yield")
+    print(
+        f"  yield        {'-' if got is None else f'{100 * got:.0f} %'} of "
+        f"{'?' if in_area is None else in_area} animals in the searched area; "
+        f"{s['closures']} closures, {100 * s['closure_success']:.0f} % held; "
+        f"stones {s['stones_tried']} tried, {s['stones_placed']} placed; {s['landings']} landings"
     )
     print(
         f"  dive         {s['dive_time_s']:.0f} s, max depth {s['max_depth_m']:.2f} m, "

@@ -64,6 +64,9 @@ class CheckVehicle(VehicleLink):
     async def _call(self, key: str, request: Any, sim_timeout_s: float = 5.0) -> None:
         self._r(key)
 
+    async def _land(self, action: str, state: str, timeout_s: float, *args: float) -> None:
+        self._r("vehicle/cmd/land")
+
 
 class CheckArm(ArmLink):
     """``rov.arm`` of the dry run: the real link's calls and checks, each command recorded

@@ -109,6 +109,12 @@ class MissionHost:
             distance_m=round(rov.odometry.distance_m, 2),
             navigation=rov.navigation,  # type: ignore[arg-type]
             species_placed=dict(rec.species_placed),
+            closures=c.grasps,
+            closure_success=round(c.held / c.grasps, 4) if c.grasps else 0.0,
+            stones_tried=c.stones_tried,
+            stones_placed=c.stones_placed,
+            landings=c.landings,
+            searched_areas=list(rec.searched_areas),
         )
 
     async def publish_summary_forever(self, period_s: float = 1.0) -> None:

@@ -16,6 +16,7 @@ import math
 import time
 from typing import Any
 
+import shared.messages as messages
 from services.sequencer import checks
 from services.sequencer.checks import MissionError
 from shared.bus import CommandFailed, CommandUnavailable
@@ -39,12 +40,27 @@ from shared.messages import (
 from shared.topics import topic
 
 WALL_MARGIN_S = 3.0
+LAND = "vehicle/cmd/land"
 RELINK_WALL_S = 8.0  # a command that failed while its link was down is sent again once it is back
 
 
 def wall_timeout(clock: Any, sim_s: float) -> float:
     """Wall seconds to wait for something that takes ``sim_s`` of service time."""
     return sim_s / max(float(getattr(clock, "speed", 1.0)), 1e-3) + WALL_MARGIN_S
+
+
+class LandUnavailable(MissionError):
+    """The vehicle service does not offer ``vehicle/cmd/land`` (yet): the mission hovers."""
+
+
+def _land_topic() -> Any:
+    """``vehicle/cmd/land`` and its request type (VehicleLand), or None while the vehicle
+    service and shared/messages do not have them."""
+    try:
+        key = topic(LAND)
+    except (KeyError, ValueError):
+        return None
+    return key if getattr(messages, "VehicleLand", None) is not None else None
 
 
 class _Link:
@@ -185,6 +201,47 @@ class VehicleLink(_Link):
         await self._call(
             "vehicle/cmd/release", ReleaseRequest(depth=depth, heading=heading, motion=motion)
         )
+
+    async def land(
+        self, down_thrust: float = 0.3, max_descent_m_s: float = 0.25, timeout_s: float = 60.0
+    ) -> None:
+        """Land (``vehicle/cmd/land``): descend until the seabed contact is seen, then hold
+        the vehicle down; returns once the telemetry says ``landing == "landed"``.
+        ``LandUnavailable`` when the vehicle service does not offer landing."""
+        await self._land("land", "landed", timeout_s, down_thrust, max_descent_m_s)
+
+    async def lift(self, timeout_s: float = 60.0) -> None:
+        """Lift off the seabed; returns once the telemetry says ``landing == "hover"``."""
+        await self._land("lift", "hover", timeout_s)
+
+    async def _land(
+        self,
+        action: str,
+        state: str,
+        timeout_s: float,
+        down_thrust: float = 0.3,
+        max_descent_m_s: float = 0.25,
+    ) -> None:
+        key = _land_topic()
+        if key is None:
+            raise LandUnavailable(f"{LAND} is not in this stack's topics yet")
+        request = messages.VehicleLand(  # type: ignore[attr-defined]
+            action=action, down_thrust=down_thrust, max_descent_m_s=max_descent_m_s
+        )
+        try:
+            await self.bus.arequest(key, request, timeout=wall_timeout(self.clock, 10.0))
+        except CommandUnavailable:
+            raise LandUnavailable(f"the vehicle service does not serve {LAND}") from None
+        except CommandFailed as exc:
+            raise MissionError(f"{LAND} ({action}): {exc.reason}") from None
+        deadline = self.clock.now() + timeout_s
+        while getattr(self.telemetry, "landing", None) != state:
+            if self.clock.now() >= deadline:
+                raise MissionError(
+                    f"{LAND} ({action}): not {state} after {timeout_s:g} s "
+                    f"(landing: {getattr(self.telemetry, 'landing', None)})"
+                )
+            await self.clock.sleep(0.1)
 
     # -- what the telemetry says ---------------------------------------------------------
     def link_up(self) -> bool:

@@ -21,37 +21,32 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import math
 from collections import deque
 from collections.abc import AsyncIterator
 from typing import Any
-
-import numpy as np
 
 from services.sequencer import checks
 from services.sequencer.checks import MissionError
 from services.sequencer.links import ArmLink, VehicleLink
 from services.sequencer.machine import Context
 from services.sequencer.odometry import Basket, Odometry
-from services.sequencer.picker import Picker
+from services.sequencer.pick.picker import Picker
 from services.sequencer.runtime import MissionRuntime
+from services.sequencer.seabed import Seabed
 from services.sequencer.search import Area
 from services.sequencer.searching import Searcher
 from services.sequencer.settings import Settings
+from services.sequencer.sightings import Sightings
 from services.sequencer.tracker import Target, Tracker
-from shared.frames import body_to_ned
 from shared.messages import ArmState, CameraCalibration, Targets, VehicleTelemetry
-from shared.messages.mission import SPECIES
+from shared.messages.mission import SPECIES, SearchedArea
 from shared.topics import topic
 
 SURFACE_DEPTH_M = 0.3
-RANGE_MIN_M = 0.45  # hold altitudes below this as depths: a Ping's minimum range is 0.3 m
-SEABED_MEMORY_S = 120.0
 ASCEND_TRIES = 4
-SEABED_MEMORY_M = 3.0
 
 
-class Rov:
+class Rov(Seabed, Sightings):
     """One vehicle, its arm, its cameras' targets and the mission's state, over the bus."""
 
     def __init__(
@@ -91,59 +86,6 @@ class Rov:
     def targets(self) -> list[Target]:
         """Every tracked target (see services/sequencer/tracker.py for the statuses)."""
         return list(self.tracker.tracks)
-
-    @property
-    def depth_m(self) -> float | None:
-        return self.telemetry.depth_m if self.telemetry else None
-
-    @property
-    def altitude_m(self) -> float | None:
-        """Height above the seabed: the rangefinder's, or — below its minimum range, as when
-        the vehicle settles to pick — the last seabed depth it measured less the depth now."""
-        t = self.telemetry
-        if t is None:
-            return None
-        if t.altitude_valid and t.altitude_m is not None:
-            return t.altitude_m
-        seabed = self.seabed_depth_m
-        return None if seabed is None or t.depth_m is None else seabed - t.depth_m
-
-    @property
-    def seabed_depth_m(self) -> float | None:
-        """The last seabed depth the rangefinder gave, if recent and near (else None)."""
-        if self._seabed is None:
-            return None
-        depth, at_s, ne = self._seabed
-        near = math.dist(ne, self.position_ne()) <= SEABED_MEMORY_M
-        return depth if near and self.clock.now() - at_s <= SEABED_MEMORY_S else None
-
-    async def hold_altitude(
-        self,
-        altitude_m: float,
-        wait: bool = True,
-        tolerance_m: float = 0.08,
-        timeout_s: float = 60.0,
-    ) -> None:
-        """Hold a height above the seabed: with the rangefinder while it is in range, else as
-        a depth below the last seabed depth it measured."""
-        t = self.telemetry
-        seabed = self.seabed_depth_m
-        ranged = t is not None and t.altitude_valid and altitude_m >= RANGE_MIN_M
-        if ranged or seabed is None:
-            try:
-                await self.vehicle.hold_altitude(
-                    altitude_m, wait=wait, tolerance_m=tolerance_m, timeout_s=timeout_s
-                )
-                return
-            except MissionError:
-                seabed = self.seabed_depth_m
-                if seabed is None:
-                    raise  # no rangefinder now and no seabed depth remembered
-        await self.vehicle.hold_depth(
-            max(seabed - altitude_m, 0.0), wait=wait, tolerance_m=tolerance_m, timeout_s=timeout_s
-        )
-        if altitude_m >= RANGE_MIN_M and wait and self.telemetry and self.telemetry.altitude_valid:
-            await self.vehicle.hold_altitude(altitude_m, wait=False)
 
     @property
     def heading_rad(self) -> float:
@@ -196,70 +138,17 @@ class Rov:
             depth_target_m=self._depth_target,
         )
 
-    _depth_target: float | None = None
-
     # -- subscriptions ---------------------------------------------------------------------
-    _seabed: tuple[float, float, tuple[float, float]] | None = None
-
     def _on_telemetry(self, msg: VehicleTelemetry) -> None:
         self.vehicle.telemetry = msg
         self.odometry.on_telemetry(msg)
-        if msg.altitude_valid and msg.seabed_depth_m is not None:
-            self._seabed = (msg.seabed_depth_m, self.clock.now(), self.position_ne())
+        self._remember_seabed(msg)
 
     def _on_arm_state(self, msg: ArmState) -> None:
         self.arm.state = msg
 
     def _on_calibration(self, msg: CameraCalibration) -> None:
         self.calibration = msg
-
-    def _on_targets(self, msg: Targets) -> None:
-        self.frames.append(msg)
-        self._frame_event.set()
-        self._frame_event = asyncio.Event()
-        t = self.telemetry
-        if t is None:
-            return
-        n, e = self.position_ne()
-        pos = (n, e, t.depth_m or 0.0)
-        now = self.clock.now()
-        for det in msg.detections:
-            if det.position_base_link_m is None or self._picker.ignore(det.position_base_link_m):
-                continue
-            ned = body_to_ned(
-                np.asarray(det.position_base_link_m), pos, t.roll_rad, t.pitch_rad, t.yaw_rad
-            )
-            track = self.tracker.update(
-                det.species, float(ned[0]), float(ned[1]), now, det.size_m, det.confidence
-            )
-            if track.hits == self.tracker.min_hits and not track.announced:
-                track.announced = True
-                self.runtime.record.counts.seen += 1
-                self.runtime.event(
-                    "target_seen",
-                    species=track.species,
-                    target_id=track.id,
-                    position_ned_m=(*track.position_ned_m, float(ned[2])),
-                    detail=f"{track.species} #{track.id} ({det.confidence:.2f})",
-                )
-
-    async def next_frame(self, after_ns: int, timeout_s: float = 2.0) -> Targets | None:
-        """The next perception frame stamped after ``after_ns`` (None if none in time)."""
-        deadline = max(self.clock.now(), after_ns / 1e9) + timeout_s
-        while True:
-            for msg in self.frames:
-                if msg.stamp_ns > after_ns:
-                    return msg
-            remaining = deadline - self.clock.now()
-            if remaining <= 0:
-                return None
-            waiter = asyncio.ensure_future(self._frame_event.wait())
-            sleeper = asyncio.ensure_future(self.clock.sleep(min(remaining, 0.5)))
-            try:
-                await asyncio.wait({waiter, sleeper}, return_when=asyncio.FIRST_COMPLETED)
-            finally:
-                waiter.cancel()
-                sleeper.cancel()
 
     # -- time ------------------------------------------------------------------------------
     def now(self) -> float:
@@ -364,19 +253,6 @@ class Rov:
 
         await self.runtime.step("dive", run, limit + 30.0)
 
-    async def _descend_to_altitude(self, altitude_m: float, limit_s: float) -> None:
-        # Sink in steps until the rangefinder sees the seabed, then hold the altitude.
-        while self.altitude_m is None:
-            depth = (self.depth_m or 0.0) + 2.0
-            if depth > self.settings.max_depth_m:
-                raise MissionError(
-                    f"no seabed seen down to the depth limit {self.settings.max_depth_m:g} m"
-                )
-            self._depth_target = depth
-            await self.vehicle.hold_depth(depth, wait=True, tolerance_m=0.3, timeout_s=limit_s)
-        await self.hold_altitude(altitude_m, wait=True, tolerance_m=0.08, timeout_s=limit_s)
-        self._depth_target = None
-
     def search(
         self,
         area: Area | None = None,
@@ -389,9 +265,16 @@ class Rov:
         yield each new target of the wanted species; a target lost during a pick is yielded
         again when it is seen again."""
         area, pattern, wanted, altitude_m = checks.search(area, pattern, species, altitude_m)
-        return self._searcher.run(
-            area or self.patch(10, 10), pattern, wanted, altitude_m, spacing_m
+        area = area or self.patch(10, 10)
+        searched = SearchedArea(
+            center_ned_m=area.center_ned_m,
+            length_m=area.length_m,
+            width_m=area.width_m,
+            heading_rad=area.heading_rad,
         )
+        if searched not in self.runtime.record.searched_areas:
+            self.runtime.record.searched_areas.append(searched)
+        return self._searcher.run(area, pattern, wanted, altitude_m, spacing_m)
 
     async def pick(self, target: Target, retries: int | None = None) -> bool:
         """Settle over ``target`` and grasp it, retrying a failed grasp; True if it is in the

@@ -20,7 +20,7 @@ from typing import Any
 
 from services.sequencer.checks import MissionError
 from services.sequencer.machine import FINAL, Context, TransitionRefused, transition
-from shared.messages.mission import MissionCounts, MissionEvent
+from shared.messages.mission import MissionCounts, MissionEvent, SearchedArea
 
 log = logging.getLogger("seapick.sequencer")
 _IN_STEP: contextvars.ContextVar[bool] = contextvars.ContextVar("in_step", default=False)
@@ -40,6 +40,7 @@ class Record:
 
     counts: MissionCounts = field(default_factory=MissionCounts)
     species_placed: dict[str, int] = field(default_factory=dict)
+    searched_areas: list[SearchedArea] = field(default_factory=list)
     started_s: float | None = None
     ended_s: float | None = None
     reason: str = ""

@@ -62,6 +62,56 @@ PARAMS = Params(
         param("stow_arm_m", list, [0.0, 0.0, -0.26], item_type=float,
               help="the arm's rest point between picks, arm_mount (m)"),
         param("state_rate_hz", float, 2.0, unit="Hz", min=0.2, max=20.0, help="sequencer/state rate"),
+        # -- picking (services/sequencer/pick/): the procedure's limits and timings -----------
+        param("max_repositions", int, 2, min=0, max=10,
+              help="vehicle moves per pick to bring a target within reach_radius_m"),
+        param("max_lost", int, 2, min=1, max=10, help="a target lost this many times is given up"),
+        param("max_errors", int, 2, min=1, max=10,
+              help="a target whose pick failed this many times (a refused move, a timeout) is given up"),
+        param("max_aims", int, 4, min=0, max=20,
+              help="reaches abandoned because the target moved under the arm, per pick"),
+        param("max_corrections", int, 3, min=0, max=10, help="re-aims of the tip before closing"),
+        param("basket_ignore_m", float, 0.14, unit="m", min=0.0, max=1.0,
+              help="detections this close to the basket's image on the seabed are its contents"),
+        param("arm_travel_speed_m_s", float, 0.08, unit="m/s", min=0.01, max=0.5,
+              help="the arm's moves between park, hover and lift"),
+        param("arm_reach_speed_m_s", float, 0.08, unit="m/s", min=0.01, max=0.5,
+              help="the last few centimetres down onto the animal"),
+        param("arm_correct_speed_m_s", float, 0.1, unit="m/s", min=0.01, max=0.5,
+              help="a correction of the tip before closing"),
+        param("correct_m", float, 0.002, unit="m", min=0.0005, max=0.05,
+              help="re-aim before closing if the target moved this much under the gripper"),
+        param("arm_settle_s", float, 0.6, unit="s", min=0.0, max=5.0,
+              help="the camera's view of the arm lags its moves by this (frames stamped later show it)"),
+        param("double_m", float, 0.4, unit="m", min=0.0, max=2.0,
+              help="another track this close to a picked animal was likely the same animal"),
+        param("max_drift_m", float, 0.12, unit="m", min=0.01, max=1.0,
+              help="a target that moved more under the arm while it reached is looked at again"),
+        param("frame_timeout_s", float, 6.0, unit="s", min=0.5, max=60.0,
+              help="longest wait (service time) for a fresh perception frame"),
+        param("fresh_position_s", float, 0.35, unit="s", min=0.05, max=5.0,
+              help="the DVL fix an aim is computed from must be this fresh"),
+        param("reach_s", float, 1.0, unit="s", min=0.0, max=10.0,
+              help="how far ahead the aim of the reach looks (its expected duration)"),
+        param("correct_s", float, 0.3, unit="s", min=0.0, max=5.0,
+              help="a correction's expected duration to start with (then measured)"),
+        param("close_s", float, 0.1, unit="s", min=0.0, max=2.0,
+              help="from the close command to the fingers shutting (sim dives: 0.01-0.11 s)"),
+        param("settle_tolerance_m", float, 0.03, unit="m", min=0.005, max=0.3,
+              help="how close to pick_altitude_m the vehicle settles before the arm reaches"),
+        param("settle_timeout_s", float, 60.0, unit="s", min=1.0, max=600.0,
+              help="longest the vehicle may take to settle (or land)"),
+        param("approach_timeout_s", float, 120.0, unit="s", min=5.0, max=3600.0,
+              help="longest a move over a target may take (at most step_timeout_s)"),
+        param("nudge_min_m", float, 0.03, unit="m", min=0.0, max=0.5,
+              help="without a DVL, offsets smaller than this are not nudged"),
+        param("judge_timeout_s", float, 20.0, unit="s", min=1.0, max=120.0,
+              help="longest wait for perception's grasp verdict (perception/cmd/judge_grasp)"),
+        param("land_above_current_m_s", float, 0.8, unit="m/s", min=0.0, max=5.0,
+              help="land (vehicle/cmd/land) before reaching when the current exceeds this"),
+        param("current_m_s", float, 0.0, unit="m/s", min=0.0, max=5.0,
+              help="the bottom current the mission is told of (0: unknown; the vehicle's "
+                   "report, when it gives one, is used instead)"),
     )
 )  # fmt: skip
 
@@ -96,6 +146,32 @@ class Settings:
     abort_vehicle: str
     basket_m: tuple[float, float, float]
     stow_arm_m: tuple[float, float, float]
+    # picking (services/sequencer/pick/)
+    max_repositions: int
+    max_lost: int
+    max_errors: int
+    max_aims: int
+    max_corrections: int
+    basket_ignore_m: float
+    arm_travel_speed_m_s: float
+    arm_reach_speed_m_s: float
+    arm_correct_speed_m_s: float
+    correct_m: float
+    arm_settle_s: float
+    double_m: float
+    max_drift_m: float
+    frame_timeout_s: float
+    fresh_position_s: float
+    reach_s: float
+    correct_s: float
+    close_s: float
+    settle_tolerance_m: float
+    settle_timeout_s: float
+    approach_timeout_s: float
+    nudge_min_m: float
+    judge_timeout_s: float
+    land_above_current_m_s: float
+    current_m_s: float
 
     @classmethod
     def from_config(cls, config: Any) -> Settings:

@@ -1,7 +1,9 @@
-"""Targets the mission knows (pure): detections placed in NED, associated into tracks.
+"""Targets the mission knows (pure): perception's tracks, kept over the whole dive.
 
-A detection joins the nearest track of the same species within ``match_radius_m``; otherwise
-it starts a new track. A track's position is the running mean of its recent hits. Status:
+Perception owns an animal's identity across frames (``Detection.track_id``, stable while it
+stays in view) and its NED position; this tracker consumes them: a detection joins the target
+its track id already belongs to; an id not seen before (the animal came back into view) joins
+the nearest target of the same species within ``match_radius_m``, else starts a new target. A track's position is the running mean of its recent hits. Status:
 
 - ``new``: seen, not yet handled (the search yields it once it has ``min_hits``)
 - ``active``: being handled (approach, pick)
@@ -37,6 +39,7 @@ class Target:
     lost: int = 0
     errors: int = 0
     announced: bool = False  # its target_seen event was sent
+    track_id: int | None = None  # perception's newest track id of it
     _recent: list[tuple[float, float]] = field(default_factory=list, repr=False)
 
     def distance_to(self, north_m: float, east_m: float) -> float:
@@ -51,6 +54,7 @@ class Tracker:
     window: int = 5
     tracks: list[Target] = field(default_factory=list)
     _next_id: int = 1
+    _by_track: dict[int, Target] = field(default_factory=dict)
 
     def update(
         self,
@@ -60,13 +64,19 @@ class Tracker:
         t_s: float,
         size_m: float | None = None,
         confidence: float = 0.0,
+        track_id: int | None = None,
     ) -> Target:
-        """Add one placed detection; returns its track."""
-        best = self.nearest(species, north_m, east_m, self.match_radius_m, include_done=True)
+        """Add one placed detection (with perception's track id); returns its target."""
+        best = self._by_track.get(track_id) if track_id is not None else None
+        if best is None:
+            best = self.nearest(species, north_m, east_m, self.match_radius_m, include_done=True)
         if best is None:
             best = Target(self._next_id, species, (north_m, east_m), first_seen_s=t_s)
             self._next_id += 1
             self.tracks.append(best)
+        if track_id is not None:
+            self._by_track[track_id] = best
+            best.track_id = track_id
         if best.status in DONE:  # a handled animal seen again (dropped, on its way): no move
             best.last_seen_s = t_s
             return best

@@ -1,6 +1,8 @@
 """What ``seapick dive`` watches on the bus while the stack runs: the sequencer's summary,
-state and events, the sim clock (for the achieved speed), the logger's file, and whether the
-simulated parts kept pace (health figures, frame rates in sim time)."""
+state and events, the sim clock (for the achieved speed), the logger's file, whether the
+simulated parts kept pace (health figures, frame rates in sim time), and the world's truth
+(``sim/world/state``: the dive CLI is a tool and may read it, the sequencer may not) for
+``animals_in_area`` and ``yield``."""
 
 from __future__ import annotations
 
@@ -10,9 +12,26 @@ import threading
 import time
 from typing import Any
 
+from services.sequencer.search import Area
 from shared.bus import Bus
-from shared.messages import MissionSummary, encode
+from shared.messages import MissionSummary, WorldState, encode
 from shared.topics import CLOCK, HEALTH, topic
+
+
+def animals_in_area(world: WorldState | None, areas: list[dict[str, Any]]) -> int | None:
+    """How many of the world's animals lay on the seabed in the searched areas when the dive
+    began (None without the world's state)."""
+    if world is None:
+        return None
+    rects = [
+        Area(a["length_m"], a["width_m"], tuple(a["center_ned_m"]), a.get("heading_rad", 0.0))
+        for a in areas
+    ]
+    return sum(
+        1
+        for a in world.animals
+        if a.place == "seabed" and any(r.contains(a.north_m, a.east_m) for r in rects)
+    )
 
 
 class DiveWatch:
@@ -32,6 +51,7 @@ class DiveWatch:
             "perception/targets": 0,
         }
         self.health: dict[str, dict[str, float]] = {}
+        self.world: WorldState | None = None  # the world's first state: the animals at the start
         self._state = ""
         b = self.bus
         b.subscribe(CLOCK, self._on_clock)
@@ -39,6 +59,7 @@ class DiveWatch:
         b.subscribe(topic("sequencer/state"), self._on_state)
         b.subscribe(topic("sequencer/event"), self._on_event)
         b.subscribe(topic("logger/status"), self._on_logger)
+        b.subscribe(topic("sim/world/state"), self._on_world)
         b.subscribe(HEALTH, self._on_health, with_key=True)
         b.subscribe(topic("camera/{camera}/image"), self._count("camera/{}/image"), with_key=True)
         b.subscribe(topic("perception/targets"), self._count("perception/targets"), with_key=True)
@@ -67,6 +88,11 @@ class DiveWatch:
             if self.summary is None:
                 self.summary = msg
                 self._end = self._tick
+
+    def _on_world(self, msg: WorldState) -> None:
+        with self._lock:
+            if self.world is None:
+                self.world = msg
 
     def _on_logger(self, msg: Any) -> None:
         if msg.path:  # the components run in this process's directory
@@ -132,8 +158,17 @@ class DiveWatch:
                 "distance_m": 0.0,
                 "navigation": "unknown",
                 "species_placed": {},
+                "closures": 0,
+                "closure_success": 0.0,
+                "stones_tried": 0,
+                "stones_placed": 0,
+                "landings": 0,
+                "searched_areas": [],
             }
         )
+        in_area = animals_in_area(self.world, base.get("searched_areas", []))
+        base["animals_in_area"] = in_area
+        base["yield"] = round(base["placed"] / in_area, 4) if in_area else None
         if reason and s is not None:
             base["reason"] = base.get("reason") or reason
         base.pop("stamp_ns", None)

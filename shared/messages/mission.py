@@ -17,9 +17,12 @@ from shared.messages.base import Message
 __all__ = [
     "AbortRequest",
     "Detection",
+    "GraspVerdict",
+    "JudgeGrasp",
     "MissionCounts",
     "MissionEvent",
     "MissionSummary",
+    "SearchedArea",
     "SequencerState",
     "Targets",
 ]
@@ -78,7 +81,10 @@ class MissionCounts(msgspec.Struct, kw_only=True):
     """What the mission achieved so far.
 
     ``attempts``: targets the arm tried to pick (a failed grasp is retried within the same
-    attempt); ``grasps``: gripper closures, retries included.
+    attempt); ``grasps``: gripper closures, retries included; ``held``: closures perception
+    judged to hold an animal; ``stones_tried``: closures it judged to hold a stone (dropped
+    back on the seabed); ``stones_placed``: stones released over the basket; ``landings``:
+    times the vehicle landed to pick.
     """
 
     seen: int = 0
@@ -87,6 +93,10 @@ class MissionCounts(msgspec.Struct, kw_only=True):
     picked: int = 0
     placed: int = 0
     lost: int = 0
+    held: int = 0
+    stones_tried: int = 0
+    stones_placed: int = 0
+    landings: int = 0
 
 
 class SequencerState(Message):
@@ -116,11 +126,24 @@ class MissionEvent(Message):
     attempt: int = 0
 
 
+class SearchedArea(msgspec.Struct, kw_only=True):
+    """A rectangle the mission searched: centre (NED, m), size (m), heading of its length
+    (rad, clockwise from north)."""
+
+    center_ned_m: tuple[float, float]
+    length_m: float
+    width_m: float
+    heading_rad: float = 0.0
+
+
 class MissionSummary(Message):
     """The end of a mission (``sequencer/summary``), published when it ends and then at 1 Hz.
 
     ``success_rate`` is placed / attempts (targets tried; 0 with no attempt);
-    ``grasp_rate`` is picked / grasps (gripper closures, retries included).
+    ``grasp_rate`` is picked / grasps (gripper closures, retries included); ``closures`` the
+    gripper closures (= ``grasps``), ``closure_success`` the closures perception judged to hold
+    an animal over ``closures``; ``searched_areas`` the rectangles the mission searched
+    (``seapick dive`` counts the world's animals in them: ``animals_in_area``, ``yield``).
     """
 
     mission: str
@@ -139,6 +162,12 @@ class MissionSummary(Message):
     distance_m: float = 0.0
     navigation: Literal["dvl", "timed", "unknown"] = "unknown"
     species_placed: dict[str, int] = {}
+    closures: int = 0
+    closure_success: float = 0.0
+    stones_tried: int = 0
+    stones_placed: int = 0
+    landings: int = 0
+    searched_areas: list[SearchedArea] = []
 
 
 class AbortRequest(Message):
@@ -160,6 +189,8 @@ class Detection(msgspec.Struct, kw_only=True):
     position_base_link_m: Vec3 | None = None
     position_arm_m: Vec3 | None = None  # arm_mount frame: the point to reach
     position_ned_m: Vec3 | None = None
+    # perception's identity of the animal across frames: the same id while it stays in view
+    track_id: int | None = None
 
 
 class Targets(Message):
@@ -180,3 +211,53 @@ class Targets(Message):
     gripper_patch: list[int] | None = None
     detections: list[Detection] = []
     latency_ms: float = 0.0
+
+
+GraspStep = Literal["reference", "gripper", "spot"]
+Verdict = Literal["held", "missed", "stone", "unknown"]
+
+
+class JudgeGrasp(Message):
+    """Ask perception to judge a grasp (``perception/cmd/judge_grasp``), in three steps the
+    sequencer takes as it moves the arm:
+
+    - ``reference``: the empty gripper is closed over the basket: learn how it looks;
+    - ``gripper``: the gripper closed on the target and is back over the basket: how much the
+      view between its fingers changed, and whether what it holds is a stone;
+    - ``spot``: the gripper opened over the basket: is an animal still lying at the spot
+      (``spot_ned_m``, else ``spot_base_link_m``)? The final verdict, also published on
+      ``perception/grasp``.
+
+    Perception looks at up to ``frames`` frames stamped after ``after_ns`` (the arm settled).
+    """
+
+    step: GraspStep
+    track_id: int | None = None
+    target_id: int | None = None  # the mission's id of the target (echoed)
+    species: Species | None = None
+    spot_ned_m: tuple[float, float] | None = None
+    spot_base_link_m: tuple[float, float] | None = None
+    radius_m: Annotated[float, msgspec.Meta(gt=0.0, le=2.0)] = 0.10
+    frames: Annotated[int, msgspec.Meta(ge=1, le=50)] = 8
+    after_ns: int = 0
+    timeout_s: Annotated[float, msgspec.Meta(gt=0.0, le=120.0)] = 6.0
+
+
+class GraspVerdict(Message):
+    """Perception's verdict on a grasp (the reply to ``judge_grasp``; the final one, of the
+    ``spot`` step, on ``perception/grasp``): ``held`` (the gripper holds the animal),
+    ``missed``, ``stone`` (it holds a stone) or ``unknown`` (too few frames; the
+    ``reference`` step's reply). ``view_change`` is the mean grey-level change between the
+    fingers from the closed, empty gripper; ``spot_frames`` the frames looked at the spot,
+    ``spot_seen`` those with an animal there."""
+
+    step: GraspStep
+    verdict: Verdict
+    confidence: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)] = 0.0
+    track_id: int | None = None
+    target_id: int | None = None
+    view_change: float | None = None
+    spot_frames: int = 0
+    spot_seen: int = 0
+    frames: int = 0  # frames the step looked at
+    detail: str = ""

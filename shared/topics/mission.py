@@ -3,6 +3,8 @@
 from shared.messages import Accepted, Empty
 from shared.messages.mission import (
     AbortRequest,
+    GraspVerdict,
+    JudgeGrasp,
     MissionEvent,
     MissionSummary,
     SequencerState,
@@ -82,5 +84,25 @@ TOPICS: list[Topic] = [
         subscribers=("sequencer", "logger"),
         description="animals detected in each top-camera frame: species, confidence, pixel box, "
         "position in base_link, arm_mount and ned",
+    ),
+    Topic(
+        "perception/grasp",
+        GraspVerdict,
+        qos="log",
+        publisher="perception",
+        subscribers=("sequencer", "logger"),
+        description="perception's final verdict on each grasp: held / missed / stone / unknown, "
+        "its confidence, the change of the view between the fingers, the frames at the spot",
+    ),
+    Topic(
+        "perception/cmd/judge_grasp",
+        JudgeGrasp,
+        kind="command",
+        qos="command",
+        reply=GraspVerdict,
+        publisher="perception",
+        subscribers=("sequencer",),
+        description="judge a grasp in steps (reference: the empty gripper closed; gripper: "
+        "closed on the target; spot: opened, the spot looked at); replies the step's verdict",
     ),
 ]

@@ -43,7 +43,7 @@ TOPICS: list[Topic] = [
         qos="telemetry",
         rate_hz=2.0,
         publisher="sim.world",
-        subscribers=("sim.camera",),
+        subscribers=("sim.camera", "seapick dive"),
         description="where each animal of the seeded world is: seabed, gripper or basket",
     ),
     # -- the simulated pneumatic driver and soft arm (sim/pneumatic, sim/arm) ------------------

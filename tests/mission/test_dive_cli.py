@@ -21,6 +21,13 @@ KEYS = {
     "distance_m",
     "outcome",
     "keeping_up",
+    "animals_in_area",
+    "yield",
+    "closures",
+    "closure_success",
+    "stones_tried",
+    "stones_placed",
+    "landings",
 }
 ONE = """name = "one animal near the start"
 
@@ -70,6 +77,12 @@ def test_a_short_simulated_dive_prints_its_summary(tmp_path):
     assert summary["outcome"] == "completed" and summary["mission"].endswith("one.toml")
     assert summary["placed"] >= 1 and summary["attempts"] >= 1
     assert summary["success_rate"] == round(summary["placed"] / summary["attempts"], 4)
+    # the world's truth for the searched 3 x 3 m patch, and what the closures held
+    assert summary["animals_in_area"] >= summary["placed"]
+    assert summary["yield"] == round(summary["placed"] / summary["animals_in_area"], 4)
+    assert summary["closures"] == summary["grasps"] >= 1
+    assert 0 < summary["closure_success"] <= 1 and summary["stones_placed"] == 0
+    assert summary["landings"] == 0  # the default current is weak: the vehicle hovers
     assert 9.0 < summary["max_depth_m"] < 10.0  # 0.6 m over a 10 m seabed
     assert summary["dive_time_s"] > 30 and summary["distance_m"] > 1
     assert 5.0 < summary["speed_factor"] < 15.0  # asked 10x; what the clock achieved

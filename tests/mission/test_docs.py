@@ -44,3 +44,18 @@ def test_the_connect_example_compiles():
     (snippet,) = [b for b in blocks("python") if "connect(" in b]
     body = "async def example():\n" + textwrap.indent(snippet, "    ")
     compile(body, "docs/mission.md", "exec")
+
+
+def test_every_summary_key_is_documented():
+    import json
+
+    from services.sequencer.watch import DiveWatch
+
+    text = DOC.read_text()
+    watch = DiveWatch.__new__(DiveWatch)  # the result's keys without a bus
+    watch.summary, watch.world, watch.frames, watch.health = None, None, {}, {}
+    watch._start = watch._end = None
+    watch.log_path = None
+    keys = json.loads(json.dumps(watch.result(0.0, 10.0, "", {}, "x"))).keys()
+    missing = [k for k in keys if f"`{k}`" not in text]
+    assert not missing, missing

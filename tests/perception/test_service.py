@@ -2,9 +2,22 @@
 placed targets out; bad frames are counted and survived."""
 
 import math
+import threading
 import time
 
-from shared.messages import ArmState, CompressedImage, Health, Targets, Time, VehicleTelemetry
+import pytest
+
+from shared.bus import CommandRejected
+from shared.messages import (
+    ArmState,
+    CompressedImage,
+    GraspVerdict,
+    Health,
+    JudgeGrasp,
+    Targets,
+    Time,
+    VehicleTelemetry,
+)
 from shared.messages.camera import pinhole_calibration
 from shared.topics import HEALTH, topic
 from sim.camera.geometry import CameraRig, VehiclePose
@@ -87,6 +100,48 @@ def test_frames_become_targets_placed_in_ned(router, child_env, bus_factory):
         assert abs(det.position_ned_m[2] - world.depth_m) < 0.02  # on the seabed
         assert abs(det.position_arm_m[2] + ALT) < 0.02  # the seabed under the arm mount
         assert 0.5 * animal.length_m < det.size_m < 1.6 * animal.length_m
+        # the animal keeps its track id from frame to frame
+        n_before = len(targets)
+        wait_for(lambda: (feed(), len(targets) > n_before + 2)[1], 15, interval=0.2, what="frames")
+        ids = {
+            d.track_id
+            for t in targets[n_before:]
+            for d in t.detections
+            if math.dist(d.position_ned_m[:2], (animal.north_m, animal.east_m)) < 0.05
+        }
+        assert ids == {det.track_id} and det.track_id is not None
+        # a grasp judged in its three steps: nothing changed in the gripper, the animal still
+        # lies at the spot: missed (published on perception/grasp)
+        verdicts: list[GraspVerdict] = []
+        bus.subscribe(topic("perception/grasp"), verdicts.append)
+
+        def ask(**fields):
+            out: dict = {}
+            req = JudgeGrasp(after_ns=time.time_ns(), timeout_s=20.0, **fields)
+            judge = topic("perception/cmd/judge_grasp")
+            th = threading.Thread(target=lambda: out.setdefault("r", bus.request(judge, req, 25)))
+            th.start()
+            while th.is_alive():
+                feed()
+                time.sleep(0.2)
+            return out.get("r")
+
+        ref = ask(step="reference", frames=2)
+        assert ref.verdict == "unknown" and ref.frames == 2 and "learned" in ref.detail
+        look = ask(step="gripper", track_id=det.track_id, frames=2)
+        assert look.verdict == "unknown" and look.view_change < 5
+        spot = ask(
+            step="spot",
+            track_id=det.track_id,
+            species=animal.species,
+            spot_ned_m=(animal.north_m, animal.east_m),
+            frames=8,
+        )
+        assert spot.verdict == "missed" and spot.spot_seen >= 2 and spot.track_id == det.track_id
+        wait_for(lambda: verdicts, 10, what="the verdict on perception/grasp")
+        assert verdicts[0].verdict == "missed"
+        with pytest.raises(CommandRejected, match="needs spot_ned_m"):
+            bus.request(topic("perception/cmd/judge_grasp"), JudgeGrasp(step="spot"), 10)
         # a frame that is not a JPEG is counted and survived
         feed(b"not a jpeg")
         wait_for(
