@@ -155,7 +155,7 @@ class SimClock(_Timers):
     async def sleep_until(self, t: float) -> None:
         target_ns = int(t * NS)
         if self.lockstep is not None:
-            if target_ns <= self._tick_ns:
+            if target_ns <= self._tick_ns + 1_000:  # float seconds: due within 1 us is due
                 return
             fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
             self.lockstep.timers.add(target_ns, fut)

@@ -135,7 +135,11 @@ class Searcher:
                 target = self._next_ready(area, species)
                 if target is not None:
                     return target
-                await asyncio.wait({flight}, timeout=0.05)
+                # polled on the clock (sim time in simulation): a lockstep dive sees the same
+                # target at the same tick whatever the machine
+                tick = asyncio.ensure_future(rov.clock.sleep(0.05))
+                await asyncio.wait({flight, tick}, return_when=asyncio.FIRST_COMPLETED)
+                tick.cancel()
             flight.result()
             return self._next_ready(area, species)
         finally:

@@ -22,7 +22,7 @@ from shared.bus import Bus, ZenohSettings
 from shared.runtime.health import Health
 from shared.runtime.history import HistoryServer
 from shared.runtime.launchfile import Entry, LaunchSpec
-from shared.runtime.lockstep import ENV_PARTICIPANTS, format_participants
+from shared.runtime.lockstep import ENV_PARTICIPANTS, LOCKSTEP_EPOCH_NS, format_participants
 from shared.topics import HEALTH
 
 log = logging.getLogger("seapick.launch")
@@ -66,7 +66,9 @@ class Launcher:
         self.history: HistoryServer | None = None
         self.health = Health("launcher")
         self._stopping = False
-        self.epoch_ns = time.time_ns()
+        # lockstep: every run of a dive starts at the same sim time (the world's currents and
+        # gusts follow it, and so does float rounding), so a seed gives the same dive any day
+        self.epoch_ns = LOCKSTEP_EPOCH_NS if spec.lockstep else time.time_ns()
 
     # -- network ------------------------------------------------------------------------
     def open_network(self) -> None:

@@ -25,6 +25,7 @@ import asyncio
 import contextlib
 import heapq
 import logging
+import os
 import select
 import struct
 import time
@@ -34,9 +35,14 @@ from typing import Any
 log = logging.getLogger("seapick.lockstep")
 
 PHASES = ("sim", "service")
+LOCKSTEP_EPOCH_NS = 1_767_225_600 * 1_000_000_000  # 2026-01-01T00:00:00Z: sim time's start
+TIMER_SLACK_NS = 1_000  # a timer due within 1 us of a tick is due at it (float seconds round)
 PHASE_INDEX = {name: i for i, name in enumerate(PHASES)}
 MAX_SETTLE_ROUNDS = 100_000  # a component that never goes idle still lets time on (logged)
 MAX_READS_PER_STEP = 64  # per descriptor: a peer cannot hold one step forever
+# SEAPICK_LOCKSTEP_TRACE=1: every step logged (tick, inputs, timers, reads, rounds), to diff
+# two runs of a dive that should be the same
+TRACE = os.environ.get("SEAPICK_LOCKSTEP_TRACE", "") not in ("", "0")
 _STAMP = struct.Struct("<QB")  # the sender's tick and phase (then its name): the attachment
 
 
@@ -124,7 +130,7 @@ class Timers:
 
     def fire(self, now_ns: int) -> int:
         n = 0
-        while self._heap and self._heap[0][0] <= now_ns:
+        while self._heap and self._heap[0][0] <= now_ns + TIMER_SLACK_NS:
             _, _, fut = heapq.heappop(self._heap)
             if not fut.done():
                 fut.set_result(None)
@@ -154,6 +160,7 @@ class Participant:
         self._on_ack = on_ack
         self._readers: dict[int, tuple[Callable[..., Any], tuple]] = {}
         self._jobs = 0
+        self.jobs_seen = 0
         self._idle = asyncio.Event()
         self._idle.set()
         self.tick = -1  # the last tick stepped (and acknowledged once done)
@@ -175,6 +182,7 @@ class Participant:
         def run_in_executor(executor: Any, fn: Callable[..., Any], *args: Any) -> Any:
             fut = original(executor, fn, *args)
             self._jobs += 1
+            self.jobs_seen += 1
             self._idle.clear()
             fut.add_done_callback(self._job_done)
             return fut
@@ -227,15 +235,27 @@ class Participant:
             self.tick, self.stamp_ns = tick, stamp_ns
             self._stamp = encode_stamp(tick, self.phase_index, self.instance)
             set_time(stamp_ns)
-            self._poll_readers()
-            for fn, args in self.inbox.due((tick, self.phase_index)):
+            reads = self._poll_readers()
+            inputs = self.inbox.due((tick, self.phase_index))
+            for fn, args in inputs:
                 try:
                     fn(*args)
                 except Exception:
                     log.exception("input handler failed")
-            self.timers.fire(stamp_ns)
+            fired = self.timers.fire(stamp_ns)
             await self._started.wait()
             rounds = await self._settle()
+            if TRACE:
+                log.info(
+                    "step %d %s: %d inputs, %d timers, %d reads, %d rounds, %d jobs seen",
+                    tick,
+                    self.phase,
+                    len(inputs),
+                    fired,
+                    reads,
+                    rounds,
+                    self.jobs_seen,
+                )
             self.steps += 1
             self.step_ms = 0.98 * self.step_ms + 0.02 * (time.perf_counter() - began) * 1e3
             self.settle_rounds = 0.98 * self.settle_rounds + 0.02 * rounds
@@ -244,24 +264,27 @@ class Participant:
         finally:
             self._stepping = None
 
-    def _poll_readers(self) -> None:
+    def _poll_readers(self) -> int:
+        calls = 0
         for _ in range(MAX_READS_PER_STEP):
             fds = list(self._readers)
             if not fds:
-                return
+                return calls
             try:
                 readable, _, _ = select.select(fds, [], [], 0)
             except (OSError, ValueError):  # a descriptor closed under us: find which
                 readable = [fd for fd in fds if _readable(fd)]
             if not readable:
-                return
+                return calls
             for fd in readable:
                 entry = self._readers.get(fd)
                 if entry is not None:
+                    calls += 1
                     try:
                         entry[0](*entry[1])
                     except Exception:
                         log.exception("reader for fd %s failed", fd)
+        return calls
 
     async def _settle(self) -> int:
         """Until the loop has nothing left to do for this step; returns the rounds it took."""
