@@ -30,6 +30,14 @@ class Outcome:
     value: float | None = None  # a parameter's value
 
 
+class Refused(Exception):
+    """A request the service will not act on; nothing was sent. ``reason`` says why."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
 class Ticket:
     """Something the service will answer later: settles once, then calls ``on_done``."""
 

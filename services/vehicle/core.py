@@ -15,9 +15,10 @@ from typing import Any, Literal
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from services.vehicle import ardusub, mapping
-from services.vehicle.commands import CommandTracker, Outcome, ParamTracker, Ticket
+from services.vehicle.commands import CommandTracker, Outcome, ParamTracker, Refused, Ticket
 from services.vehicle.goto import DEFAULT_GAINS, GotoGains
 from services.vehicle.holds import Holds
+from services.vehicle.landing import Lander, LandingSettings
 from services.vehicle.lease import PilotLease
 from services.vehicle.motion import Axes, GotoMove, Motion, TimedMove
 from services.vehicle.origin import EkfOrigin
@@ -32,14 +33,6 @@ from shared.messages.teleop import LeaseState
 from shared.messages.vehicle import VehicleTelemetry
 
 PilotVerdict = Literal["dropped", "changed", "same"]
-
-
-class Refused(Exception):
-    """A request the service will not act on; nothing was sent. ``reason`` says why."""
-
-    def __init__(self, reason: str) -> None:
-        self.reason = reason
-        super().__init__(reason)
 
 
 @dataclass(frozen=True)
@@ -68,6 +61,9 @@ class CoreSettings:
     heartbeat_hz: float = 1.0  # GCS HEARTBEAT, by the service clock and by vehicle time
     read_params: bool = True  # PARAM_REQUEST_LIST on (re)connect
     ekf_origin: EkfOrigin | None = None  # set one when the vehicle has none (None: never)
+    seabed_memory_s: float = 120.0  # below the sounder's minimum range: the seabed measured
+    seabed_memory_m: float = 3.0  # this recently and this near counts
+    landing: LandingSettings = LandingSettings()
 
 
 class VehicleCore:
@@ -79,12 +75,15 @@ class VehicleCore:
             s.local_position_timeout_s,
             s.gcs_sysid,
             LinkMonitor(s.link_timeout_s),
+            seabed_memory_s=s.seabed_memory_s,
+            seabed_memory_m=s.seabed_memory_m,
         )
         self.commands = CommandTracker(s.command_retry_s)
         self.params = ParamTracker(s.command_retry_s)
         self.holds = Holds(s.depth_rate_hz, s.heading_rate_hz, s.settle_s)
         self.motion = Motion(s.manual_control, s.manual_timeout_s, s.manual_deadband)
         self.lease = PilotLease(s.lease_timeout_s)
+        self.lander = Lander(self, s.landing, s.settle_s)
         self.pilot_dropped = 0  # vehicle/manual samples from a station without the lease
         self.outbox: list[Any] = []
         self.notes: list[str] = []  # things the service should log (warnings)
@@ -172,6 +171,9 @@ class VehicleCore:
         self.commands.expire(now)
         self.params.expire(now)
         self.notes += self.holds.check(self.state)
+        self.lander.step(now)
+        self.notes += self.lander.notes
+        self.lander.notes.clear()
         self.outbox += self.holds.stream(now, self.state, s.target_system, s.target_component)
         self.holds.check_waiters(now, self.state)
 
@@ -179,6 +181,10 @@ class VehicleCore:
         """The MANUAL_CONTROL to send now (call at the manual rate, 25 Hz, and at once when
         ``on_pilot``/``on_lease`` say the pilot's input changed); ``wall``: pilot input age."""
         axes = self.motion.tick(now, self.state, wall)
+        press = self.lander.z_override()
+        if press is not None and self.motion.source != "manual":  # landed: held down, x/y free
+            base = axes or Axes()
+            axes = self.motion.sent = Axes(base.x, base.y, press, base.r)
         if axes is not None:
             self.outbox.append(
                 mapping.manual_control(self.settings.target_system, *axes.as_tuple())
@@ -361,7 +367,7 @@ class VehicleCore:
     def move(self, axes: Axes, duration_s: float, now: float) -> Ticket:
         if not math.isfinite(duration_s) or duration_s <= 0:
             raise Refused(f"duration_s must be a positive number, got {duration_s!r}")
-        self._motion_preconditions("move", now)
+        self.motion_preconditions("move", now)
         if axes.r and self.holds.heading is not None:
             raise Refused(
                 "move with r (yaw) while hold_heading is active: ArduSub ignores yaw input "
@@ -382,7 +388,7 @@ class VehicleCore:
     ) -> Ticket:
         if not (math.isfinite(north_m) and math.isfinite(east_m)):
             raise Refused(f"goto needs finite north_m/east_m, got {north_m!r}, {east_m!r}")
-        self._motion_preconditions("goto", now)
+        self.motion_preconditions("goto", now)
         self.require_mode("goto", ardusub.DEPTH_HOLD_MODES)
         st = self.state
         if not st.local_position_valid(now):
@@ -403,6 +409,14 @@ class VehicleCore:
             north_m, east_m, tolerance_m, now, timeout_s, hold, self.settings.goto_gains
         )
         return self.motion.start(mover, f"goto ({north_m:.2f}, {east_m:.2f})")
+
+    def land(self, action: str, down_thrust: float, max_descent_m_s: float, now: float) -> Ticket:
+        """``vehicle/cmd/land`` (services/vehicle/landing.py): answered once the descent or the
+        climb has started; ``lander.phase`` follows it."""
+        ticket = self.lander.request(action, down_thrust, max_descent_m_s, now)
+        self.notes += self.lander.notes
+        self.lander.notes.clear()
+        return ticket
 
     def param(self, name: str, value: float | None, now: float) -> Ticket:
         name = name.strip().upper()
@@ -433,6 +447,8 @@ class VehicleCore:
             else "idle",
             goto_target_ned_m=mover.target if isinstance(mover, GotoMove) else None,
             manual_sent=self.motion.sent.as_tuple(),
+            landing=self.lander.phase,
+            bottom_contact=self.lander.bottom_contact,
         )
 
     def take_outbox(self) -> list[Any]:
@@ -518,7 +534,7 @@ class VehicleCore:
         self.require_armed(what)
         self.require_mode(what, modes)
 
-    def _motion_preconditions(self, what: str, now: float) -> None:
+    def motion_preconditions(self, what: str, now: float) -> None:
         if self.settings.manual_control == "off":
             raise Refused(
                 f"{what} needs MANUAL_CONTROL, which this service does not send (manual_control = off)"

@@ -142,7 +142,10 @@ def on_distance_sensor(state: VehicleState, msg: Any, now: float) -> Event:
     quality_ok = getattr(msg, "signal_quality", 0) != 1  # 1: invalid signal
     state.range_m = msg.current_distance / 100.0
     state.range_valid = in_range and quality_ok
+    state.range_low = msg.current_distance < msg.min_distance  # closer than it can measure
     state.range_t = now
+    if state.range_valid:
+        state.note_seabed(now)
     return None
 
 

@@ -23,6 +23,7 @@ from services.vehicle import ardusub, mapping
 from services.vehicle.commands import Outcome, PendingParam, Ticket
 from services.vehicle.core import CoreSettings, Refused, VehicleCore, pose_transforms
 from services.vehicle.goto import GotoGains
+from services.vehicle.landing import LandingSettings
 from services.vehicle.link import Codec, Transport, TransportClosed, make_transport, parse_endpoint
 from services.vehicle.motion import NEUTRAL, Axes
 from services.vehicle.origin import EkfOrigin
@@ -116,6 +117,19 @@ def settings_from(config: Config) -> CoreSettings:
             lon_deg=config.origin_lon_deg,
             alt_m=config.origin_alt_m,
             wait_s=config.origin_wait_s,
+        ),
+        seabed_memory_s=config.seabed_memory_s,
+        seabed_memory_m=config.seabed_memory_m,
+        landing=LandingSettings(
+            contact_altitude_m=config.contact_altitude_m,
+            release_altitude_m=config.release_altitude_m,
+            still_speed_m_s=config.contact_still_m_s,
+            contact_settle_s=config.contact_settle_s,
+            descent_lead_m=config.descent_lead_m,
+            land_timeout_s=config.land_timeout_s,
+            lift_altitude_m=config.lift_altitude_m,
+            lift_tolerance_m=config.lift_tolerance_m,
+            lift_timeout_s=config.lift_timeout_s,
         ),
     )
 
@@ -548,6 +562,7 @@ class VehicleService:
             "goto",
             lambda r: core.goto(r.north_m, r.east_m, r.tolerance_m, r.timeout_s, r.hold, now()),
         )
+        handler("land", lambda r: core.land(r.action, r.down_thrust, r.max_descent_m_s, now()))
         handler("param", lambda r: core.param(r.name, r.value, now()))
 
     async def _hold(

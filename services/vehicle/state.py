@@ -164,7 +164,12 @@ class VehicleState:
     range_m: float | None = None
     range_valid: bool = False
     range_t: float = -math.inf
+    range_low: bool = False  # the latest reading was below the sounder's minimum range
     distance_sensor_seen: bool = False
+    # the seabed's depth as last measured (depth + a valid range): depth, time, north/east
+    seabed_fix: tuple[float, float, tuple[float, float] | None] | None = None
+    seabed_memory_s: float = 120.0
+    seabed_memory_m: float = 3.0
     position_ned_m: tuple[float, float, float] | None = None
     velocity_ned_m_s: tuple[float, float, float] | None = None
     local_position_t: float = -math.inf
@@ -188,10 +193,47 @@ class VehicleState:
         return self.pressure_depth_m(now)
 
     def altitude_m(self, now: float) -> float | None:
-        """The rangefinder's range when valid and fresh."""
-        if self.range_valid and now - self.range_t <= FAST_STALE_S:
+        """The rangefinder's range when valid and fresh; below the sounder's minimum range (a
+        Ping's is 0.3 m: settling to pick, landed) the remembered seabed depth less the depth."""
+        if now - self.range_t > FAST_STALE_S:
+            return None
+        if self.range_valid:
             return self.range_m
+        seabed, depth = self.remembered_seabed_m(now), self.depth_m(now)
+        if self.range_low and seabed is not None and depth is not None:
+            return max(seabed - depth, 0.0)
         return None
+
+    def altitude_source(self, now: float) -> str:
+        if self.altitude_m(now) is None:
+            return "none"
+        return "rangefinder" if self.range_valid else "seabed_memory"
+
+    def note_seabed(self, now: float) -> None:
+        """A valid range came: remember where the seabed is (depth, when, where)."""
+        depth = self.depth_m(now)
+        if depth is not None and self.range_m is not None:
+            ne = self.position_ned_m[:2] if self.local_position_valid(now) else None
+            self.seabed_fix = (depth + self.range_m, now, ne)  # type: ignore[assignment]
+
+    def remembered_seabed_m(self, now: float) -> float | None:
+        """The last measured seabed depth, if recent (``seabed_memory_s``) and, with a local
+        position, measured within ``seabed_memory_m`` of here."""
+        if self.seabed_fix is None:
+            return None
+        depth, at, ne = self.seabed_fix
+        if now - at > self.seabed_memory_s:
+            return None
+        if ne is not None and self.local_position_valid(now):
+            assert self.position_ned_m is not None
+            here = self.position_ned_m
+            if math.hypot(here[0] - ne[0], here[1] - ne[1]) > self.seabed_memory_m:
+                return None
+        return depth
+
+    def depth_rate(self, now: float) -> float | None:
+        """Vertical speed, positive descending (GLOBAL_POSITION_INT.vz), when fresh."""
+        return self.depth_rate_m_s if now - self.depth_ekf_t <= FAST_STALE_S else None
 
     def seabed_depth_m(self, now: float) -> float | None:
         depth, alt = self.depth_m(now), self.altitude_m(now)
@@ -219,7 +261,7 @@ class VehicleState:
             self.battery if now - self.battery_t <= SLOW_STALE_S else (None, None, None)
         )
         alt = self.altitude_m(now)
-        fresh_rate = self.depth_rate_m_s if now - self.depth_ekf_t <= FAST_STALE_S else None
+        fresh_rate = self.depth_rate(now)
         return VehicleTelemetry(
             stamp_ns=stamp_ns,
             link=self.link.state,
@@ -241,6 +283,7 @@ class VehicleState:
             else None,
             altitude_m=alt,
             altitude_valid=alt is not None,
+            altitude_source=self.altitude_source(now),
             seabed_depth_m=self.seabed_depth_m(now),
             attitude_valid=att_ok,
             roll_rad=roll,

@@ -37,7 +37,17 @@ MODE_RETRY_S = 2.0  # ask for the policy's mode again this long after the last a
 EventKind = Literal["lost", "surface", "restored"]
 # vehicle/cmd/<name> refused while the tether is lost (disarm and param stay allowed)
 MOTION_COMMANDS = frozenset(
-    {"arm", "set_mode", "hold_depth", "hold_altitude", "hold_heading", "release", "move", "goto"}
+    {
+        "arm",
+        "set_mode",
+        "hold_depth",
+        "hold_altitude",
+        "hold_heading",
+        "release",
+        "move",
+        "goto",
+        "land",
+    }
 )
 
 

@@ -28,11 +28,14 @@ __all__ = [
     "VehicleParams",
     "SetModeRequest",
     "StatusText",
+    "VehicleLand",
     "VehicleTelemetry",
 ]
 
 LinkState = Literal["waiting", "connected", "lost"]
 MotionSource = Literal["idle", "manual", "move", "goto"]
+LandingPhase = Literal["hover", "descending", "landed", "lifting"]
+AltitudeSource = Literal["none", "rangefinder", "seabed_memory"]
 Vec3 = tuple[float, float, float]
 
 # MANUAL_CONTROL's ranges (MAVLink): x forward, y right, r yaw right in -1000..1000; z 0..1000
@@ -65,8 +68,11 @@ class VehicleTelemetry(Message):
     pressure_depth_m: float | None = None  # depth from the Bar30 alone
     water_temperature_c: float | None = None
     # downward rangefinder (DISTANCE_SENSOR): range to the seabed from the sensor
+    # below the sounder's minimum range (0.3 m for a Ping: settling, landed) altitude is the
+    # seabed depth last measured (recent, near) less the depth now: altitude_source says which
     altitude_m: float | None = None
     altitude_valid: bool = False
+    altitude_source: AltitudeSource = "none"
     seabed_depth_m: float | None = None  # depth_m + altitude_m while both are valid
     attitude_valid: bool = False
     roll_rad: float = 0.0
@@ -89,6 +95,11 @@ class VehicleTelemetry(Message):
     motion: MotionSource = "idle"
     goto_target_ned_m: tuple[float, float] | None = None
     manual_sent: tuple[int, int, int, int] = (0, 0, 500, 0)  # last MANUAL_CONTROL x, y, z, r
+    # vehicle/cmd/land: hover, descending (to the seabed), landed (held down), lifting (back to
+    # the hover altitude); bottom_contact: the seabed contact the service sees (altitude, still,
+    # thrusting down), the one estimate of it on the bus
+    landing: LandingPhase = "hover"
+    bottom_contact: bool = False
 
 
 class StatusText(Message):
@@ -211,6 +222,21 @@ class GotoRequest(Message):
     tolerance_m: Annotated[float, msgspec.Meta(gt=0.0, le=10.0)] = 0.25
     timeout_s: Timeout = 120.0
     hold: bool = False
+
+
+class VehicleLand(Message):
+    """Land on the seabed or lift off it (issue 17: "land, then pick").
+
+    "land": descend in ALT_HOLD (the depth target running down at up to ``max_descent_m_s``)
+    until seabed contact is seen, then hold the vehicle down in STABILIZE with ``down_thrust``
+    of full vertical thrust (MANUAL_CONTROL z below neutral; x, y, r stay free). "lift": back to
+    ALT_HOLD at the altitude held before landing (or the service's ``lift_altitude_m``).
+    Answered once the descent or the climb has started; telemetry ``landing`` follows it.
+    """
+
+    action: Literal["land", "lift"]
+    down_thrust: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)] = 0.3
+    max_descent_m_s: Annotated[float, msgspec.Meta(gt=0.0, le=2.0)] = 0.25
 
 
 class ParamRequest(Message):

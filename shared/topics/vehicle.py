@@ -15,6 +15,7 @@ from shared.messages.vehicle import (
     ReleaseRequest,
     SetModeRequest,
     StatusText,
+    VehicleLand,
     VehicleParams,
     VehicleTelemetry,
 )
@@ -108,5 +109,11 @@ TOPICS: list[Topic] = [
     _command("release", ReleaseRequest, "stop streaming depth/heading targets and motion"),
     _command("move", MoveRequest, "MANUAL_CONTROL axes for a duration; answered when done"),
     _command("goto", GotoRequest, "go to a local north/east position (DVL) while holding depth"),
+    _command(
+        "land",
+        VehicleLand,
+        "land on the seabed (descend until contact, then hold down with thrust) or lift back "
+        "to the hover altitude; answered once started, telemetry landing/bottom_contact follow",
+    ),
     _command("param", ParamRequest, "read or set an autopilot parameter", reply=ParamReply),
 ]
