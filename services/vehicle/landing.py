@@ -23,6 +23,7 @@ Altitude below the echosounder's minimum range comes from the seabed the vehicle
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
@@ -91,6 +92,31 @@ class ContactDetector:
         self.contact, self._since = False, None
 
 
+class VerticalSpeed:
+    """Vertical speed (positive descending) from the depth's change over ``window_s``.
+
+    Not GLOBAL_POSITION_INT.vz: with a DVL that is the DVL's velocity, and a DVL loses bottom
+    lock at the seabed (the A50's minimum altitude is 5 cm; the twin then repeats its last
+    velocity), while the depth sensor goes on measuring."""
+
+    def __init__(self, window_s: float = 0.5) -> None:
+        self.window_s = window_s
+        self._samples: deque[tuple[float, float]] = deque()
+
+    def update(self, now: float, depth_m: float | None) -> float | None:
+        if depth_m is None:
+            self._samples.clear()
+            return None
+        samples = self._samples
+        samples.append((now, depth_m))
+        while len(samples) > 2 and now - samples[1][0] >= self.window_s:
+            samples.popleft()
+        t0, d0 = samples[0]
+        if now - t0 < self.window_s / 2:
+            return None
+        return (depth_m - d0) / (now - t0)
+
+
 def descent_target(
     target_m: float, depth_m: float, rate_m_s: float, dt: float, lead_m: float, max_depth_m: float
 ) -> float:
@@ -150,6 +176,7 @@ class Lander:
         self.notes: list[str] = []
         self._hold: DepthHold | None = None  # the depth target the lander streams
         self._settle = Settle(settings.lift_tolerance_m, settle_s)
+        self.speed = VerticalSpeed(settings.contact_settle_s)
         self._now = 0.0
 
     @property
@@ -291,11 +318,13 @@ class Lander:
         if j.phase == DESCENDING and not j.in_stabilize and ours and depth is not None:
             assert self._hold is not None
             pushing = self._hold.depth_m - depth >= self.s.pushing_margin_m
-        if self.detector.update(now, alt, st.depth_rate(now), pushing):
+        if self.detector.update(now, alt, self.speed.update(now, depth), pushing):
             shown = "no altitude" if alt is None else f"altitude {alt:.2f} m"
             self.notes.append(
                 f"seabed contact {'seen' if self.detector.contact else 'lost'} ({shown})"
             )
+        if self.detector.contact:
+            st.resting_on_seabed(now)
         if j.phase == HOVER:
             return
         if j.deadline is None:

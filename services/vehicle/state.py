@@ -216,6 +216,14 @@ class VehicleState:
             ne = self.position_ned_m[:2] if self.local_position_valid(now) else None
             self.seabed_fix = (depth + self.range_m, now, ne)  # type: ignore[assignment]
 
+    def resting_on_seabed(self, now: float) -> None:
+        """In contact with the seabed (the sounder sits at the frame's bottom): the remembered
+        seabed is here and now, however long the vehicle stays landed."""
+        depth, seabed = self.depth_m(now), self.remembered_seabed_m(now)
+        if depth is not None and seabed is not None:
+            ne = self.position_ned_m[:2] if self.local_position_valid(now) else None
+            self.seabed_fix = (max(seabed, depth), now, ne)  # type: ignore[assignment]
+
     def remembered_seabed_m(self, now: float) -> float | None:
         """The last measured seabed depth, if recent (``seabed_memory_s``) and, with a local
         position, measured within ``seabed_memory_m`` of here."""

@@ -73,7 +73,9 @@ class VehicleTelemetry(Message):
     altitude_m: float | None = None
     altitude_valid: bool = False
     altitude_source: AltitudeSource = "none"
-    seabed_depth_m: float | None = None  # depth_m + altitude_m while both are valid
+    # depth_m + altitude_m while both are valid: base_link's depth were it resting on the
+    # seabed (the sounder sits at the frame's bottom, shared.frames.Mounts.rangefinder_m)
+    seabed_depth_m: float | None = None
     attitude_valid: bool = False
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
