@@ -52,6 +52,13 @@ class LandingSettings:
     lift_tolerance_m: float = 0.1
     lift_timeout_s: float = 30.0
 
+    def __post_init__(self) -> None:
+        if not self.release_altitude_m > self.contact_altitude_m:
+            raise ValueError(
+                f"release_altitude_m ({self.release_altitude_m:g} m) must be above "
+                f"contact_altitude_m ({self.contact_altitude_m:g} m)"
+            )
+
 
 class ContactDetector:
     """Seabed contact from altitude, vertical speed and the commanded thrust, debounced."""

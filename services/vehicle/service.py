@@ -141,7 +141,11 @@ class VehicleService:
             self.endpoint = parse_endpoint(config.mavlink, config.baud)
         except ValueError as exc:
             raise ValueError(f"vehicle: mavlink = {config.mavlink!r}: {exc}") from None
-        self.core = VehicleCore(settings_from(config))
+        try:
+            settings = settings_from(config)
+        except ValueError as exc:
+            raise ValueError(f"vehicle: {exc}") from None
+        self.core = VehicleCore(settings)
         self.codec = Codec(config.gcs_sysid, config.gcs_compid)
         self.transport: Transport = make_transport(self.endpoint)
         self.loop = asyncio.get_running_loop()

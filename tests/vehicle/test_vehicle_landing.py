@@ -250,3 +250,8 @@ def test_lift_when_hovering_is_a_no_op_and_a_lost_link_is_refused():
     rig.run(5.0, heartbeats=False)
     with pytest.raises(Refused, match="autopilot link lost"):
         rig.core.land("lift", 0.3, 0.25, rig.now)
+
+
+def test_a_release_altitude_below_the_contact_altitude_is_refused():
+    with pytest.raises(ValueError, match=r"release_altitude_m \(0.1 m\) must be above"):
+        LandingSettings(contact_altitude_m=0.12, release_altitude_m=0.1)
