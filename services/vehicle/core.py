@@ -182,7 +182,8 @@ class VehicleCore:
         ``on_pilot``/``on_lease`` say the pilot's input changed); ``wall``: pilot input age."""
         axes = self.motion.tick(now, self.state, wall)
         press = self.lander.z_override()
-        if press is not None and self.motion.source != "manual":  # landed: held down, x/y free
+        pilot_drives = self.motion.pilot.active(now if wall is None else wall)
+        if press is not None and not pilot_drives:  # landed: held down, x/y free
             base = axes or Axes()
             axes = self.motion.sent = Axes(base.x, base.y, press, base.r)
         if axes is not None:

@@ -16,6 +16,7 @@ from services.vehicle.landing import (
     hold_down_z,
     joystick_gain,
 )
+from services.vehicle.motion import Axes
 from tests.vehicle.mav import ALT_HOLD, MANUAL, STABILIZE
 from tests.vehicle.test_vehicle_core import Rig
 
@@ -164,7 +165,7 @@ def test_land_descends_sees_contact_holds_down_and_lifts_back():
     assert plant.z_sent and set(plant.z_sent) == {200}  # 0.3 of full thrust at gain 0.5
     assert core.lander.phase == "landed" and core.lander.landings == 1
     # x/y stay free: a small move goes out with the hold-down throttle
-    core.move(core.motion.pilot.axes.__class__(x=100), 1.0, rig.now)
+    core.move(Axes(x=100), 1.0, rig.now)
     plant.z_sent.clear()
     rig.run(0.5, each=plant)
     assert core.motion.sent.as_tuple() == (100, 0, 200, 0)
@@ -255,3 +256,21 @@ def test_lift_when_hovering_is_a_no_op_and_a_lost_link_is_refused():
 def test_a_release_altitude_below_the_contact_altitude_is_refused():
     with pytest.raises(ValueError, match=r"release_altitude_m \(0.1 m\) must be above"):
         LandingSettings(contact_altitude_m=0.12, release_altitude_m=0.1)
+
+
+def test_neutral_pilot_input_keeps_the_hold_down_and_a_deflection_wins():
+    rig, plant = landing_rig()
+    rig.core.land("land", 0.3, 0.25, rig.now)
+    until(rig, plant, lambda: rig.core.lander.phase == "landed", 20.0)
+
+    def pilot(z: int):
+        def each(r: Rig) -> None:
+            plant(r)
+            r.core.on_pilot(Axes(x=20, z=z), r.now, "station")  # teleop streams, always
+
+        return each
+
+    rig.run(1.0, each=pilot(500))
+    assert rig.core.motion.sent.as_tuple() == (20, 0, 200, 0)  # neutral sticks: still pressed
+    rig.run(0.2, each=pilot(800))
+    assert rig.core.motion.sent.as_tuple() == (20, 0, 800, 0)  # the pilot climbs: his z
