@@ -2,8 +2,10 @@
 reopen with backoff when the source goes away.
 
 It never blocks the service's loop: frames go to ``on_frame`` (which must be quick and
-thread-safe: the service posts them to its loop, keeping only the newest), state changes to
-``on_state``. Reads that block (a dead network stream) are bounded by OpenCV's timeouts.
+thread-safe: the service posts them to its loop, keeping only the newest), H.264 access units
+to ``on_video`` (every one, in order: the service bounds what waits), state changes to
+``on_state``. Reads that block (a dead network stream) are bounded by OpenCV's and FFmpeg's
+timeouts. The source's JPEGs and H.264 are handed over as they came.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from dataclasses import dataclass
 
 from services.camera import jpeg
 from services.camera.backoff import Backoff
-from services.camera.readers import Reader, open_reader
+from services.camera.flow import SourceClock
+from services.camera.readers import Captured, Reader, open_reader
 from services.camera.source import BadFrame, SourceGone, SourceSpec
 
 log = logging.getLogger("seapick.camera.capture")
@@ -32,6 +35,13 @@ class Frame:
     width: int
     height: int
     encode_ms: float  # 0 when passed through
+
+
+@dataclass(frozen=True)
+class VideoFrame:
+    stamp_ns: int  # the source's presentation time on the service clock
+    data: bytes  # an H.264 access unit, Annex B, SPS/PPS in front of a keyframe
+    keyframe: bool
 
 
 class LatestSlot:
@@ -64,6 +74,8 @@ class CaptureSettings:
     timeout_s: float = 5.0
     backoff_first_s: float = 0.5
     backoff_max_s: float = 5.0
+    codec: str = "auto"
+    rtsp_transport: str = "tcp"
 
 
 class CaptureWorker(threading.Thread):
@@ -74,10 +86,12 @@ class CaptureWorker(threading.Thread):
         clock,
         on_frame: Callable[[Frame], None],
         on_state: Callable[[bool, str], None],
+        on_video: Callable[[VideoFrame], None] | None = None,
     ) -> None:
         super().__init__(name=f"capture {spec.describe()}", daemon=True)
         self.spec, self.settings, self.clock = spec, settings, clock
-        self.on_frame, self.on_state = on_frame, on_state
+        self.on_frame, self.on_state, self.on_video = on_frame, on_state, on_video
+        self.stamps = SourceClock()
         self.backoff = Backoff(settings.backoff_first_s, settings.backoff_max_s)
         self.reconnects = 0
         self.bad_frames = 0
@@ -99,6 +113,8 @@ class CaptureWorker(threading.Thread):
                     self.settings.fps,
                     self.settings.loop,
                     self.settings.timeout_s,
+                    self.settings.codec,
+                    self.settings.rtsp_transport,
                 )
             except SourceGone as exc:
                 self._down(str(exc))
@@ -142,7 +158,7 @@ class CaptureWorker(threading.Thread):
                     next_t + period / max(self.clock.speed, 1e-3), time.monotonic() - period
                 )
             try:
-                frame, data = reader.read()
+                captured = reader.read()
             except BadFrame as exc:
                 self.bad_frames += 1
                 log.warning("skipped a frame: %s", exc)
@@ -152,12 +168,18 @@ class CaptureWorker(threading.Thread):
             if now - last_check > PRESENT_CHECK_S:
                 reader.check_present()
                 last_check = now
+            if captured.video is not None and self.on_video is not None:
+                # every unit, unpaced by fps: a P-frame needs the frames before it
+                self.on_video(VideoFrame(self.stamps.stamp(captured.pts_ns, stamp),
+                                         captured.video, captured.keyframe))  # fmt: skip
+                self.backoff.succeeded()
+                continue
             if not reader.paced and period and now - last_sent < period * 0.98:
                 self.skipped += 1  # a live source faster than the fps asked for
                 continue
             last_sent = now
             try:
-                out = self._encode(stamp, frame, data)
+                out = self._encode(stamp, captured)
             except jpeg.JpegError as exc:
                 self.bad_frames += 1
                 log.warning("skipped a frame: %s", exc)
@@ -165,13 +187,16 @@ class CaptureWorker(threading.Thread):
             self.on_frame(out)
             self.backoff.succeeded()
 
-    def _encode(self, stamp: int, frame, data: bytes | None) -> Frame:
+    def _encode(self, stamp: int, captured: Captured) -> Frame:
         s = self.settings
+        frame, data = captured.image, captured.jpeg
         if data is not None:
             w, h = jpeg.jpeg_size(data)
             if jpeg.target_size(s.width, s.height, w, h) == (w, h):
                 return Frame(stamp, data, w, h, 0.0)
             frame = jpeg.decode(data)
+        if frame is None:
+            raise jpeg.JpegError("an H.264 frame where no video is published")
         t0 = time.perf_counter()
         img = jpeg.fit(frame, s.width, s.height)
         out = jpeg.encode(img, s.quality)

@@ -1,15 +1,17 @@
-"""Reading a source with OpenCV: devices, streams and files through cv2.VideoCapture, image
-folders through cv2.imdecode.
+"""Reading a source: V4L2 devices and GStreamer pipelines through cv2.VideoCapture, image
+folders through cv2.imdecode, streams and files through PyAV (services/camera/avreader.py).
 
-A reader's ``read()`` returns ``(frame, jpeg)``: a BGR image, or (a folder of JPEGs) the file's
-JPEG bytes, so they can pass through without decoding or re-encoding. It raises ``SourceGone``
-when the source has disappeared (unplugged, deleted, stream ended), ``BadFrame`` for one
-unreadable image.
+A reader's ``read()`` returns a ``Captured``: a BGR image, the source's own JPEG bytes (a
+folder of JPEGs, a V4L2 camera's MJPEG, an MJPEG stream or file) or an H.264 access unit, so
+what the source compressed passes through without decoding or re-encoding. It raises
+``SourceGone`` when the source has disappeared (unplugged, deleted, stream ended), ``BadFrame``
+for one unreadable image.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -17,8 +19,20 @@ import numpy as np
 
 from services.camera.jpeg import JpegError, jpeg_size
 from services.camera.source import BadFrame, SourceError, SourceGone, SourceSpec
+from shared.video.annexb import BitstreamError, ParameterSets
 
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp"}
+
+
+@dataclass(frozen=True)
+class Captured:
+    """One frame as the source gave it: exactly one of ``image``, ``jpeg``, ``video``."""
+
+    image: np.ndarray | None = None  # BGR pixels (decoded here)
+    jpeg: bytes | None = None  # the source's JPEG, byte for byte
+    video: bytes | None = None  # an H.264 access unit, Annex B, SPS/PPS before a keyframe
+    keyframe: bool = False
+    pts_ns: int | None = None  # the source's own time of the frame (video)
 
 
 class Reader:
@@ -29,7 +43,7 @@ class Reader:
     fps: float = 0.0
     paced: bool = False
 
-    def read(self) -> tuple[np.ndarray | None, bytes | None]:
+    def read(self) -> Captured:
         raise NotImplementedError
 
     def check_present(self) -> None:
@@ -40,28 +54,44 @@ class Reader:
 
 
 class CaptureReader(Reader):
-    """cv2.VideoCapture: devices, streams, files."""
+    """cv2.VideoCapture: V4L2 devices and GStreamer pipelines.
+
+    A device is asked for MJPG (``codec = "h264"``: H264, as the BlueROV2's low-light USB camera
+    gives it); when the driver agrees, ``CAP_PROP_CONVERT_RGB`` off makes OpenCV return each
+    buffer as the driver filled it (a JPEG, an Annex B access unit), which passes through, with
+    the driver's capture time (``CAP_PROP_POS_MSEC``) for H.264.
+    """
 
     def __init__(
-        self, spec: SourceSpec, width: int, height: int, fps: float, loop: bool, timeout_s: float
+        self,
+        spec: SourceSpec,
+        width: int,
+        height: int,
+        fps: float,
+        loop: bool,
+        timeout_s: float,
+        codec: str = "auto",
     ) -> None:
         self.spec, self.loop = spec, loop
-        self.paced = spec.kind == "file"
-        if spec.kind == "file" and not os.path.isfile(spec.target):
-            raise SourceGone(f"no video file {spec.target}")
         if spec.kind == "device" and not spec.target.isdigit() and not os.path.exists(spec.target):
             raise SourceGone(f"no device {spec.target} (unplugged?)")
         self.cap = self._open(spec, timeout_s)
         if not self.cap.isOpened():
             self.cap.release()
             raise SourceGone(f"OpenCV cannot open {spec.describe()}")
+        self.raw = ""  # "MJPG" / "H264": the driver's buffers as they are
+        self.params = ParameterSets()
         if spec.kind == "device":
-            self.cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"MJPG"))
+            asked = "H264" if codec == "h264" else "MJPG"
+            self.cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*asked))
             if width > 0 and height > 0:
                 self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
                 self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
             if fps > 0:
                 self.cap.set(cv2.CAP_PROP_FPS, fps)
+            got = fourcc(self.cap.get(cv2.CAP_PROP_FOURCC))
+            if got in ("MJPG", "H264") and self.cap.set(cv2.CAP_PROP_CONVERT_RGB, 0):
+                self.raw = got  # no decode here, and no encode when publishing
         self.size = (
             int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
             int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
@@ -71,32 +101,30 @@ class CaptureReader(Reader):
 
     @staticmethod
     def _open(spec: SourceSpec, timeout_s: float) -> cv2.VideoCapture:
-        ms = int(timeout_s * 1000)
         if spec.kind == "device":
             target: int | str = int(spec.target) if spec.target.isdigit() else spec.target
             return cv2.VideoCapture(target, cv2.CAP_V4L2)
-        if spec.kind == "stream" and spec.target.startswith("gst:"):
-            return cv2.VideoCapture(spec.target[4:], cv2.CAP_GSTREAMER)
-        params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
-        return cv2.VideoCapture(spec.target, cv2.CAP_FFMPEG, params)
+        return cv2.VideoCapture(spec.target[4:], cv2.CAP_GSTREAMER)  # gst:<pipeline>
 
-    def read(self) -> tuple[np.ndarray | None, bytes | None]:
+    def read(self) -> Captured:
         ok, frame = self.cap.read()
-        if ok and frame is not None:
-            return frame, None
-        if self.spec.kind == "file" and self.loop and os.path.isfile(self.spec.target):
-            self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)  # end of the clip: from the top
-            ok, frame = self.cap.read()
-            if ok and frame is not None:
-                return frame, None
-        raise SourceGone(f"{self.spec.describe()} gave no frame")
+        if not (ok and frame is not None):
+            raise SourceGone(f"{self.spec.describe()} gave no frame")
+        if not self.raw:
+            return Captured(image=frame)
+        data = frame.tobytes()
+        try:
+            if self.raw == "H264":
+                unit, key = self.params.ensure(data)
+                pts_ns = int(self.cap.get(cv2.CAP_PROP_POS_MSEC) * 1e6) or None
+                return Captured(video=unit, keyframe=key, pts_ns=pts_ns)
+            jpeg_size(data)
+        except (JpegError, BitstreamError) as exc:
+            raise BadFrame(f"{self.spec.describe()}: {exc}") from None
+        return Captured(jpeg=data)
 
     def check_present(self) -> None:
-        """Raise SourceGone when a file or device node has vanished (read() may not notice)."""
-        path = self.spec.target
-        is_path = self.spec.kind == "file" or (self.spec.kind == "device" and not path.isdigit())
-        if is_path and not os.path.exists(path):
-            raise SourceGone(f"{self.spec.describe()} disappeared")
+        check_present(self.spec)
 
     def release(self) -> None:
         self.cap.release()
@@ -111,8 +139,8 @@ class FolderReader(Reader):
         self.spec, self.loop = spec, loop
         self.files = self._list()
         self.index = 0
-        frame, jpeg = self._load(self.files[0])
-        self.size = jpeg_size(jpeg) if jpeg is not None else (frame.shape[1], frame.shape[0])
+        first = self._load(self.files[0])
+        self.size = jpeg_size(first.jpeg) if first.jpeg is not None else first.image.shape[1::-1]
 
     def _list(self) -> list[Path]:
         folder = Path(self.spec.target)
@@ -124,7 +152,7 @@ class FolderReader(Reader):
             raise SourceGone(f"image folder {folder} has no .jpg/.png/.bmp images")
         return files
 
-    def _load(self, path: Path) -> tuple[np.ndarray | None, bytes | None]:
+    def _load(self, path: Path) -> Captured:
         """A JPEG as its bytes (decoded only if it must be resized), other images decoded."""
         try:
             data = path.read_bytes()
@@ -135,13 +163,13 @@ class FolderReader(Reader):
                 jpeg_size(data)
             except JpegError as exc:
                 raise BadFrame(f"image {path}: {exc}") from None
-            return None, data
+            return Captured(jpeg=data)
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         if img is None:
             raise BadFrame(f"image {path} is not an image OpenCV can read")
-        return img, None
+        return Captured(image=img)
 
-    def read(self) -> tuple[np.ndarray | None, bytes | None]:
+    def read(self) -> Captured:
         if self.index >= len(self.files):
             if not self.loop:
                 raise SourceGone(f"image folder {self.spec.target}: no more images")
@@ -155,6 +183,20 @@ class FolderReader(Reader):
             raise SourceGone(f"image folder {self.spec.target} disappeared")
 
 
+def check_present(spec: SourceSpec) -> None:
+    """Raise SourceGone when a file or device node has vanished (reads may not notice)."""
+    path = spec.target
+    is_path = spec.kind == "file" or (spec.kind == "device" and not path.isdigit())
+    if is_path and not os.path.exists(path):
+        raise SourceGone(f"{spec.describe()} disappeared")
+
+
+def fourcc(value: float) -> str:
+    """OpenCV's CAP_PROP_FOURCC as its four characters."""
+    code = int(value)
+    return "".join(chr((code >> (8 * i)) & 0xFF) for i in range(4))
+
+
 def open_reader(
     spec: SourceSpec,
     width: int = 0,
@@ -162,10 +204,20 @@ def open_reader(
     fps: float = 0.0,
     loop: bool = True,
     timeout_s: float = 5.0,
+    codec: str = "auto",
+    rtsp_transport: str = "tcp",
 ) -> Reader:
-    """Open a non-sim source; raises SourceGone when it is not there (yet)."""
+    """Open a non-sim source; raises SourceGone when it is not there (yet).
+
+    ``codec``: ``auto`` passes the source's JPEG or H.264 through; ``jpeg`` decodes H.264 (the
+    frames are then encoded as JPEG); ``h264`` also asks a V4L2 device for H.264.
+    """
     if spec.kind == "folder":
         return FolderReader(spec, loop)
     if spec.kind == "sim":
         raise SourceError("the sim source is read from the bus, not opened")
-    return CaptureReader(spec, width, height, fps, loop, timeout_s)
+    if spec.kind == "device" or spec.target.startswith("gst:"):
+        return CaptureReader(spec, width, height, fps, loop, timeout_s, codec)
+    from services.camera.avreader import AvReader
+
+    return AvReader(spec, width, height, fps, loop, timeout_s, codec, rtsp_transport)

@@ -3,7 +3,10 @@
 Frames reach the loop as "the newest one" (a capture thread or a latest-only subscription), so
 a slow loop drops frames instead of queueing them; they are published with the video QoS
 (DROP, low priority), so a slow subscriber loses frames without delaying this publisher or
-anybody's commands. JPEGs of the right size pass through untouched.
+anybody's commands. JPEGs of the right size pass through untouched, and so does H.264
+(``camera/<name>/video``): every access unit, in order (only a loop far behind drops, and then
+up to the next keyframe); a decoder thread (services/camera/pixels.py) makes JPEGs from it at
+``image_fps`` for the consumers that need pixels.
 """
 
 from __future__ import annotations
@@ -17,20 +20,33 @@ from concurrent.futures import ThreadPoolExecutor
 
 from services.camera import calibration as calib
 from services.camera import jpeg
-from services.camera.capture import CaptureSettings, CaptureWorker, Frame, LatestSlot
+from services.camera.blueos import BlueOsVideo
+from services.camera.capture import CaptureSettings, CaptureWorker, Frame, LatestSlot, VideoFrame
+from services.camera.flow import VideoGate
 from services.camera.meter import FrameMeter
+from services.camera.pixels import PixelTap
 from services.camera.source import SourceSpec, parse_source
 from shared.bus import Reject
-from shared.messages import CameraCalibration, CameraInfo, CompressedImage, Empty, Time
+from shared.messages import (
+    CameraCalibration,
+    CameraInfo,
+    CompressedImage,
+    CompressedVideo,
+    Empty,
+    Time,
+)
 from shared.topics import topic
+from shared.video.annexb import BitstreamError, is_keyframe
 
 log = logging.getLogger("seapick.camera")
 
 IMAGE = topic("camera/{camera}/image")
+VIDEO = topic("camera/{camera}/video")
 CALIBRATION = topic("camera/{camera}/calibration")
 INFO = topic("camera/{camera}/info")
 SNAPSHOT = topic("camera/{camera}/snapshot")
 SIM_FRAME = topic("sim/camera/{camera}/frame")
+SIM_VIDEO = topic("sim/camera/{camera}/video")
 SIM_CALIBRATION = topic("sim/camera/{camera}/calibration")
 
 
@@ -42,6 +58,8 @@ class CameraState:
         self.frame_id = config.frame_id or f"camera_{name}"
         self.meter = FrameMeter()
         self.seq = 0
+        self.video_seq = 0
+        self.video = False  # the source sends H.264
         self.last: CompressedImage | None = None
         self.size = (0, 0)
         self.connected = spec.kind == "sim"
@@ -103,8 +121,9 @@ async def run(config, bus, clock, health) -> None:
         cam.base_calibration = calib.load_file(config.calibration_file, cam.frame_id)
     loop = asyncio.get_running_loop()
     health.figures.update(fps=0.0, drops=0, encode_ms=0.0)
+    blueos = BlueOsVideo(bus.session, config.blueos_name or name) if config.blueos_video else None
 
-    def publish(frame: Frame, stamp: Time | None = None) -> None:
+    def publish(frame: Frame, stamp: Time | None = None, decoded: bool = False) -> None:
         msg = CompressedImage(
             timestamp=stamp or Time.from_ns(frame.stamp_ns),
             frame_id=cam.frame_id,
@@ -116,15 +135,46 @@ async def run(config, bus, clock, health) -> None:
         cam.seq += 1
         cam.last = msg
         cam.size = (frame.width, frame.height)
+        if decoded:  # a JPEG made from the video: the video's frames are the camera's
+            health.count("images")
+            return
         cam.meter.frame(clock.now(), frame.encode_ms)
         health.count("frames")
+
+    post_image = _latest_poster(loop, cam, lambda f: publish(f, decoded=True))
+    tap = PixelTap(name, config.image_fps, config.jpeg_quality, post_image)
+    if config.image_fps > 0:
+        tap.start()
+
+    def publish_video(frame: VideoFrame, stamp: Time | None = None) -> None:
+        msg = CompressedVideo(
+            timestamp=stamp or Time.from_ns(frame.stamp_ns),
+            frame_id=cam.frame_id,
+            data=frame.data,
+            format="h264",
+            sequence=cam.video_seq,
+        )
+        bus.publish(VIDEO, msg, camera=name)
+        if blueos is not None:
+            blueos.publish(msg)
+        cam.video = True
+        cam.video_seq += 1
+        if worker is not None and worker.source_size[0]:
+            cam.size = worker.source_size
+        elif cam.base_calibration is not None:
+            cam.size = (cam.base_calibration.width, cam.base_calibration.height)
+        cam.meter.frame(clock.now(), 0.0)
+        health.count("frames")
+        if config.image_fps > 0:
+            tap.feed(frame)
 
     bus.serve(INFO, lambda _req: cam.info(health, clock), camera=name)
 
     def on_snapshot(_req: Empty) -> CompressedImage:
         if cam.last is None:
+            why = "image_fps = 0: the video is not decoded" if cam.video else ""
             raise Reject(
-                f"camera {name} has no frame yet ({cam.reason or 'waiting for the source'})"
+                f"camera {name} has no frame yet ({why or cam.reason or 'waiting for the source'})"
             )
         return cam.last
 
@@ -133,17 +183,30 @@ async def run(config, bus, clock, health) -> None:
     pool = ThreadPoolExecutor(1, thread_name_prefix=f"camera-{name}")
     if spec.kind == "sim":
         _follow_simulator(bus, cam, config, loop, pool, publish, health)
+        bus.subscribe(SIM_VIDEO, lambda m: publish_video(_video_frame(m), m.timestamp), camera=name)
     else:
-        worker = _start_capture(spec, config, clock, loop, cam, publish)
+        worker = _start_capture(spec, config, clock, loop, cam, publish, publish_video)
     try:
         await _supervise(bus, cam, config, clock, health, worker)
     finally:
         if worker is not None:
             worker.stop()
+        tap.stop()
+        if blueos is not None:
+            blueos.close()
         pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _start_capture(spec, config, clock, loop, cam: CameraState, publish) -> CaptureWorker:
+def _video_frame(msg: CompressedVideo) -> VideoFrame:
+    try:
+        key = is_keyframe(msg.data)
+    except BitstreamError:
+        key = False
+    return VideoFrame(msg.stamp_ns, msg.data, key)
+
+
+def _latest_poster(loop, cam: CameraState, publish):
+    """A thread-safe ``on_frame``: the newest frame waits for the loop, an older one is dropped."""
     slot = LatestSlot()
 
     def flush() -> None:
@@ -151,13 +214,33 @@ def _start_capture(spec, config, clock, loop, cam: CameraState, publish) -> Capt
         if frame is not None:
             publish(frame)
 
-    def on_frame(frame: Frame) -> None:  # capture thread
+    def on_frame(frame: Frame) -> None:  # another thread
         first, replaced = slot.put(frame)
         if replaced:
             cam.meter.dropped()  # the loop is behind: the older frame is never sent
         if first:
             with contextlib.suppress(RuntimeError):  # loop closed while stopping
                 loop.call_soon_threadsafe(flush)
+
+    return on_frame
+
+
+def _start_capture(
+    spec, config, clock, loop, cam: CameraState, publish, publish_video
+) -> CaptureWorker:
+    on_frame = _latest_poster(loop, cam, publish)
+    gate = VideoGate()
+
+    def handle_video(frame: VideoFrame) -> None:
+        gate.done()
+        publish_video(frame)
+
+    def on_video(frame: VideoFrame) -> None:  # capture thread: every unit, in order
+        if not gate.admit(frame.keyframe):
+            cam.meter.dropped()  # the loop is far behind: up to the next keyframe
+            return
+        with contextlib.suppress(RuntimeError):
+            loop.call_soon_threadsafe(handle_video, frame)
 
     def on_state(connected: bool, reason: str) -> None:  # capture thread
         def apply() -> None:
@@ -178,8 +261,10 @@ def _start_capture(spec, config, clock, loop, cam: CameraState, publish) -> Capt
         timeout_s=config.open_timeout_s,
         backoff_first_s=config.reconnect_min_s,
         backoff_max_s=config.reconnect_max_s,
+        codec=config.codec,
+        rtsp_transport=config.rtsp_transport,
     )
-    worker = CaptureWorker(spec, settings, clock, on_frame, on_state)
+    worker = CaptureWorker(spec, settings, clock, on_frame, on_state, on_video)
     worker.start()
     return worker
 

@@ -34,6 +34,7 @@ from shared.messages.core import (
 from shared.messages.foxglove import (
     CameraCalibration,
     CompressedImage,
+    CompressedVideo,
     FrameTransform,
     FrameTransforms,
     Log,
@@ -53,6 +54,7 @@ __all__ = [
     "ClockAck",
     "CommandError",
     "CompressedImage",
+    "CompressedVideo",
     "DecodeError",
     "Empty",
     "FoxgloveMessage",

@@ -33,6 +33,17 @@ class CompressedImage(FoxgloveMessage):
     sequence: Annotated[int, msgspec.Meta(ge=0)] = 0
 
 
+class CompressedVideo(FoxgloveMessage):
+    """foxglove.CompressedVideo: one access unit (H.264: Annex B, SPS/PPS with every keyframe);
+    ``sequence`` is seapick's frame counter (extra field, as on CompressedImage)."""
+
+    __schema__ = "foxglove.CompressedVideo"
+    frame_id: str
+    data: bytes
+    format: Literal["h264", "h265", "vp9", "av1"]
+    sequence: Annotated[int, msgspec.Meta(ge=0)] = 0
+
+
 class CameraCalibration(FoxgloveMessage):
     """foxglove.CameraCalibration: pinhole intrinsics (K, P row-major) and distortion D."""
 
