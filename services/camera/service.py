@@ -142,8 +142,9 @@ async def run(config, bus, clock, health) -> None:
         health.count("frames")
 
     post_image = _latest_poster(loop, cam, lambda f: publish(f, decoded=True))
-    tap = PixelTap(name, config.image_fps, config.jpeg_quality, post_image)
+    tap = None
     if config.image_fps > 0:
+        tap = PixelTap(name, config.image_fps, config.jpeg_quality, post_image)
         tap.start()
 
     def publish_video(frame: VideoFrame, stamp: Time | None = None) -> None:
@@ -165,7 +166,7 @@ async def run(config, bus, clock, health) -> None:
             cam.size = (cam.base_calibration.width, cam.base_calibration.height)
         cam.meter.frame(clock.now(), 0.0)
         health.count("frames")
-        if config.image_fps > 0:
+        if tap is not None:
             tap.feed(frame)
 
     bus.serve(INFO, lambda _req: cam.info(health, clock), camera=name)
@@ -191,7 +192,8 @@ async def run(config, bus, clock, health) -> None:
     finally:
         if worker is not None:
             worker.stop()
-        tap.stop()
+        if tap is not None:
+            tap.stop()
         if blueos is not None:
             blueos.close()
         pool.shutdown(wait=False, cancel_futures=True)

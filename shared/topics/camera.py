@@ -3,7 +3,7 @@
 One camera service per camera; ``{camera}`` is its ``name`` param (``top``, ``side``).
 """
 
-from shared.messages import CameraCalibration, CameraInfo, CompressedImage, Empty
+from shared.messages import CameraCalibration, CameraInfo, CompressedImage, CompressedVideo, Empty
 from shared.topics.table import Topic
 
 TOPICS: list[Topic] = [
@@ -14,8 +14,19 @@ TOPICS: list[Topic] = [
         rate_hz=30.0,
         publisher="camera",
         subscribers=("sequencer", "logger", "teleop", "foxglove"),
-        description="JPEG frames with a sequence number; DROP + low priority: a slow reader "
+        description="JPEG frames with a sequence number (the source's own JPEGs untouched; from "
+        "a video source decoded at image_fps); DROP + low priority: a slow reader "
         "loses frames, never delays the camera or commands",
+    ),
+    Topic(
+        "camera/{camera}/video",
+        CompressedVideo,
+        qos="video",
+        rate_hz=30.0,
+        publisher="camera",
+        subscribers=("logger", "foxglove"),
+        description="H.264 as the source sent it (Annex B, one access unit per message, SPS/PPS "
+        "with every keyframe, stamps from the source); only for a video source",
     ),
     Topic(
         "camera/{camera}/calibration",

@@ -5,6 +5,7 @@ from shared.messages import (
     ArmTruth,
     CameraCalibration,
     CompressedImage,
+    CompressedVideo,
     PneumaticInject,
     PneumaticTruth,
     SimVehicleInject,
@@ -26,6 +27,16 @@ TOPICS: list[Topic] = [
         subscribers=("camera (source = sim)",),
         description="rendered JPEG frames of a simulated camera (the simulated hardware); "
         "the camera service republishes them as camera/<name>/image",
+    ),
+    Topic(
+        "sim/camera/{camera}/video",
+        CompressedVideo,
+        qos="video",
+        rate_hz=5.0,
+        publisher="sim.camera",
+        subscribers=("camera (source = sim)",),
+        description="rendered frames as H.264 (codec = h264); the camera service passes them "
+        "through as camera/<name>/video",
     ),
     Topic(
         "sim/camera/{camera}/calibration",
