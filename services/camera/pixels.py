@@ -46,23 +46,26 @@ class PixelTap(threading.Thread):
     def run(self) -> None:
         while (frame := self._queue.get()) is not None:
             try:
-                self._decode(frame)
+                image = self.process(frame)
+                if image is not None:
+                    self.on_image(image)
             except Exception:  # one bad unit must not end the tap
                 log.exception("decoding a frame failed")
             finally:
                 self.gate.done()
 
-    def _decode(self, frame: VideoFrame) -> None:
+    def process(self, frame: VideoFrame) -> Frame | None:
+        """Decode one access unit; the JPEG of its picture when one is due, else None."""
         t0 = time.perf_counter()
         images = self.decoder.decode(frame.data)
         self.decoded += len(images)
         if not images:
-            return
+            return None
         due = self._next_ns is None or frame.stamp_ns >= self._next_ns
         if not due and frame.stamp_ns >= self._next_ns - 10 * self.period_ns:
-            return
+            return None
         self._next_ns = frame.stamp_ns + self.period_ns  # (a stamp far back: the source restarted)
         img = images[-1]
         data = jpeg.encode(img, self.quality)
         ms = (time.perf_counter() - t0) * 1e3
-        self.on_image(Frame(frame.stamp_ns, data, img.shape[1], img.shape[0], ms))
+        return Frame(frame.stamp_ns, data, img.shape[1], img.shape[0], ms)

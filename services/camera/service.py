@@ -121,6 +121,8 @@ async def run(config, bus, clock, health) -> None:
         cam.base_calibration = calib.load_file(config.calibration_file, cam.frame_id)
     loop = asyncio.get_running_loop()
     health.figures.update(fps=0.0, drops=0, encode_ms=0.0)
+    worker = None
+    pool = ThreadPoolExecutor(1, thread_name_prefix=f"camera-{name}")
     blueos = BlueOsVideo(bus.session, config.blueos_name or name) if config.blueos_video else None
 
     def publish(frame: Frame, stamp: Time | None = None, decoded: bool = False) -> None:
@@ -145,7 +147,9 @@ async def run(config, bus, clock, health) -> None:
     tap = None
     if config.image_fps > 0:
         tap = PixelTap(name, config.image_fps, config.jpeg_quality, post_image)
-        tap.start()
+        if spec.kind != "sim":
+            tap.start()
+    decode_in_pool = _pool_decoder(loop, pool, tap, lambda f: publish(f, decoded=True), health)
 
     def publish_video(frame: VideoFrame, stamp: Time | None = None) -> None:
         msg = CompressedVideo(
@@ -166,7 +170,9 @@ async def run(config, bus, clock, health) -> None:
             cam.size = (cam.base_calibration.width, cam.base_calibration.height)
         cam.meter.frame(clock.now(), 0.0)
         health.count("frames")
-        if tap is not None:
+        if tap is not None and spec.kind == "sim":
+            decode_in_pool(frame)
+        elif tap is not None:
             tap.feed(frame)
 
     bus.serve(INFO, lambda _req: cam.info(health, clock), camera=name)
@@ -180,8 +186,6 @@ async def run(config, bus, clock, health) -> None:
         return cam.last
 
     bus.serve(SNAPSHOT, on_snapshot, camera=name)
-    worker = None
-    pool = ThreadPoolExecutor(1, thread_name_prefix=f"camera-{name}")
     if spec.kind == "sim":
         _follow_simulator(bus, cam, config, loop, pool, publish, health)
         bus.subscribe(SIM_VIDEO, lambda m: publish_video(_video_frame(m), m.timestamp), camera=name)
@@ -205,6 +209,26 @@ def _video_frame(msg: CompressedVideo) -> VideoFrame:
     except BitstreamError:
         key = False
     return VideoFrame(msg.stamp_ns, msg.data, key)
+
+
+def _pool_decoder(loop, pool, tap: PixelTap | None, publish, health):
+    """Decode the simulator's video on the service's pool (one job per unit, in order)."""
+
+    def on_done(fut: asyncio.Future) -> None:
+        tap.gate.done()
+        if fut.cancelled():
+            return
+        if fut.exception() is not None:
+            health.count("bad_frames")
+            log.warning("cannot decode a video frame: %s", fut.exception())
+        elif fut.result() is not None:
+            publish(fut.result())
+
+    def decode(frame: VideoFrame) -> None:
+        if tap.gate.admit(frame.keyframe):
+            loop.run_in_executor(pool, tap.process, frame).add_done_callback(on_done)
+
+    return decode
 
 
 def _latest_poster(loop, cam: CameraState, publish):

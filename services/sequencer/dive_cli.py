@@ -46,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--current", type=float, help="current 1 m above the seabed (m/s)")
     parser.add_argument("--depth", type=float, help="seabed depth (m)")
     parser.add_argument(
+        "--video",
+        choices=("jpeg", "h264"),
+        help="what the simulated cameras send: JPEG frames or an H.264 stream (the launch "
+        "file's codec otherwise)",
+    )
+    parser.add_argument(
         "--timeout", type=float, default=900.0, help="give up after this many wall seconds"
     )
     parser.add_argument(
@@ -96,6 +102,8 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
                 )
             if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
                 section["port"] = pty
+            if comp.name == "sim.camera" and getattr(args, "video", None):
+                section["codec"] = args.video
             if comp.name == "logger" and "resume_window_s" in keys:
                 # a logger killed mid-dive and restarted (within ~3 s) writes part 2 of this
                 # dive; a dive left open by an earlier run (its heartbeat older) is not resumed

@@ -50,6 +50,7 @@ class H264Encoder:
             "crf": str(crf),
         }
         self.ctx = ctx
+        self.fps = fps
         self.params = ParameterSets()
         self._last_pts = -1
 

@@ -17,7 +17,7 @@ from typing import Any
 import cv2
 import msgspec
 
-from shared.messages import ArmTruth, CompressedImage, SimVehicleTruth, Time
+from shared.messages import ArmTruth, CompressedImage, CompressedVideo, SimVehicleTruth, Time
 from shared.topics import topic
 from sim.camera import DEFAULT_HFOV_DEG
 from sim.camera.geometry import CameraRig
@@ -28,6 +28,7 @@ from sim.world import generate
 log = logging.getLogger("seapick.sim.camera")
 
 FRAME = topic("sim/camera/{camera}/frame")
+VIDEO = topic("sim/camera/{camera}/video")
 CALIBRATION = topic("sim/camera/{camera}/calibration")
 VEHICLE = topic("sim/vehicle/truth")
 ARM = topic("sim/arm/truth")
@@ -46,6 +47,12 @@ async def run(config, bus, clock, health) -> None:
     renderer = await loop.run_in_executor(
         pool, lambda: Renderer(world, rig, noise=config.noise, snow=config.marine_snow)
     )
+    encoder = None
+    if config.codec == "h264":
+        from shared.video.h264 import H264Encoder
+
+        gop = max(round(config.fps * config.keyframe_s), 1)
+        encoder = H264Encoder(rig.width, rig.height, config.fps, gop=gop)
     scene = Scene(world)
     health.figures.update(animals=len(world.animals), width=rig.width, height=rig.height)
 
@@ -113,19 +120,13 @@ async def run(config, bus, clock, health) -> None:
             fresh = 0 < now_ns - scene.pose_stamp_ns <= POSE_STAMP_MAX_S * 1e9
             stamp = scene.pose_stamp_ns if fresh else now_ns
             jpeg, render_ms, encode_ms = await loop.run_in_executor(
-                pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality
+                pool, _render_frame, renderer, pose, state, arm, seq, config.jpeg_quality, encoder
             )
-            bus.publish(
-                FRAME,
-                CompressedImage(
-                    timestamp=Time.from_ns(stamp),
-                    frame_id=f"camera_{name}",
-                    data=jpeg,
-                    format="jpeg",
-                    sequence=seq,
-                ),
-                camera=name,
-            )
+            fields = dict(timestamp=Time.from_ns(stamp), frame_id=f"camera_{name}", sequence=seq)
+            if encoder is None:
+                bus.publish(FRAME, CompressedImage(data=jpeg, format="jpeg", **fields), camera=name)
+            elif jpeg:
+                bus.publish(VIDEO, CompressedVideo(data=jpeg, format="h264", **fields), camera=name)
             seq += 1
             health.count("frames")
             health.figures.update(
@@ -145,11 +146,15 @@ async def run(config, bus, clock, health) -> None:
 
 
 def _render_frame(
-    renderer: Renderer, pose, state, arm, seq: int, quality: int
+    renderer: Renderer, pose, state, arm, seq: int, quality: int, encoder=None
 ) -> tuple[bytes, float, float]:
+    """The frame as JPEG, or (``encoder``) as one H.264 access unit (b"" if it gave none)."""
     t0 = time.perf_counter()
     img = renderer.render(pose, state, arm, seq)
     t1 = time.perf_counter()
+    if encoder is not None:
+        units = encoder.encode(img, int(seq * 1e9 / encoder.fps))
+        return b"".join(u.data for u in units), (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
     jpeg = encode_jpeg(img, quality)
     return jpeg, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
 

@@ -127,3 +127,71 @@ def test_the_service_passes_the_simulator_through(stack):
     time.sleep(3.0)
     wall_fps = (len(images) - n0) / (time.monotonic() - t0)
     assert wall_fps > 0.5 * 5 * SPEED, f"top camera at {wall_fps:.1f} frames per wall second"
+
+
+H264_LAUNCH = """
+[launch]
+vehicle = "rov1"
+simulation = true
+speed = 2.0
+
+[zenoh]
+listen = ["{endpoint}"]
+
+[sim.clock]
+
+[sim.camera_top]
+component = "camera"
+name = "top"
+width = 320
+height = 240
+fps = 5.0
+codec = "h264"
+keyframe_s = 1.0
+world_seed = 4
+
+[services.camera_top]
+component = "camera"
+name = "top"
+"""
+
+
+def test_the_simulator_sends_h264_and_perception_still_gets_pixels(tmp_path):
+    import av
+
+    from shared.bus import Bus, ZenohSettings
+    from shared.messages import CompressedVideo
+    from shared.video.annexb import NAL_IDR, NAL_SPS, types
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    path = tmp_path / "sim.toml"
+    path.write_text(H264_LAUNCH.format(endpoint=endpoint))
+    cmd = [sys.executable, "-m", "shared.cli", "launch", str(path), "--no-table"]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    bus = Bus.open("rov1", "observer", ZenohSettings(connect=(endpoint,)))
+    try:
+        sim: dict[int, CompressedVideo] = {}
+        videos: list[CompressedVideo] = []
+        images: list[CompressedImage] = []
+        bus.subscribe(
+            topic("sim/camera/{camera}/video"),
+            lambda m: sim.__setitem__(m.stamp_ns, m),
+            camera="top",
+        )
+        bus.subscribe(topic("camera/{camera}/video"), videos.append, camera="top")
+        bus.subscribe(topic("camera/{camera}/image"), images.append, camera="top")
+        wait_for(lambda: len(videos) > 25 and len(images) > 5, 90, what="video and images")
+        matched = [m for m in videos if m.stamp_ns in sim]
+        assert len(matched) > 20 and all(m.data == sim[m.stamp_ns].data for m in matched)
+        first = next(i for i, m in enumerate(videos) if NAL_IDR in types(m.data))
+        assert NAL_SPS in types(videos[first].data)
+        decoder = av.CodecContext.create("h264", "r")
+        pictures = [f for m in videos[first:] for f in decoder.decode(av.Packet(m.data))]
+        assert len(pictures) == len(videos) - first  # frame by frame
+        assert (pictures[0].width, pictures[0].height) == (320, 240)
+        # perception's pixels: JPEGs decoded from the video by the camera service
+        assert images[-1].format == "jpeg" and images[-1].data[:2] == b"\xff\xd8"
+        assert {m.stamp_ns for m in images} <= {m.stamp_ns for m in videos} | set(sim)
+    finally:
+        bus.close()
+        stop(proc, timeout=15)
