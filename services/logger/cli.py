@@ -49,7 +49,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--png", metavar="DIR", help="also write each plot as DIR/<name>.png")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("export", help="topics as CSV (--csv DIR) and/or the raw MAVLink as a .tlog")
+    p = sub.add_parser(
+        "export",
+        help="topics as CSV (--csv DIR), the raw MAVLink as a .tlog, a camera's H.264 as MP4",
+    )
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument(
         "--topics", nargs="+", default=[], metavar="GLOB", help="topics to export (default all)"
@@ -57,6 +60,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--exclude", nargs="+", default=[], metavar="GLOB")
     p.add_argument("--csv", metavar="DIR", help="write one CSV per topic into DIR")
     p.add_argument("--tlog", metavar="OUT", help="write the vehicle's raw MAVLink as a .tlog")
+    p.add_argument(
+        "--video",
+        metavar="CAMERA",
+        help="write CAMERA's recorded H.264 (camera/<name>/video) as an MP4 (-o), not re-encoded",
+    )
+    p.add_argument("-o", "--output", metavar="FILE.mp4", help="the MP4 of --video")
     p.add_argument(
         "--direction",
         choices=("rx", "tx", "both"),
@@ -228,8 +237,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from services.logger.export import export_csv, export_tlog
 
-    if not args.csv and not args.tlog:
-        return _fail("export: give --csv DIR and/or --tlog OUT")
+    if not args.csv and not args.tlog and not args.video:
+        return _fail("export: give --csv DIR, --tlog OUT and/or --video CAMERA -o FILE.mp4")
+    if bool(args.video) != bool(args.output):
+        return _fail("export: --video CAMERA and -o FILE.mp4 go together")
     try:
         log = _open(args.files)
         start, end = _window(log, args)
@@ -249,6 +260,16 @@ def cmd_export(args: argparse.Namespace) -> int:
             print(
                 f"{r.path}: {r.packets} MAVLink frames from {', '.join(r.topics)}"
                 + (f" ({r.skipped} messages were not frames)" if r.skipped else "")
+            )
+        if args.video:
+            from services.logger.video import export_video
+
+            v = export_video(log, Path(args.output), args.video, start, end)
+            print(
+                f"{v.output}: {v.frames} of {v.logged} frames from {v.topic}, "
+                f"{v.size[0]}x{v.size[1]}, {v.duration_s:.1f} s"
+                + (f" ({v.before_keyframe} before the first keyframe)" if v.before_keyframe else "")
+                + (f" ({v.bad} not H.264)" if v.bad else "")
             )
     except (LogError, ValueError, OSError) as exc:
         return _fail(str(exc))

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import http.server
 import threading
-from fractions import Fraction
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from shared.video.h264 import H264Encoder
+from shared.video.mp4 import Mp4Writer
 
 
 def pattern(i: int, size: tuple[int, int]) -> np.ndarray:
@@ -85,23 +85,7 @@ class HttpMjpeg:
 
 def write_mp4(path: Path, units: list[tuple[bytes, bool, int]], fps: float = 30.0) -> Path:
     """The access units in an MP4 (length-prefixed NAL units, SPS/PPS in avcC), not re-encoded."""
-    import av
-
-    from shared.video.annexb import ParameterSets
-
-    params = ParameterSets()
-    params.ensure(units[0][0])
-    with av.open(str(path), "w") as out:
-        stream = out.add_stream("h264", rate=round(fps))
-        first = av.CodecContext.create("h264", "r").decode(av.Packet(units[0][0]))[0]
-        stream.width, stream.height = first.width, first.height
-        stream.codec_context.extradata = params.extradata()
-        stream.time_base = Fraction(1, 90_000)
+    with Mp4Writer(path, fps) as out:
         for data, key, pts_ns in units:
-            packet = av.Packet(data)
-            packet.pts = packet.dts = pts_ns * 90_000 // 1_000_000_000
-            packet.time_base = stream.time_base
-            packet.is_keyframe = key
-            packet.stream = stream
-            out.mux(packet)
+            out.add(data, key, pts_ns)
     return path
