@@ -11,10 +11,12 @@ NS = 1_000_000_000
 class SourceClock:
     """Frame stamps from the source's own presentation times, on the service clock.
 
-    The first frame is stamped with the service clock's time; later ones keep the source's
-    spacing exactly (what a player and an MP4 need). The anchor is set again when the source's
-    time jumps back (a file played from the top, a restarted stream) or drifts more than
-    ``resync_s`` from the service clock.
+    A stamp is the source's time plus an offset: frames keep the source's spacing exactly (what
+    a player and an MP4 need), not the jitter of their arrival. The offset is the smallest
+    transit seen (a stamp is never later than the frame's arrival: a burst, such as FFmpeg's
+    probing hands over, pulls it down); it is set anew when the source's time jumps back (a
+    file played from the top, a restarted stream) or a frame arrives more than ``resync_s``
+    after its stamp (the source's clock drifts, the link stalled).
     """
 
     def __init__(self, resync_s: float = 1.0) -> None:
@@ -30,7 +32,10 @@ class SourceClock:
         self._last_pts = pts_ns
         if self._offset is not None and not back:
             stamp = pts_ns + self._offset
-            if abs(stamp - now_ns) <= self.resync_ns:
+            if stamp > now_ns:  # earlier than any frame before: less transit
+                self._offset = now_ns - pts_ns
+                return now_ns
+            if now_ns - stamp <= self.resync_ns:
                 return stamp
             self.resyncs += 1
         self._offset = now_ns - pts_ns

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import http.server
 import threading
+import time
 from pathlib import Path
 
 import cv2
@@ -50,6 +51,7 @@ class HttpMjpeg:
 
     def __init__(self, jpegs: list[bytes], fps: float = 20.0) -> None:
         stop = self._stop = threading.Event()
+        sent_at = self.sent_at = {}  # JPEG index -> when it was last sent (monotonic)
 
         class Handler(http.server.BaseHTTPRequestHandler):
             def do_GET(self) -> None:
@@ -60,6 +62,7 @@ class HttpMjpeg:
                 try:
                     while not stop.is_set():
                         j = jpegs[i % len(jpegs)]
+                        sent_at[i % len(jpegs)] = time.monotonic()
                         head = f"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: {len(j)}"
                         self.wfile.write(head.encode() + b"\r\n\r\n" + j + b"\r\n")
                         self.wfile.flush()

@@ -51,6 +51,7 @@ class RtspServer:
         self.sps = next(u for u in first if nal_type(u) == NAL_SPS)
         self.pps = next(u for u in first if nal_type(u) == NAL_PPS)
         self.sent: list[int] = []  # per client: access units sent
+        self.sent_at: dict[int, float] = {}  # unit index -> when it was last sent (monotonic)
         self.clients = 0
         server = self
 
@@ -162,6 +163,7 @@ class RtspServer:
                     for packet in rtp_packets(nal, seq, ts, ssrc, n == len(nals) - 1):
                         frames += b"$" + bytes([channel]) + struct.pack("!H", len(packet)) + packet
                         seq += 1
+                self.sent_at[k % len(self.units)] = time.monotonic()
                 sock.sendall(frames)
                 self.sent[index] += 1
                 k += 1

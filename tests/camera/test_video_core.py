@@ -73,13 +73,16 @@ def test_source_stamps_keep_the_source_spacing_and_resync():
     assert clock.stamp(None, 5_000) == 5_000
     t0 = 10**18
     assert clock.stamp(0, t0) == t0
-    # arrivals jitter; stamps keep the source's 1/30 s
+    # arrivals jitter (later): stamps keep the source's 1/30 s
     assert clock.stamp(33_333_333, t0 + 50_000_000) == t0 + 33_333_333
-    assert clock.stamp(66_666_666, t0 + 60_000_000) == t0 + 66_666_666
+    assert clock.stamp(66_666_666, t0 + 90_000_000) == t0 + 66_666_666
+    # a frame sooner than the mapping says (the first came late): never a stamp in the future
+    assert clock.stamp(100_000_000, t0 + 95_000_000) == t0 + 95_000_000
+    assert clock.stamp(133_333_333, t0 + 140_000_000) == t0 + 128_333_333
     # the file starts again: anchored anew
-    assert clock.stamp(0, t0 + 10**8) == t0 + 10**8
-    # a source drifting away by more than resync_s: anchored anew
-    assert clock.stamp(3 * 10**9, t0 + 10**8 + 10**9) == t0 + 10**8 + 10**9
+    assert clock.stamp(0, t0 + 10**9) == t0 + 10**9
+    # a frame more than resync_s after its stamp: anchored anew
+    assert clock.stamp(10**8, t0 + 3 * 10**9) == t0 + 3 * 10**9
     assert clock.resyncs == 1
 
 
