@@ -21,9 +21,11 @@ IMAGE_SCHEMA = "foxglove.CompressedImage"
 _EXT = {"jpeg": "jpg", "png": "png", "webp": "webp", "avif": "avif"}
 
 
-def camera_topics(log: DiveLog, camera: str = "", topic_glob: str = "") -> list[str]:
+def camera_topics(
+    log: DiveLog, camera: str = "", topic_glob: str = "", schema: str = IMAGE_SCHEMA
+) -> list[str]:
     channels = log.channels()
-    images = {t for t, c in channels.items() if c.schema_name == IMAGE_SCHEMA}
+    images = {t for t, c in channels.items() if c.schema_name == schema}
     if topic_glob:
         found = select(images, (topic_glob,))
     else:

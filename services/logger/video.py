@@ -16,8 +16,8 @@ from pathlib import Path
 
 import av
 
+from services.logger.frames import camera_topics
 from services.logger.logfile import DiveLog
-from services.logger.selection import select
 from shared.video.annexb import BitstreamError, is_keyframe
 from shared.video.mp4 import Mp4Writer
 
@@ -26,12 +26,8 @@ VIDEO_SCHEMA = "foxglove.CompressedVideo"
 
 def video_topics(log: DiveLog, camera: str) -> list[str]:
     """The CompressedVideo topics of a camera (by name, or a topic glob with ``/`` in it)."""
-    videos = {t for t, c in log.channels().items() if c.schema_name == VIDEO_SCHEMA}
-    if "/" in camera or "*" in camera:
-        return sorted(select(videos, (camera,)))
-    found = {t for t in videos if camera in t.split("/")}
-    service = {t for t in found if "/camera/" in t and "/sim/" not in t}
-    return sorted(service or found)
+    glob = camera if "/" in camera or "*" in camera else ""
+    return camera_topics(log, "" if glob else camera, glob, VIDEO_SCHEMA)
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@ passes the simulator's JPEGs and calibration through; both cameras run faster th
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import time
@@ -51,11 +52,12 @@ height = 240
 """
 
 
-@pytest.fixture
-def stack(tmp_path):
+@contextlib.contextmanager
+def launched(tmp_path, text: str):
+    """``seapick launch`` of a launch file (``{endpoint}`` filled in) and a bus on it."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     path = tmp_path / "sim.toml"
-    path.write_text(LAUNCH.format(speed=SPEED, endpoint=endpoint))
+    path.write_text(text.format(endpoint=endpoint))
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -79,6 +81,12 @@ def stack(tmp_path):
     finally:
         bus.close()
         stop(proc, timeout=15)
+
+
+@pytest.fixture
+def stack(tmp_path):
+    with launched(tmp_path, LAUNCH.replace("{speed}", str(SPEED))) as out:
+        yield out
 
 
 def test_the_service_passes_the_simulator_through(stack):
@@ -159,17 +167,10 @@ name = "top"
 def test_the_simulator_sends_h264_and_perception_still_gets_pixels(tmp_path):
     import av
 
-    from shared.bus import Bus, ZenohSettings
     from shared.messages import CompressedVideo
     from shared.video.annexb import NAL_IDR, NAL_SPS, types
 
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    path = tmp_path / "sim.toml"
-    path.write_text(H264_LAUNCH.format(endpoint=endpoint))
-    cmd = [sys.executable, "-m", "shared.cli", "launch", str(path), "--no-table"]
-    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    bus = Bus.open("rov1", "observer", ZenohSettings(connect=(endpoint,)))
-    try:
+    with launched(tmp_path, H264_LAUNCH) as (bus, _):
         sim: dict[int, CompressedVideo] = {}
         videos: list[CompressedVideo] = []
         images: list[CompressedImage] = []
@@ -192,6 +193,3 @@ def test_the_simulator_sends_h264_and_perception_still_gets_pixels(tmp_path):
         # perception's pixels: JPEGs decoded from the video by the camera service
         assert images[-1].format == "jpeg" and images[-1].data[:2] == b"\xff\xd8"
         assert {m.stamp_ns for m in images} <= {m.stamp_ns for m in videos} | set(sim)
-    finally:
-        bus.close()
-        stop(proc, timeout=15)
