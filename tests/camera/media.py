@@ -92,3 +92,23 @@ def write_mp4(path: Path, units: list[tuple[bytes, bool, int]], fps: float = 30.
         for data, key, pts_ns in units:
             out.add(data, key, pts_ns)
     return path
+
+
+def keyframe_run(msgs: list) -> list:
+    """The longest run of consecutive ``sequence`` numbers that starts at a keyframe (video is
+    DROP: a loaded machine may lose a unit between the camera and a test's subscriber)."""
+    from shared.video.annexb import is_keyframe
+
+    best: list = []
+    i = 0
+    while i < len(msgs):
+        if not is_keyframe(msgs[i].data):
+            i += 1
+            continue
+        j = i + 1
+        while j < len(msgs) and msgs[j].sequence == msgs[j - 1].sequence + 1:
+            j += 1
+        if j - i > len(best):
+            best = msgs[i:j]
+        i = j
+    return best

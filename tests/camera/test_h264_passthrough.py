@@ -16,7 +16,7 @@ from services.camera.jpeg import jpeg_size
 from shared.messages import CompressedVideo
 from shared.topics import topic
 from shared.video.annexb import NAL_IDR, NAL_PPS, NAL_SPS, nal_units, types
-from tests.camera.media import make_h264, write_h264_file, write_mp4
+from tests.camera.media import keyframe_run, make_h264, write_h264_file, write_mp4
 from tests.camera.rtsp import RtspServer
 from tests.camera.test_camera_service import Watch, camera
 from tests.foundation.stack import stop, wait_for
@@ -38,25 +38,26 @@ class VideoWatch:
 
 
 def check_stream(
-    msgs: list[CompressedVideo], units: list[tuple[bytes, bool, int]], skip: int = 20
+    msgs: list[CompressedVideo],
+    units: list[tuple[bytes, bool, int]],
+    skip: int = 20,
+    min_run: int = 20,
 ) -> None:
     """The published units are the source's (NAL for NAL), decodable, with SPS/PPS on keys."""
     source = {tuple(nal_units(u)): i for i, (u, _, _) in enumerate(units)}
-    # from a keyframe after the start (FFmpeg's probing hands the first units over in a burst,
-    # which Zenoh's DROP may thin out)
-    first_key = next(i for i, m in enumerate(msgs) if i >= skip and NAL_IDR in types(m.data))
-    msgs = msgs[first_key:]
+    # from a keyframe after the start (FFmpeg's probing hands the first units over in a burst),
+    # the longest stretch without a unit lost to Zenoh's DROP (a loaded machine)
+    msgs = keyframe_run(msgs[skip:])
+    assert len(msgs) >= min_run, f"only {len(msgs)} consecutive units"
     positions = [source.get(tuple(nal_units(m.data))) for m in msgs]
     assert None not in positions, "a published access unit is not one of the source's"
     steps = {(b - a) % len(units) for a, b in zip(positions, positions[1:], strict=False)}
-    assert steps == {1}, f"units lost or reordered on an idle link: {steps}"
+    assert steps == {1}, f"units skipped or reordered by the camera: {steps}"
     assert all(m.format == "h264" and m.data[:4] == b"\x00\x00\x00\x01" for m in msgs)
     for m in msgs:
         kinds = types(m.data)
         if NAL_IDR in kinds:
             assert NAL_SPS in kinds and NAL_PPS in kinds, kinds
-    seqs = [m.sequence for m in msgs]
-    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
     decoder = av.CodecContext.create("h264", "r")
     frames = sum(len(decoder.decode(av.Packet(m.data))) for m in msgs)
     assert frames == len(msgs)  # one picture per message, from the first keyframe on

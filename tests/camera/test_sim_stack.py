@@ -168,7 +168,8 @@ def test_the_simulator_sends_h264_and_perception_still_gets_pixels(tmp_path):
     import av
 
     from shared.messages import CompressedVideo
-    from shared.video.annexb import NAL_IDR, NAL_SPS, types
+    from shared.video.annexb import NAL_SPS, types
+    from tests.camera.media import keyframe_run
 
     with launched(tmp_path, H264_LAUNCH) as (bus, _):
         sim: dict[int, CompressedVideo] = {}
@@ -184,11 +185,11 @@ def test_the_simulator_sends_h264_and_perception_still_gets_pixels(tmp_path):
         wait_for(lambda: len(videos) > 25 and len(images) > 5, 90, what="video and images")
         matched = [m for m in videos if m.stamp_ns in sim]
         assert len(matched) > 20 and all(m.data == sim[m.stamp_ns].data for m in matched)
-        first = next(i for i, m in enumerate(videos) if NAL_IDR in types(m.data))
-        assert NAL_SPS in types(videos[first].data)
+        run = keyframe_run(videos)  # (video is DROP: a loaded machine may lose a unit)
+        assert len(run) >= 10 and NAL_SPS in types(run[0].data)
         decoder = av.CodecContext.create("h264", "r")
-        pictures = [f for m in videos[first:] for f in decoder.decode(av.Packet(m.data))]
-        assert len(pictures) == len(videos) - first  # frame by frame
+        pictures = [f for m in run for f in decoder.decode(av.Packet(m.data))]
+        assert len(pictures) == len(run)  # frame by frame
         assert (pictures[0].width, pictures[0].height) == (320, 240)
         # perception's pixels: JPEGs decoded from the video by the camera service
         assert images[-1].format == "jpeg" and images[-1].data[:2] == b"\xff\xd8"

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import base64
 import json
+from types import SimpleNamespace
 
 import av
 import jsonschema
 from mcap.reader import make_reader
 
 from shared.video.annexb import NAL_IDR, types
-from tests.camera.media import make_h264, write_h264_file
+from tests.camera.media import keyframe_run, make_h264, write_h264_file
 from tests.foundation.stack import spawn_component, stop
 from tests.logger.conftest import StatusWatch, foxglove_schema, seapick
 
@@ -51,12 +52,15 @@ def test_a_logged_video_decodes_and_exports_as_mp4(
     docs = [json.loads(m.data) for _, _, m in msgs]
     for doc in docs:
         jsonschema.validate(doc, official)  # what Foxglove plays
-    # frame by frame from the first keyframe
-    units = [base64.b64decode(d["data"]) for d in docs]
-    first = next(i for i, u in enumerate(units) if NAL_IDR in types(u))
+    # frame by frame from a keyframe (over a stretch no unit was lost to video's DROP in)
+    units = [
+        SimpleNamespace(data=base64.b64decode(d["data"]), sequence=d["sequence"]) for d in docs
+    ]
+    first = next(i for i, u in enumerate(units) if NAL_IDR in types(u.data))
+    run = keyframe_run(units)
+    assert len(run) >= 0.8 * len(units)
     decoder = av.CodecContext.create("h264", "r")
-    decoded = sum(len(decoder.decode(av.Packet(u))) for u in units[first:])
-    assert decoded == len(units) - first
+    assert sum(len(decoder.decode(av.Packet(u.data))) for u in run) == len(run)
     stamps = [d["timestamp"]["sec"] * 10**9 + d["timestamp"]["nsec"] for d in docs]
 
     out = tmp_path / "cam.mp4"
