@@ -122,7 +122,11 @@ class Subscription:
         if gate is not None and self._gated:  # lockstep: at the step it belongs to
             attachment = sample.attachment
             gate.submit(
-                attachment.to_bytes() if attachment is not None else None, self._deliver, msg, key
+                attachment.to_bytes() if attachment is not None else None,
+                self._deliver,
+                msg,
+                key,
+                key=key,
             )
         elif loop is None:
             self._deliver(msg, key)
@@ -335,9 +339,11 @@ class Bus:
                 attachment = query.attachment
                 stamp = attachment.to_bytes() if attachment is not None else None
                 if is_async:
-                    gate.submit(stamp, lambda: self._spawn(self._answer(call, handler, request)))
+                    gate.submit(
+                        stamp, lambda: self._spawn(self._answer(call, handler, request)), key=key
+                    )
                 else:
-                    gate.submit(stamp, self._answer_sync, call, handler, request)
+                    gate.submit(stamp, self._answer_sync, call, handler, request, key=key)
             elif self.loop is None:
                 self._answer_sync(call, handler, request)
             elif is_async:
@@ -456,7 +462,7 @@ class Bus:
             gate = self.gate
             if gate is not None:  # lockstep: the answer counts at the step after the reply's
                 last_stamp[0] = _reply_stamp(reply)
-                gate.submit(last_stamp[0], settle, value, exc)
+                gate.submit(last_stamp[0], settle, value, exc, key=key)
             else:
                 loop.call_soon_threadsafe(settle, value, exc)
 
@@ -482,7 +488,7 @@ class Bus:
             def on_done() -> None:  # Zenoh's thread, after the last reply
                 gate = self.gate
                 if gate is not None:  # after the reply it follows, at the same step
-                    gate.submit(last_stamp[0], after_replies)
+                    gate.submit(last_stamp[0], after_replies, key=key)
                 elif not fut.done():
                     loop.call_soon_threadsafe(after_replies)
 

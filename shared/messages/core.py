@@ -42,6 +42,9 @@ class Clock(Message):
     lockstep: bool = False
     tick: Annotated[int, msgspec.Meta(ge=0)] = 0
     phase: Literal["sim", "service"] = "sim"
+    # lockstep's first tick goes to one participant at a time (``only``), so that what one
+    # publishes at its start reaches exactly those that started before it, in every run
+    only: str = ""
 
 
 class ClockAck(Message):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import heapq
 import logging
 import os
@@ -86,23 +87,32 @@ def decode_stamp(data: bytes | None) -> tuple[tuple[int, int], str] | None:
 class Inbox:
     """Pure: inputs held until the step they belong to, released in a fixed order.
 
-    ``put(stamp, sender, fn, *args)`` keeps one input (``stamp`` = the sender's (tick, phase),
-    or None for a sender outside the lockstep, taken as arriving now); ``due(step)`` returns
-    those published before ``step`` = (tick, phase), sorted by (stamp, sender, sequence).
+    ``put(stamp, sender, fn, *args, key=...)`` keeps one input (``stamp`` = the sender's (tick,
+    phase), or None for a sender outside the lockstep, taken as arriving now); ``due(step)``
+    returns those published before ``step`` = (tick, phase), sorted by (stamp, sender, key,
+    arrival).
     """
 
     def __init__(self) -> None:
-        self._items: list[tuple[tuple[int, int], str, int, Callable[..., Any], tuple]] = []
+        self._items: list[tuple[tuple[int, int], str, str, int, Callable[..., Any], tuple]] = []
         self._seq = 0
         self.current: tuple[int, int] = (-1, 0)  # the last step released
 
     def put(
-        self, stamp: tuple[int, int] | None, sender: str, fn: Callable[..., Any], *args: Any
+        self,
+        stamp: tuple[int, int] | None,
+        sender: str,
+        fn: Callable[..., Any],
+        *args: Any,
+        key: str = "",
     ) -> None:
         self._seq += 1
         at = self.current if stamp is None else stamp
-        # outside senders sort after every participant of the same step
-        self._items.append((at, sender if stamp is not None else "\uffff", self._seq, fn, args))
+        # outside senders sort after every participant of the same step; one sender's inputs
+        # by key, then as they came (a sender's keys may interleave differently from run to
+        # run within a step, one key's samples keep their order)
+        who = sender if stamp is not None else "\uffff"
+        self._items.append((at, who, key, self._seq, fn, args))
 
     def due(self, step: tuple[int, int]) -> list[tuple[Callable[..., Any], tuple]]:
         self.current = step
@@ -110,8 +120,8 @@ class Inbox:
         if not ready:
             return []
         self._items = [it for it in self._items if it[0] >= step]
-        ready.sort(key=lambda it: it[:3])
-        return [(it[3], it[4]) for it in ready]
+        ready.sort(key=lambda it: it[:4])
+        return [(it[4], it[5]) for it in ready]
 
     def __len__(self) -> int:
         return len(self._items)
@@ -207,20 +217,25 @@ class Participant:
         """The attachment for what this component publishes now."""
         return self._stamp
 
-    def submit(self, attachment: bytes | None, fn: Callable[..., Any], *args: Any) -> None:
+    def submit(
+        self, attachment: bytes | None, fn: Callable[..., Any], *args: Any, key: str = ""
+    ) -> None:
         """A bus input (Zenoh's thread): held until the step it belongs to."""
         decoded = decode_stamp(attachment)
         stamp, sender = decoded if decoded is not None else (None, "")
+        put = functools.partial(self.inbox.put, stamp, sender, fn, *args, key=key)
         with contextlib.suppress(RuntimeError):  # the loop closed while shutting down
-            self.loop.call_soon_threadsafe(self.inbox.put, stamp, sender, fn, *args)
+            self.loop.call_soon_threadsafe(put)
 
     def component_started(self) -> None:
         self._started.set()
 
     # -- ticks ---------------------------------------------------------------------------
-    def on_tick(self, tick: int, stamp_ns: int, phase: str, set_time: Callable[[int], None]):
+    def on_tick(
+        self, tick: int, stamp_ns: int, phase: str, set_time: Callable[[int], None], only: str = ""
+    ) -> None:
         """A tick message (on the loop). Repeats of a tick done already re-acknowledge it."""
-        if phase != self.phase:
+        if phase != self.phase or (only and only != self.instance):
             return
         if tick <= self._acked:
             self._on_ack(self._acked, self.phase)  # the clock missed it, or we are new to it
@@ -246,8 +261,9 @@ class Participant:
             await self._started.wait()
             rounds = await self._settle()
             if TRACE:
+                keys = [a[1] for _, a in inputs if len(a) > 1 and isinstance(a[1], str)]
                 log.info(
-                    "step %d %s: %d inputs, %d timers, %d reads, %d rounds, %d jobs seen",
+                    "step %d %s: %d inputs, %d timers, %d reads, %d rounds, %d jobs seen %s",
                     tick,
                     self.phase,
                     len(inputs),
@@ -255,6 +271,7 @@ class Participant:
                     reads,
                     rounds,
                     self.jobs_seen,
+                    [k.split("/", 2)[-1] for k in keys],
                 )
             self.steps += 1
             self.step_ms = 0.98 * self.step_ms + 0.02 * (time.perf_counter() - began) * 1e3

@@ -110,7 +110,7 @@ def make_clock(
                 clock.lockstep = participant
                 bus.enter_lockstep(participant)
                 bus.declare_lockstep(participant.phase)
-            participant.on_tick(m.tick, m.stamp_ns, m.phase, clock.set_lockstep_time)
+            participant.on_tick(m.tick, m.stamp_ns, m.phase, clock.set_lockstep_time, m.only)
             return
         clock.on_tick(m.stamp_ns, m.speed, m.paused)
         # Runs on the service's loop: a starved or blocked loop acknowledges late, and a

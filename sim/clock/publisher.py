@@ -140,6 +140,42 @@ async def run(config: Config, bus: Bus, clock: WallClock, health: Health) -> Non
         await asyncio.sleep(0)
 
 
+async def _run_phase(
+    bus: Bus,
+    barrier: Barrier,
+    changed: asyncio.Event,
+    health: Health,
+    config: Config,
+    last: dict[str, str],
+    msg: Clock,
+) -> None:
+    """Publish one phase's tick until every member (or ``msg.only``) acknowledged it."""
+    key = CLOCK_TWINS if msg.phase == "sim" else CLOCK  # each phase its own key
+    bus.publish(key, msg)
+    held_since = time.monotonic()
+
+    def waiting() -> list[str]:
+        names = barrier.waiting(msg.tick, msg.phase)
+        return [n for n in names if n == msg.only] if msg.only else names
+
+    while names := waiting():
+        changed.clear()
+        try:
+            await asyncio.wait_for(changed.wait(), config.republish_s)
+        except TimeoutError:  # a new participant, or a lost message: again
+            bus.publish(key, msg)
+            for name in names:
+                health.count(f"held_by.{name}")
+            if time.monotonic() - held_since > config.stall_warn_s:
+                health.degraded(f"time waits for {', '.join(names)}")
+    health.ok()
+    phase_ms = (time.monotonic() - held_since) * 1e3
+    figure = f"{msg.phase}_phase_ms"  # a smoothed wall time per phase: where time goes
+    health.figures[figure] = round(0.98 * health.figures.get(figure, phase_ms) + 0.02 * phase_ms, 3)
+    if msg.phase in last:
+        health.count(f"last.{last[msg.phase]}")
+
+
 async def run_lockstep(
     config: Config, bus: Bus, health: Health, speed: float, epoch_ns: int
 ) -> None:
@@ -179,29 +215,12 @@ async def run_lockstep(
         while True:
             tick_wall = time.monotonic()
             for phase in ("sim", "service"):
-                msg = Clock(stamp_ns=now, speed=speed, paused=paused, lockstep=True,
-                            tick=tick, phase=phase)  # fmt: skip
-                key = CLOCK_TWINS if phase == "sim" else CLOCK  # each phase its own key
-                bus.publish(key, msg)
-                held_since = time.monotonic()
-                while waiting := barrier.waiting(tick, phase):
-                    changed.clear()
-                    try:
-                        await asyncio.wait_for(changed.wait(), config.republish_s)
-                    except TimeoutError:  # a new participant, or a lost message: again
-                        bus.publish(key, msg)
-                        for name in waiting:
-                            health.count(f"held_by.{name}")
-                        if time.monotonic() - held_since > config.stall_warn_s:
-                            health.degraded(f"time waits for {', '.join(waiting)}")
-                health.ok()
-                phase_ms = (time.monotonic() - held_since) * 1e3
-                key = f"{phase}_phase_ms"  # a smoothed wall time per phase: where time goes
-                health.figures[key] = round(
-                    0.98 * health.figures.get(key, phase_ms) + 0.02 * phase_ms, 3
-                )
-                if phase in last:
-                    health.count(f"last.{last[phase]}")
+                # tick 0: each participant starts alone, in a fixed order (see Clock.only)
+                turns = barrier.members(phase) if tick == 0 else [""]
+                for only in turns:
+                    await _run_phase(bus, barrier, changed, health, config, last, Clock(
+                        stamp_ns=now, speed=speed, paused=paused, lockstep=True, tick=tick,
+                        phase=phase, only=only))  # fmt: skip
             health.count("ticks")
             elapsed = time.monotonic() - started_wall
             if elapsed > 1.0:

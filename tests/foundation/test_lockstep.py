@@ -42,6 +42,20 @@ def test_inputs_wait_for_the_step_after_theirs_and_come_in_a_fixed_order():
     assert got == ["c5s", "v5s"] and len(inbox) == 0
 
 
+def test_one_senders_inputs_come_by_key_whatever_order_they_were_published_in():
+    got = []
+    for order in (("image", "calibration"), ("calibration", "image")):
+        inbox = Inbox()
+        for key in order:
+            inbox.put((20, 1), "camera_top", got.append, key, key=key)
+        inbox.put((20, 1), "camera_top", got.append, "image2", key="image")
+        for fn, args in inbox.due((21, 1)):
+            fn(*args)
+    first, second = got[:3], got[3:]
+    assert first[0] == second[0] == "calibration" and first[1:] == ["image", "image2"]
+    assert second[1:] == ["image", "image2"]  # one key's samples keep their order
+
+
 def test_an_outside_sender_counts_at_the_next_step():
     inbox, got = Inbox(), []
     inbox.due((3, 1))
