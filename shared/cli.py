@@ -4,7 +4,11 @@ Each top-level command lives with the code it drives and is loaded only when it 
 `seapick --help` stays fast and `shared/` never imports a service or the simulator: the table
 below names modules as strings. A command module provides ``add_arguments(parser)``, which
 adds its options (and sub-commands) and sets ``func`` (``func(args) -> int``) with
-``parser.set_defaults``.
+``parser.set_defaults``, and may set ``check`` (``check(args)``, raising
+``shared.cliargs.UsageError``) for what its options' ``type=`` validators cannot see alone.
+
+Errors are one line on stderr: status 2 for a usage error (argparse or a check), 1 for a
+refused operation; an unexpected exception is one line too (status 1) unless ``--debug``.
 """
 
 from __future__ import annotations
@@ -13,6 +17,8 @@ import argparse
 import importlib
 import sys
 from importlib import metadata
+
+from shared import cliargs
 
 # command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -41,11 +47,14 @@ def version() -> str:
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; only ``command``'s module is imported (all when None is not needed)."""
-    parser = argparse.ArgumentParser(
+    parser = cliargs.ArgumentParser(
         prog="seapick",
         description="seapick: mission stack for a seafood-collecting ROV with a soft arm.",
     )
     parser.add_argument("--version", action="version", version=f"seapick {version()}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an unexpected error"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         cmd = sub.add_parser(name, help=help_text, description=help_text)
@@ -77,13 +86,30 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0 if args.command is None else 2
+    prog = getattr(args, "cli_prog", None) or f"seapick {args.command}"
     try:
+        cliargs.run_checks(args)
+        if cliargs.parse_only():
+            return 0
         return int(args.func(args) or 0)
+    except cliargs.UsageError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return cliargs.USAGE
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0
+    except (Exception, MemoryError) as exc:
+        if args.debug:
+            raise
+        what = "out of memory" if isinstance(exc, MemoryError) else type(exc).__name__
+        print(
+            f"{prog}: unexpected error: {what}: {str(exc).splitlines()[0] if str(exc) else ''} "
+            "(seapick --debug ... shows the traceback)",
+            file=sys.stderr,
+        )
+        return cliargs.REFUSED
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
+from shared.cliargs import ArgumentParser, parse_only, run_checks
+
 PARTS: dict[str, tuple[str, str]] = {
     "vehicle": (
         "sim.vehicle.cli",
@@ -37,7 +39,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"seapick sim {args.part}: not available in this build ({module} is missing)")
             return 2
         raise
-    sub = argparse.ArgumentParser(prog=f"seapick sim {args.part}", description=help_text)
+    sub = ArgumentParser(prog=f"seapick sim {args.part}", description=help_text)
     mod.add_arguments(sub)
     part_args = sub.parse_args(args.args)
+    run_checks(part_args)
+    if parse_only():
+        return 0
     return int(part_args.func(part_args) or 0)

@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from shared.cliargs import finite_in, writable_path
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="camera_command", metavar="COMMAND")
@@ -20,7 +22,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     snap = sub.add_parser("snapshot", help="save the newest frame of one camera")
     snap.add_argument("name", help="camera name (see seapick camera list)")
     snap.add_argument(
-        "-o", "--output", default="frame.jpg", help="file to write (default frame.jpg)"
+        "-o",
+        "--output",
+        type=writable_path(),
+        default="frame.jpg",
+        help="file to write (default frame.jpg)",
     )
     _common(snap)
     snap.set_defaults(func=run_snapshot)
@@ -35,7 +41,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--vehicle", default="rov1", help="vehicle id (default rov1)")
     p.add_argument(
-        "--timeout", type=float, default=3.0, help="seconds to wait for answers (default 3)"
+        "--timeout",
+        type=finite_in(0.0, 60.0, "s", lo_open=True),
+        default=3.0,
+        help="seconds to wait for answers, up to 60 (default 3)",
     )
 
 
@@ -84,9 +93,6 @@ def collect_infos(bus, timeout_s: float) -> list:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    if args.timeout <= 0:
-        print("seapick camera list: --timeout must be > 0", file=sys.stderr)
-        return 2
     bus = _open(args, "seapick camera list")
     if bus is None:
         return 2

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from services.logger.logfile import DiveLog, LogError
+from shared.cliargs import finite_in, writable_dir, writable_path
 
 NS = 1_000_000_000
 
@@ -44,9 +45,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument(
-        "-o", "--output", default="report.html", help="HTML report (default report.html)"
+        "-o",
+        "--output",
+        type=writable_path(".html", ".htm"),
+        default="report.html",
+        help="HTML report (default report.html)",
     )
-    p.add_argument("--png", metavar="DIR", help="also write each plot as DIR/<name>.png")
+    p.add_argument(
+        "--png", type=writable_dir, metavar="DIR", help="also write each plot as DIR/<name>.png"
+    )
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("export", help="topics as CSV (--csv DIR) and/or the raw MAVLink as a .tlog")
@@ -55,8 +62,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--topics", nargs="+", default=[], metavar="GLOB", help="topics to export (default all)"
     )
     p.add_argument("--exclude", nargs="+", default=[], metavar="GLOB")
-    p.add_argument("--csv", metavar="DIR", help="write one CSV per topic into DIR")
-    p.add_argument("--tlog", metavar="OUT", help="write the vehicle's raw MAVLink as a .tlog")
+    p.add_argument(
+        "--csv", type=writable_dir, metavar="DIR", help="write one CSV per topic into DIR"
+    )
+    p.add_argument(
+        "--tlog",
+        type=writable_path(),
+        metavar="OUT",
+        help="write the vehicle's raw MAVLink as a .tlog",
+    )
     p.add_argument(
         "--direction",
         choices=("rx", "tx", "both"),
@@ -79,16 +93,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--topic", default="", metavar="GLOB", help="the image topic (instead of --camera)"
     )
-    p.add_argument("-o", "--output", required=True, help="folder for JPEGs, or a .mp4 file")
-    p.add_argument("--fps", type=float, default=0.0, help="MP4 frame rate (default: as recorded)")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=_frames_output,
+        help="folder for JPEGs, or a .mp4 file",
+    )
+    p.add_argument(
+        "--fps",
+        type=finite_in(0.0, 240.0, "Hz"),
+        default=0.0,
+        help="MP4 frame rate, up to 240 (default 0: as recorded)",
+    )
     p.add_argument("--start", help="seconds from the start, epoch seconds or an ISO time")
     p.add_argument("--end", help="seconds from the start, epoch seconds or an ISO time")
     p.set_defaults(func=cmd_frames)
 
     p = sub.add_parser("recover", help="rebuild a valid, indexed MCAP from a cut or damaged one")
     p.add_argument("file", metavar="FILE")
-    p.add_argument("-o", "--output", help="output file (default FILE.recovered.mcap)")
+    p.add_argument(
+        "-o", "--output", type=writable_path(), help="output file (default FILE.recovered.mcap)"
+    )
     p.set_defaults(func=cmd_recover)
+
+
+def _frames_output(text: str) -> str:
+    return (writable_path(".mp4") if text.lower().endswith(".mp4") else writable_dir)(text)
 
 
 def _fail(message: str) -> int:

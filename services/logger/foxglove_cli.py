@@ -22,6 +22,7 @@ import zenoh
 
 from services.logger.channels import ChannelCatalog
 from shared.bus import ZenohSettings
+from shared.cliargs import finite_in, int_in, writable_path
 
 DEFAULT_PORT = 8765
 
@@ -30,7 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", default="rov1", help="vehicle id (default rov1; * for all)")
     parser.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0: all)")
     parser.add_argument(
-        "--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port ({DEFAULT_PORT})"
+        "--port",
+        type=int_in(1, 65535),
+        default=DEFAULT_PORT,
+        help=f"WebSocket port ({DEFAULT_PORT})",
     )
     parser.add_argument(
         "--extra-keys",
@@ -44,9 +48,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)",
     )
-    parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds")
+    parser.add_argument(
+        "--duration",
+        type=finite_in(0.0, None, "s"),
+        default=0.0,
+        help="stop after this many seconds (0: until Ctrl-C)",
+    )
     parser.add_argument(
         "--write-layout",
+        type=writable_path(),
         metavar="FILE",
         help="write the Foxglove layout for --vehicle to FILE and exit",
     )

@@ -32,6 +32,7 @@ from services.logger.replay import (
 from services.logger.selection import Remap, matches, remap, select, time_window
 from shared.bus import ZenohSettings
 from shared.bus.qos import QOS
+from shared.cliargs import finite_in, writable_path
 from shared.messages import Clock, encode, encoding_of
 
 NS = 1_000_000_000
@@ -66,13 +67,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--loop", action="store_true", help="start again at the end")
     parser.add_argument("--paused", action="store_true", help="start paused (space to play)")
     parser.add_argument("--clock", action="store_true", help="publish sim/clock from the replay")
-    parser.add_argument("--clock-hz", type=float, default=100.0, help="sim/clock rate (wall Hz)")
+    parser.add_argument(
+        "--clock-hz",
+        type=finite_in(1.0, 1000.0, "Hz"),
+        default=100.0,
+        help="sim/clock rate, 1..1000 (wall Hz)",
+    )
     parser.add_argument("--vehicle", help="vehicle of the published sim/clock (default: the log's)")
     parser.add_argument(
         "--delay",
-        type=float,
+        type=finite_in(0.0, 60.0, "s"),
         default=0.5,
-        help="seconds to wait after joining Zenoh before publishing",
+        help="seconds to wait after joining Zenoh before publishing, 0..60",
     )
     parser.add_argument(
         "--connect",
@@ -81,7 +87,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-keys", action="store_true", help="do not read keys from the terminal")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--stats", metavar="FILE", help="write counts and timing figures as JSON")
+    parser.add_argument(
+        "--stats",
+        type=writable_path(),
+        metavar="FILE",
+        help="write counts and timing figures as JSON",
+    )
     parser.set_defaults(func=run)
 
 

@@ -2,6 +2,8 @@
 
 from shared.config import Params, param
 from shared.frames import DEFAULT_MOUNTS, mount_params
+from shared.kinematics.depth import DENSITY_RANGE_KG_M3
+from shared.kinematics.trajectory import SPEED_RANGE_M_S
 from shared.messages.arm import arm_channels_problem
 from shared.runtime import Component
 
@@ -30,14 +32,16 @@ PARAMS = Params((
           help="predict the depth this far ahead with the vehicle's depth rate (the driver's "
                "response time), so an ascent does not lag the compensation"),
     *mount_params("mount", DEFAULT_MOUNTS.arm_mount_m),
-    param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=990.0, max=1050.0,
+    param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=DENSITY_RANGE_KG_M3[0],
+          max=DENSITY_RANGE_KG_M3[1],
           help="water density for Eq. 15 (1025 sea water, 1000 a fresh-water tank)"),
     param("channels", list, [0, 1, 2, 3], item_type=int, validate=arm_channels_problem,
           help="driver channels of bending chambers 1-3 (both segments) and the elongation"),
     param("gripper_channel", int, 4, min=0, max=9, help="driver channel of the soft gripper"),
     param("default_speed_m_s", float, 0.03, unit="m/s", min=0.001, max=0.2,
           help="tip speed of a goto that gives none"),
-    param("max_speed_m_s", float, 0.1, unit="m/s", min=0.001, max=0.5, help="fastest tip speed"),
+    param("max_speed_m_s", float, 0.1, unit="m/s", min=SPEED_RANGE_M_S[0], max=SPEED_RANGE_M_S[1],
+          help="fastest tip speed"),
     param("gripper_close_pa", float, 60000.0, unit="Pa", min=1000.0, max=300000.0,
           help="differential pressure that closes the gripper"),
     param("gripper_max_pa", float, 100000.0, unit="Pa", min=1000.0, max=300000.0,

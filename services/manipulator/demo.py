@@ -21,39 +21,65 @@ import tempfile
 import time
 from pathlib import Path
 
+from services.manipulator import PARAMS
 from services.manipulator.experiments import Result, Rig, fig6, fig8
 from shared.bus import Bus, CommandFailed, ZenohSettings
+from shared.cliargs import ArgumentParser, finite_in, from_param, int_in, writable_dir
 from shared.config import ConfigError
+from shared.kinematics.cli_args import plot_path
+from shared.kinematics.depth import WORKING_DEPTH_M
+from shared.kinematics.geometry import DEFAULT_GEOMETRY
 from shared.runtime import launchfile
 from shared.runtime.launcher import Launcher
 
 EXPERIMENTS = ("fig8-line", "fig8-arc", "fig6")
 
 
+def _axis_z_range_m() -> tuple[float, float]:
+    """Heights of the arm's axis inside the workspace (fig6 starts every direction there)."""
+    g = DEFAULT_GEOMETRY
+    top = 2 * g.bending_length_m + g.tool_offset_m
+    return -(top + g.elongation_max_m), -(top + g.elongation_min_m)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    z_lo, z_hi = _axis_z_range_m()
     parser.add_argument("experiment", choices=EXPERIMENTS, help="which of the paper's experiments")
     parser.add_argument(
         "--depth",
-        type=float,
+        type=finite_in(0.0, WORKING_DEPTH_M, "m"),
         default=0.0,
         metavar="M",
-        help="vehicle depth in m (the manipulator compensates with Eq. 15)",
+        help=f"vehicle depth in m, 0..{WORKING_DEPTH_M:g} (the manipulator compensates with Eq. 15)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--plot", metavar="PNG", help="write the figure to this PNG file")
+    parser.add_argument(
+        "--plot", type=plot_path, metavar="PNG", help="write the figure to this PNG file"
+    )
     parser.add_argument(
         "--speed",
-        type=float,
+        type=finite_in(0.1, 20.0, "x"),
         default=2.0,
-        help="sim clock speed (x real time; default 2; 1 on a busy machine)",
+        help="sim clock speed 0.1..20 (x real time; default 2; 1 on a busy machine)",
     )
-    parser.add_argument("--directions", type=int, default=6, help="fig6: number of directions")
     parser.add_argument(
-        "--z", type=float, default=-0.28, metavar="M", help="fig6: target height in m"
+        "--directions", type=int_in(1, 36), default=6, help="fig6: number of directions, 1..36"
+    )
+    parser.add_argument(
+        "--z",
+        type=finite_in(z_lo, z_hi, "m"),
+        default=-0.28,
+        metavar="M",
+        help=f"fig6: target height in m, {z_lo:g}..{z_hi:g} (the arm's axis in the workspace)",
     )
     parser.add_argument("--port", help="a real driver's serial port (no simulation)")
-    parser.add_argument("--baud", type=int, default=115200, help="baud rate with --port")
-    parser.add_argument("--log-dir", help="keep the components' logs here")
+    parser.add_argument(
+        "--baud",
+        type=from_param(PARAMS.by_name["baud"]),
+        default=115200,
+        help="baud rate with --port",
+    )
+    parser.add_argument("--log-dir", type=writable_dir, help="keep the components' logs here")
     parser.set_defaults(func=run)  # fmt: skip
 
 
@@ -71,12 +97,6 @@ def launch_spec(args: argparse.Namespace, port: str) -> launchfile.LaunchSpec:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not 0.0 <= args.depth <= 100.0:
-        return _fail(args, f"--depth {args.depth:g} m: expected 0..100 m")
-    if not 0.1 <= args.speed <= 20.0:
-        return _fail(args, f"--speed {args.speed:g}: expected 0.1..20")
-    if not 1 <= args.directions <= 36:
-        return _fail(args, f"--directions {args.directions}: expected 1..36")
     work = Path(tempfile.mkdtemp(prefix="seapick-arm-demo-"))
     try:
         spec = launch_spec(args, str(work / "pneumatic"))
@@ -107,9 +127,12 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from services.manipulator.demo_plot import plot_fig6, plot_fig8
 
-        out["plot"] = str(
-            (plot_fig6 if result.experiment == "fig6" else plot_fig8)(result, args.plot)
-        )
+        try:
+            out["plot"] = str(
+                (plot_fig6 if result.experiment == "fig6" else plot_fig8)(result, args.plot)
+            )
+        except OSError as exc:
+            return _fail(args, f"cannot write {args.plot}: {exc.strerror or exc}")
     print(json.dumps(out, indent=2) if args.json else _text(out))
     return 0
 
@@ -156,7 +179,7 @@ def _fail(args: argparse.Namespace, message: str, logs: str | None = None) -> in
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="seapick arm demo", description=__doc__.split("\n\n")[1])
+    parser = ArgumentParser(prog="seapick arm demo", description=__doc__.split("\n\n")[1])
     add_arguments(parser)
     args = parser.parse_args(argv)
     started = time.monotonic()

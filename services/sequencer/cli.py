@@ -14,23 +14,32 @@ import json
 import signal
 import sys
 
+from services.sequencer.settings import PARAMS
 from shared.bus import Bus, CommandFailed, ZenohSettings
+from shared.cliargs import from_param
 from shared.topics import alive_key, topic
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+MAX_DEPTH = from_param(PARAMS.by_name["max_depth_m"])
+MAX_DEPTH_HELP = f"depth limit ({PARAMS.by_name['max_depth_m'].minimum:g}..{PARAMS.by_name['max_depth_m'].maximum:g} m)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="mission_command", metavar="ACTION")
     check = sub.add_parser("check", help="validate a mission file (file, line, reason)")
     check.add_argument("file")
-    check.add_argument("--max-depth", type=float, default=40.0, help="depth limit (m)")
+    check.add_argument("--max-depth", type=MAX_DEPTH, default=40.0, help=MAX_DEPTH_HELP)
     check.set_defaults(func=run_check)
     run = sub.add_parser("run", help="run a mission file against a live stack")
     run.add_argument("file")
     _network(run)
-    run.add_argument("--max-depth", type=float, default=40.0, help="depth limit (m)")
-    run.add_argument("--ready-timeout", type=float, default=30.0, help="wait for the stack (s)")
+    run.add_argument("--max-depth", type=MAX_DEPTH, default=40.0, help=MAX_DEPTH_HELP)
+    run.add_argument(
+        "--ready-timeout",
+        type=from_param(PARAMS.by_name["ready_timeout_s"]),
+        default=30.0,
+        help="wait for the stack (s)",
+    )
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     run.set_defaults(func=run_run)
     for name, text in (

@@ -22,6 +22,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from shared.cliargs import finite_in, from_param, int_in, writable_dir
 from shared.config import ConfigError
 from shared.runtime import launchfile
 from shared.runtime.launcher import Launcher
@@ -39,17 +40,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mission", help="mission file (default: the launch file's, missions/collect.py)"
     )
-    parser.add_argument("--seed", type=int, help="seed of the simulated world")
+    # the world's bounds are the sim's declared params, checked with the launch file (services
+    # do not import sim); here: finite numbers
+    parser.add_argument("--seed", type=int_in(0, None), help="seed of the simulated world")
     parser.add_argument(
-        "--speed", type=float, default=10.0, help="sim clock speed asked (x real time)"
+        "--speed",
+        type=from_param(launchfile.LAUNCH_PARAMS.by_name["speed"]),
+        default=10.0,
+        help="sim clock speed asked (x real time)",
     )
-    parser.add_argument("--current", type=float, help="current 1 m above the seabed (m/s)")
-    parser.add_argument("--depth", type=float, help="seabed depth (m)")
     parser.add_argument(
-        "--timeout", type=float, default=900.0, help="give up after this many wall seconds"
+        "--current", type=finite_in(0.0, None, "m/s"), help="current 1 m above the seabed (m/s)"
+    )
+    parser.add_argument("--depth", type=finite_in(0.0, None, "m"), help="seabed depth (m)")
+    parser.add_argument(
+        "--timeout",
+        type=finite_in(0.0, 86400.0, "s", lo_open=True),
+        default=900.0,
+        help="give up after this many wall seconds",
     )
     parser.add_argument(
-        "--log-dir", help="write each component's output to DIR/<name>.log (default: a temp dir)"
+        "--log-dir",
+        type=writable_dir,
+        help="write each component's output to DIR/<name>.log (default: a temp dir)",
     )
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")

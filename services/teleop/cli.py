@@ -18,6 +18,7 @@ import time
 from typing import Any
 
 from shared.bus import ZenohSettings
+from shared.cliargs import from_param
 from shared.config import ConfigError
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
@@ -34,7 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mapping", help="TOML mapping file (see seapick teleop mapping)")
     parser.add_argument("--sdl-mappings", help="extra SDL mappings (gamecontrollerdb.txt)")
     parser.add_argument("--host", help="page address (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, help="page port (default 8088; 0: any free port)")
+    declared = _params().by_name
+    parser.add_argument(
+        "--port",
+        type=from_param(declared["http_port"]),
+        help="page port (default 8088; 0: any free port)",
+    )
     parser.add_argument("--no-page", action="store_true", help="do not serve the surface page")
     parser.add_argument(
         "--camera", action="append", help="a camera to show (repeat; default side, top)"
@@ -42,7 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-auto-acquire", action="store_true", help="do not take a vacant lease at start"
     )
-    parser.add_argument("--gain", type=float, help="starting gain 0.1..1 (default 0.5)")
+    parser.add_argument(
+        "--gain", type=from_param(declared["gain"]), help="starting gain 0.1..1 (default 0.5)"
+    )
     _network(parser)
     parser.set_defaults(func=run)
     sub = parser.add_subparsers(dest="teleop_command", metavar="TOOL")
@@ -61,6 +69,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     lease.add_argument("--json", action="store_true")
     _network(lease)
     lease.set_defaults(func=run_lease)
+
+
+def _params():
+    from services.teleop import PARAMS
+
+    return PARAMS
 
 
 def _network(p: argparse.ArgumentParser) -> None:

@@ -18,9 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from shared.cliargs import writable_path
+
 from . import calibration as calib
+from . import cli_args
 from . import measurements as meas_mod
-from .depth import SEAWATER_DENSITY, DepthCompensation, PressureLimitError
+from .cli_args import common, depth_args, plot_path
+from .depth import DepthCompensation, PressureLimitError
 from .forward import arc_parameters, forward
 from .forward import check_lengths as _check_lengths
 from .geometry import DEFAULT_GEOMETRY, ArmGeometry
@@ -58,30 +62,6 @@ def add_subcommands(parser: argparse.ArgumentParser) -> argparse._SubParsersActi
 
 
 # --- shared helpers --------------------------------------------------------------------------
-def _common(p: argparse.ArgumentParser, calibration: bool = True) -> None:
-    p.add_argument("--mm", action="store_true", help="positions, lengths and speeds in mm (mm/s)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
-    if calibration:
-        p.add_argument(
-            "--calibration",
-            metavar="FILE",
-            help="calibration TOML (default: the shipped calibration of the simulated arm)",
-        )
-
-
-def _depth_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--depth", type=float, default=0.0, metavar="H", help="water depth in m (Eq. 15)"
-    )
-    p.add_argument(
-        "--density",
-        type=float,
-        default=SEAWATER_DENSITY,
-        metavar="RHO",
-        help=f"water density in kg/m^3 (default {SEAWATER_DENSITY:g}, sea water)",
-    )
-
-
 def _setup(args: argparse.Namespace) -> tuple[ArmGeometry, calib.Calibration]:
     if getattr(args, "calibration", None):
         cal = calib.load_calibration(args.calibration)
@@ -91,10 +71,6 @@ def _setup(args: argparse.Namespace) -> tuple[ArmGeometry, calib.Calibration]:
         geometry = DEFAULT_GEOMETRY
     cal.check_geometry(geometry)
     return geometry, cal
-
-
-def _scale(args: argparse.Namespace) -> float:
-    return 1e-3 if args.mm else 1.0
 
 
 def _fmt(values: Any, scale: float = 1e3, digits: int = 2) -> str:
@@ -147,18 +123,18 @@ def _add_ik(sub: argparse._SubParsersAction) -> None:
         "calibration and the depth compensation of Eq. 15. Frame: origin at the arm mount, z up, "
         "the arm hangs towards -z.",
     )
-    p.add_argument("x", type=float, help="target x (m, or mm with --mm)")
-    p.add_argument("y", type=float, help="target y")
-    p.add_argument("z", type=float, help="target z (negative: below the mount)")
-    _common(p)
-    _depth_args(p)
-    p.set_defaults(func=_run_ik)
+    p.add_argument("x", type=cli_args.coordinate, help="target x (m, or mm with --mm)")
+    p.add_argument("y", type=cli_args.coordinate, help="target y")
+    p.add_argument("z", type=cli_args.coordinate, help="target z (negative: below the mount)")
+    common(p)
+    depth_args(p)
+    p.set_defaults(func=_run_ik, check=cli_args.check_ik)
 
 
 def _run_ik(args: argparse.Namespace) -> int:
     try:
         geometry, cal = _setup(args)
-        s = _scale(args)
+        s = cli_args.scale(args)
         sol = solve((args.x * s, args.y * s, args.z * s), geometry)
         comp = DepthCompensation.from_calibration(cal, density_kg_m3=args.density)
         differential = cal.lengths_to_pressures(np.array(sol.lengths_m))
@@ -210,13 +186,13 @@ def _add_fk(sub: argparse._SubParsersAction) -> None:
         "of segment 1, equal in segment 2) and le (elongation).",
     )
     for name in ("l1", "l2", "l3", "le"):
-        p.add_argument(name, type=float, help=f"{name} (m, or mm with --mm)")
-    _common(p, calibration=False)
-    p.set_defaults(func=_run_fk)
+        p.add_argument(name, type=cli_args.length, help=f"{name} (m, or mm with --mm)")
+    common(p, calibration=False)
+    p.set_defaults(func=_run_fk, check=cli_args.check_fk)
 
 
 def _run_fk(args: argparse.Namespace) -> int:
-    s = _scale(args)
+    s = cli_args.scale(args)
     lengths = np.array([args.l1, args.l2, args.l3, args.le]) * s
     try:
         tip = forward(lengths, DEFAULT_GEOMETRY)
@@ -259,7 +235,9 @@ def _add_workspace(sub: argparse._SubParsersAction) -> None:
         description="Sample the workspace, print its size beside the paper's Fig. 7 and check that "
         "the Fig. 8 line and arc lie inside.",
     )
-    p.add_argument("--plot", metavar="PNG", help="write a Fig. 7-like plot (3-D, front, top)")
+    p.add_argument(
+        "--plot", type=plot_path, metavar="PNG", help="write a Fig. 7-like plot (3-D, front, top)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     p.set_defaults(func=_run_workspace)
 
@@ -308,13 +286,16 @@ def _run_workspace(args: argparse.Namespace) -> int:
         from .plots import plot_workspace
 
         pts = sample_workspace(g)
-        plot_workspace(
-            pts,
-            args.plot,
-            g,
-            paths,
-            title=f"workspace: {size.diameter_m * 1e3:.0f} mm across, {size.height_m * 1e3:.0f} mm tall",
-        )
+        try:
+            plot_workspace(
+                pts,
+                args.plot,
+                g,
+                paths,
+                title=f"workspace: {size.diameter_m * 1e3:.0f} mm across, {size.height_m * 1e3:.0f} mm tall",
+            )
+        except OSError as exc:
+            return _fail(args, "workspace", exc)
         data["plot"] = str(args.plot)
         lines.append(f"plot       {args.plot} ({len(pts)} sampled points)")
     return _emit(args, data, "\n".join(lines))
@@ -340,53 +321,41 @@ def _add_trajectory(sub: argparse._SubParsersAction) -> None:
         ),
     ):
         k = kinds.add_parser(kind, help=help_text)
-        k.add_argument(
-            "--start",
-            nargs=3,
-            type=float,
-            metavar=("X", "Y", "Z"),
-            help="start point (default: Fig. 8 A)",
-        )
-        k.add_argument(
-            "--end",
-            nargs=3,
-            type=float,
-            metavar=("X", "Y", "Z"),
-            help="end point (default: Fig. 8 B)",
-        )
-        k.add_argument("--speed", type=float, help=f"speed (m/s; default {speed * 1e3:g} mm/s)")
-        k.add_argument(
-            "--spacing", type=float, help=f"max point spacing (m; default {SPACING_M * 1e3:g} mm)"
-        )
+        cli_args.trajectory_args(k, speed, SPACING_M)
         if kind == "arc":
             k.add_argument(
                 "--center",
                 nargs=2,
-                type=float,
+                type=cli_args.coordinate,
                 metavar=("CX", "CY"),
                 help="axis of the arc (default 0 0)",
             )
             k.add_argument(
                 "--clockwise", action="store_true", help="turn clockwise seen from above"
             )
-        k.add_argument("--plot", metavar="PNG", help="write a Fig. 8-like plot")
+        k.add_argument("--plot", type=plot_path, metavar="PNG", help="write a Fig. 8-like plot")
         k.add_argument(
-            "--csv", metavar="FILE", help="write t_s, points, lengths and pressures as CSV"
+            "--csv",
+            type=writable_path(".csv"),
+            metavar="FILE",
+            help="write t_s, points, lengths and pressures as CSV",
         )
-        _common(k)
-        _depth_args(k)
-        k.set_defaults(func=_run_trajectory, _defaults=(start, end, speed))
+        common(k)
+        depth_args(k)
+        k.set_defaults(
+            func=_run_trajectory, check=cli_args.check_trajectory, _defaults=(start, end, speed)
+        )
 
 
 def _run_trajectory(args: argparse.Namespace) -> int:
     from . import trajectory as tr
 
-    s = _scale(args)
+    s = cli_args.scale(args)
     d_start, d_end, d_speed = args._defaults
     start = np.array(args.start) * s if args.start else np.array(d_start)
     end = np.array(args.end) * s if args.end else np.array(d_end)
-    speed = args.speed * s if args.speed else d_speed
-    spacing = args.spacing * s if args.spacing else SPACING_M
+    speed = args.speed * s if args.speed is not None else d_speed
+    spacing = args.spacing * s if args.spacing is not None else SPACING_M
     try:
         geometry, cal = _setup(args)
         comp = DepthCompensation.from_calibration(cal, density_kg_m3=args.density)
@@ -430,18 +399,21 @@ def _run_trajectory(args: argparse.Namespace) -> int:
         f"pressures  min ({_fmt(data['pressures_min_pa'], 1e-3, 1)}) max ({_fmt(data['pressures_max_pa'], 1e-3, 1)}) "
         f"kPa (channel, depth {traj.depth_m:g} m)",
     ]
-    if args.csv:
-        table = np.column_stack([traj.t_s, traj.points_m, traj.lengths_m, traj.pressures_pa])
-        header = "t_s,x_m,y_m,z_m,l1_m,l2_m,l3_m,le_m,p1_pa,p2_pa,p3_pa,pe_pa"
-        np.savetxt(args.csv, table, delimiter=",", header=header, comments="", fmt="%.9g")
-        data["csv"] = str(args.csv)
-        lines.append(f"csv        {args.csv}")
-    if args.plot:
-        from .plots import plot_trajectory
+    try:
+        if args.csv:
+            table = np.column_stack([traj.t_s, traj.points_m, traj.lengths_m, traj.pressures_pa])
+            header = "t_s,x_m,y_m,z_m,l1_m,l2_m,l3_m,le_m,p1_pa,p2_pa,p3_pa,pe_pa"
+            np.savetxt(args.csv, table, delimiter=",", header=header, comments="", fmt="%.9g")
+            data["csv"] = str(args.csv)
+            lines.append(f"csv        {args.csv}")
+        if args.plot:
+            from .plots import plot_trajectory
 
-        plot_trajectory(traj, args.plot, geometry, title=lines[0].strip())
-        data["plot"] = str(args.plot)
-        lines.append(f"plot       {args.plot}")
+            plot_trajectory(traj, args.plot, geometry, title=lines[0].strip())
+            data["plot"] = str(args.plot)
+            lines.append(f"plot       {args.plot}")
+    except OSError as exc:
+        return _fail(args, f"trajectory {args.kind}", exc)
     return _emit(args, data, "\n".join(lines))
 
 
@@ -456,36 +428,13 @@ def _add_calibrate(sub: argparse._SubParsersAction) -> None:
         "print the residuals, write the calibration TOML and a plot.",
     )
     p.add_argument("measurements", help="measurement CSV")
-    p.add_argument(
-        "-o", "--output", required=True, metavar="TOML", help="calibration file to write"
-    )
-    p.add_argument("--plot", metavar="PNG", help="plot path (default: the output with .png)")
-    p.add_argument("--no-plot", action="store_true", help="do not write a plot")
-    p.add_argument(
-        "--degree", type=int, default=4, help="degree of the monotone polynomial (default 4)"
-    )
-    p.add_argument("--knots", type=int, default=129, help="knots in the stored table (default 129)")
-    p.add_argument(
-        "--max-differential-kpa",
-        nargs=2,
-        type=float,
-        metavar=("BENDING", "ELONGATION"),
-        help="chamber ratings (default: the highest measured pressure)",
-    )
-    p.add_argument(
-        "--monotone-tolerance-mm",
-        type=float,
-        default=1.0,
-        help="largest drop in length with rising pressure accepted as noise (default 1 mm)",
-    )
+    cli_args.calibrate_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     p.set_defaults(func=_run_calibrate)
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
     try:
-        if args.knots < 2 or args.degree < 1:
-            raise calib.CalibrationError("--knots must be >= 2 and --degree >= 1")
         meas = meas_mod.read_measurements(args.measurements)
         limits = None
         if args.max_differential_kpa:
@@ -508,7 +457,10 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         from .plots import plot_calibration
 
         plot = Path(args.plot) if args.plot else Path(args.output).with_suffix(".png")
-        plot_calibration(cal, report, plot)
+        try:
+            plot_calibration(cal, report, plot)
+        except OSError as exc:
+            return _fail(args, "calibrate", exc)
     try:
         cal.check_geometry(calib.calibrated_geometry(cal, DEFAULT_GEOMETRY))
         geometry_note = "covers the default arm's limits"

@@ -29,6 +29,40 @@ CHANNEL_MAX_PA = 500e3  # per-channel maximum of the pneumatic driver (gauge)
 #: Maximum differential pressure of the bending and elongation chambers of the default
 #: (simulated) arm; equal to the shipped calibration's ratings.
 DIFFERENTIAL_MAX_PA = (150e3, 150e3, 150e3, 150e3)
+#: The depths the arm is meant for: the paper's "shallow water environment (0-50 m)".
+WORKING_DEPTH_M = 50.0
+#: Water densities Eq. 15 accepts: a fresh-water tank (990) to dense sea water (1050).
+DENSITY_RANGE_KG_M3 = (990.0, 1050.0)
+
+
+def _plain(value: Any) -> str:
+    """A number, or the first of an array, as plain text (``-5``, not ``array(-5.)``)."""
+    flat = np.asarray(value, float).reshape(-1)
+    if flat.size == 1:
+        return f"{float(flat[0]):g}"
+    more = ", ..." if flat.size > 4 else ""
+    return f"[{', '.join(f'{v:g}' for v in flat[:4])}{more}]"
+
+
+def _above(value: float, cap: float) -> tuple[str, str]:
+    """``value`` and ``cap`` as text: the cap exact (``%g``), the value with enough decimals to
+    show above it (500.04 kPa over 500 kPa is not "500.0 kPa, above the 500 kPa")."""
+    cap_shown = f"{cap:g}"
+    for digits in range(1, 7):
+        shown = f"{value:.{digits}f}"
+        if float(shown) > float(cap_shown):
+            return shown, cap_shown
+    return f"{value:.6f}", cap_shown
+
+
+def _floor_below(limit: float, value: float) -> str:
+    """``limit`` (< ``value``) rounded down to the fewest decimals that keep it below ``value``:
+    the depth shown as allowed is allowed, and differs from the depth refused."""
+    for digits in range(1, 7):
+        shown = math.floor(limit * 10**digits) / 10**digits
+        if shown < value:
+            return f"{shown:.{digits}f}"
+    return f"{limit:.6f}"
 
 
 class PressureLimitError(ValueError):
@@ -98,9 +132,11 @@ class DepthCompensation:
     def hydrostatic_pa(self, depth_m: Any) -> np.ndarray:
         """``rho g h`` (Pa) for depth(s) ``depth_m`` (m, >= 0)."""
         h = np.asarray(depth_m, float)
-        if not np.all(np.isfinite(h)) or np.any(h < 0):
+        bad = ~np.isfinite(h) | (h < 0) if h.size else h.astype(bool)
+        if np.any(bad):
             raise ValueError(
-                f"depth_m must be finite and >= 0 (m below the surface), got {depth_m!r}"
+                "depth_m must be finite and >= 0 (m below the surface), "
+                f"got {_plain(h[bad] if h.ndim else h)}"
             )
         return self.density_kg_m3 * self.gravity_m_s2 * h
 
@@ -155,12 +191,13 @@ class DepthCompensation:
         where = f"sample {', '.join(str(i) for i in sample)}: " if sample else ""
         if limit == "channel maximum":
             value, cap = float(pd[idx]), self.channel_max_pa
+            shown, cap_shown = _above(value / 1e3, cap / 1e3)
             msg = (
-                f"{where}{name} needs {value / 1e3:.1f} kPa at {depth:.1f} m depth "
+                f"{where}{name} needs {shown} kPa at {depth:g} m depth "
                 f"({float(p0[idx]) / 1e3:.1f} kPa differential + {(value - float(p0[idx])) / 1e3:.1f} kPa "
-                f"water head), above the {cap / 1e3:.0f} kPa channel maximum; "
+                f"water head), above the {cap_shown} kPa channel maximum; "
                 + (
-                    f"allowed down to {max_depth:.1f} m"
+                    f"allowed down to {_floor_below(max_depth, depth)} m"
                     if max_depth >= 0
                     else "not allowed at any depth"
                 )
@@ -168,9 +205,10 @@ class DepthCompensation:
         else:
             value = float(p0[idx])
             cap = float(limits.reshape(-1)[channel if limits.size > 1 else 0])
+            shown, cap_shown = _above(value / 1e3, cap / 1e3)
             msg = (
-                f"{where}{name} needs a differential of {value / 1e3:.1f} kPa, above the chamber's "
-                f"{cap / 1e3:.0f} kPa chamber differential maximum"
+                f"{where}{name} needs a differential of {shown} kPa, above the chamber's "
+                f"{cap_shown} kPa chamber differential maximum"
             )
         return PressureLimitError(
             msg,

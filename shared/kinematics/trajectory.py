@@ -29,6 +29,11 @@ from .geometry import ArmGeometry, resolve
 from .inverse import UnreachableError, _error, _solve_batch
 
 SPACING_M = 0.5e-3
+#: Finest spacing and most points a path may have: sizes are capped before anything is allocated.
+MIN_SPACING_M = 0.1e-3
+MAX_POINTS = 100_000
+#: Tip speeds a trajectory may ask (the manipulator declares its speed params within these).
+SPEED_RANGE_M_S = (0.001, 0.5)
 
 PAPER_LINE_START_M = (-0.110, -0.064, -0.270)
 PAPER_LINE_END_M = (0.110, 0.064, -0.295)
@@ -78,13 +83,27 @@ def _point(p: Any, name: str) -> np.ndarray:
     return arr
 
 
+def _count(length_m: float, spacing_m: float) -> int:
+    """Points of a path ``length_m`` long at most ``spacing_m`` apart, refused above
+    :data:`MAX_POINTS` before anything is allocated."""
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise ValueError(f"spacing_m must be a finite number > 0, got {spacing_m:g}")
+    if not length_m > 0:
+        return 1
+    steps = length_m / spacing_m - 1e-9
+    if not steps + 1 <= MAX_POINTS:
+        raise ValueError(
+            f"a path of {length_m * 1e3:.6g} mm at {spacing_m * 1e3:g} mm spacing needs "
+            f"{steps + 1:.3g} points, more than the {MAX_POINTS} allowed (use a larger spacing)"
+        )
+    return max(1, math.ceil(steps)) + 1
+
+
 def line_points(start_m: Any, end_m: Any, spacing_m: float = SPACING_M) -> np.ndarray:
-    """Points (N, 3) on the segment start -> end, evenly spaced, at most ``spacing_m`` apart."""
+    """Points (N, 3) on the segment start -> end, evenly spaced, at most ``spacing_m`` apart
+    (at most :data:`MAX_POINTS`, else ValueError)."""
     a, b = _point(start_m, "start"), _point(end_m, "end")
-    if not spacing_m > 0:
-        raise ValueError("spacing_m must be > 0")
-    length = float(np.linalg.norm(b - a))
-    n = max(1, math.ceil(length / spacing_m - 1e-9)) + 1 if length > 0 else 1
+    n = _count(float(np.linalg.norm(b - a)), spacing_m)
     u = np.linspace(0.0, 1.0, n)[:, None]
     return a + u * (b - a)
 
@@ -106,8 +125,9 @@ def arc_points(
     """
     a, b = _point(start_m, "start"), _point(end_m, "end")
     cx, cy = (float(v) for v in center_xy_m)
-    if not spacing_m > 0:
-        raise ValueError("spacing_m must be > 0")
+    if not (math.isfinite(cx) and math.isfinite(cy)):
+        raise ValueError(f"center_xy_m must be finite, got ({cx:g}, {cy:g})")
+    _count(0.0, spacing_m)
     r0 = math.hypot(a[0] - cx, a[1] - cy)
     r1 = math.hypot(b[0] - cx, b[1] - cy)
     if r0 < 1e-9 or r1 < 1e-9:
@@ -129,7 +149,7 @@ def arc_points(
     fine_u = np.linspace(0.0, 1.0, 20001)
     fine = at(fine_u)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(fine, axis=0), axis=1))])
-    n = max(1, math.ceil(s[-1] / spacing_m - 1e-9)) + 1
+    n = max(2, _count(float(s[-1]), spacing_m))
     u = np.interp(np.linspace(0.0, s[-1], n), s, fine_u)
     u[0], u[-1] = 0.0, 1.0
     pts = at(u)

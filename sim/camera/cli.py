@@ -14,33 +14,70 @@ import sys
 import time
 from pathlib import Path
 
+from shared.cliargs import finite, finite_in, from_param, int_in, writable_path
 from shared.config import ConfigError
 from sim.camera import DEFAULT_HFOV_DEG, PARAMS
+from sim.world.params import WORLD_PARAMS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("camera", choices=("top", "side"), help="which camera")
-    parser.add_argument("--seed", type=int, default=1, help="world seed (default 1)")
-    parser.add_argument("-o", "--output", default="frame.jpg", help="image file (.jpg or .png)")
-    parser.add_argument("--width", type=int, default=640, help="pixels (default 640)")
-    parser.add_argument("--height", type=int, default=480, help="pixels (default 480)")
+    parser.add_argument(
+        "--seed",
+        type=from_param(WORLD_PARAMS.by_name["world_seed"]),
+        default=1,
+        help="world seed (default 1)",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=writable_path(".jpg", ".jpeg", ".png"),
+        default="frame.jpg",
+        help="image file (.jpg or .png)",
+    )
+    parser.add_argument(
+        "--width",
+        type=from_param(PARAMS.by_name["width"]),
+        default=640,
+        help="pixels (default 640)",
+    )
+    parser.add_argument(
+        "--height",
+        type=from_param(PARAMS.by_name["height"]),
+        default=480,
+        help="pixels (default 480)",
+    )
     parser.add_argument(
         "--hfov",
-        type=float,
+        type=from_param(PARAMS.by_name["hfov_deg"]),
         default=0.0,
         help="horizontal field of view, deg (default: the camera's)",
     )
     parser.add_argument(
-        "--animal", type=int, help="frame this animal (default: the one nearest the dive start)"
+        "--animal",
+        type=int_in(0, None),
+        help="frame this animal (default: the one nearest the dive start)",
     )
-    parser.add_argument("--north", type=float, help="frame this seabed point instead (m, NED)")
-    parser.add_argument("--east", type=float, help="frame this seabed point instead (m, NED)")
+    patch = WORLD_PARAMS.by_name["patch_size_m"].maximum
+    near = finite_in(-patch, patch, "m")  # the largest patch of animals, and as far around it
+    parser.add_argument("--north", type=near, help="frame this seabed point instead (m, NED)")
+    parser.add_argument("--east", type=near, help="frame this seabed point instead (m, NED)")
     parser.add_argument(
-        "--altitude", type=float, default=0.5, help="base_link above the seabed, m (default 0.5)"
+        "--altitude",
+        type=finite_in(0.05, 50.0, "m"),
+        default=0.5,
+        help="base_link above the seabed, 0.05..50 m (default 0.5)",
     )
-    parser.add_argument("--yaw", type=float, default=0.0, help="heading, deg (default 0: north)")
+    parser.add_argument(
+        "--yaw", type=finite("deg"), default=0.0, help="heading, deg (default 0: north)"
+    )
     parser.add_argument("--no-arm", action="store_true", help="leave the arm out")
-    parser.add_argument("--quality", type=int, default=90, help="JPEG quality (default 90)")
+    parser.add_argument(
+        "--quality",
+        type=from_param(PARAMS.by_name["jpeg_quality"]),
+        default=90,
+        help="JPEG quality (default 90)",
+    )
     parser.add_argument(
         "--world",
         action="append",

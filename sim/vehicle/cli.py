@@ -19,7 +19,9 @@ import time
 import tomllib
 from typing import Any
 
+from shared.cliargs import finite_in, from_param
 from shared.config import ConfigError
+from sim.world.params import WORLD_PARAMS
 
 STATUS_EVERY_S = 10.0
 
@@ -31,15 +33,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="MAVLink endpoint (default %(default)s, like ArduSub SITL): tcpin:, tcp:, udpin:, udpout:",
     )
     parser.add_argument(
-        "--speed", type=float, default=1.0, help="real-time factor (default %(default)s)"
+        "--speed",
+        type=finite_in(0.0, 1000.0, "x", lo_open=True),
+        default=1.0,
+        help="real-time factor (0..1000; default %(default)s)",
     )
-    parser.add_argument("--seabed", type=float, metavar="M", help="seabed depth in m (default 10)")
+    world = WORLD_PARAMS.by_name
     parser.add_argument(
-        "--current", type=float, metavar="M_PER_S", help="mean water current in m/s (default 0.3)"
+        "--seabed",
+        type=from_param(world["depth_m"]),
+        metavar="M",
+        help="seabed depth in m (default 10)",
+    )
+    parser.add_argument(
+        "--current",
+        type=from_param(world["current_mps"]),
+        metavar="M_PER_S",
+        help="mean water current in m/s (default 0.3)",
     )
     parser.add_argument(
         "--current-heading",
-        type=float,
+        type=from_param(world["current_heading_deg"]),
         metavar="DEG",
         help="direction the current flows towards, degrees from north",
     )
@@ -58,7 +72,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="an ArduSub parameter at boot (e.g. FS_GCS_ENABLE=3)",
     )
     parser.add_argument(
-        "--duration", type=float, metavar="S", help="stop after this many wall seconds"
+        "--duration",
+        type=finite_in(0.0, None, "s"),
+        metavar="S",
+        help="stop after this many wall seconds",
     )
     parser.add_argument("--quiet", action="store_true", help="no status line every 10 s")
     parser.set_defaults(func=run)
@@ -99,11 +116,6 @@ def config_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
-        print(
-            f"seapick sim vehicle: --speed must be in (0, 1000], got {args.speed}", file=sys.stderr
-        )
-        return 2
     try:
         config = config_from_args(args)
     except ConfigError as exc:
