@@ -7,6 +7,7 @@ import signal
 import sys
 import time
 
+from shared.cliargs import from_param, writable_dir
 from shared.config import ConfigError
 from shared.runtime import launchfile
 from shared.runtime.launcher import Launcher
@@ -14,10 +15,21 @@ from shared.runtime.launcher import Launcher
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="launch file, e.g. deploy/sim.toml")
-    parser.add_argument("--speed", type=float, help="sim clock speed (overrides [launch] speed)")
-    parser.add_argument("--duration", type=float, help="stop after this many wall seconds")
+    declared = launchfile.LAUNCH_PARAMS.by_name
+    parser.add_argument(
+        "--speed",
+        type=from_param(declared["speed"]),
+        help="sim clock speed (overrides [launch] speed)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=from_param(declared["duration_s"]),
+        help="stop after this many wall seconds",
+    )
     parser.add_argument("--vehicle", help="vehicle id (overrides [launch] vehicle)")
-    parser.add_argument("--log-dir", help="write each component's output to DIR/<name>.log")
+    parser.add_argument(
+        "--log-dir", type=writable_dir, help="write each component's output to DIR/<name>.log"
+    )
     parser.add_argument("--check", action="store_true", help="only check the file and exit")
     parser.add_argument("--no-table", action="store_true", help="no live status table")
     parser.set_defaults(func=run)

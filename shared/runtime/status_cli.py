@@ -12,6 +12,7 @@ from collections import Counter
 import zenoh
 
 from shared.bus import ZenohSettings
+from shared.cliargs import finite_in
 from shared.messages import DecodeError, Health, decode
 
 
@@ -22,7 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Zenoh endpoint (default: $SEAPICK_ZENOH_CONNECT or tcp/127.0.0.1:7447)",
     )
     parser.add_argument("--vehicle", default="*", help="vehicle id (default: every vehicle)")
-    parser.add_argument("--window", type=float, default=2.0, help="seconds to measure topic rates")
+    parser.add_argument(
+        "--window",
+        type=finite_in(0.0, 60.0, "s", lo_open=True),
+        default=2.0,
+        help="seconds to measure topic rates (up to 60)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
