@@ -4,7 +4,7 @@ Each top-level command lives with the code it drives and is loaded only when it 
 `seapick --help` stays fast and `shared/` never imports a service or the simulator: the table
 below names modules as strings. A command module provides ``add_arguments(parser)``, which
 adds its options (and sub-commands) and sets ``func`` (``func(args) -> int``) with
-``parser.set_defaults``, and may set ``check`` (``check(args)``, raising
+``parser.set_defaults``, and may set ``cli_check`` (``cli_check(args)``, raising
 ``shared.cliargs.UsageError``) for what its options' ``type=`` validators cannot see alone.
 
 Errors are one line on stderr: status 2 for a usage error (argparse or a check), 1 for a
@@ -78,11 +78,20 @@ def _unavailable(name: str, module: str):
     return run
 
 
+def _status(exc: SystemExit) -> int:
+    if isinstance(exc.code, str):  # sys.exit("message")
+        print(exc.code, file=sys.stderr)
+    return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a usage error (printed) or --help: a status, also in-process
+        return _status(exc)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0 if args.command is None else 2
@@ -95,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     except cliargs.UsageError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return cliargs.USAGE
+    except SystemExit as exc:  # a sub-parser's usage error (seapick sim PART ...)
+        return _status(exc)
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # output piped into `head` and the like

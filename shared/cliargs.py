@@ -7,7 +7,7 @@ bad value at parse time, and the parser class whose errors are one line.
     p.add_argument("--csv", type=writable_path(".csv"))                 # checked before work
 
 A check that needs several options at once (a length in m or, with ``--mm``, in mm) is a
-``check(args)`` function set with ``parser.set_defaults(check=...)`` that raises
+``check(args)`` function set with ``parser.set_defaults(cli_check=...)`` that raises
 :class:`UsageError`; ``seapick`` runs it after parsing, before the command. Every usage error ends
 in one line ``<prog>: <reason>`` on stderr and exit status 2 (:data:`USAGE`); a refused
 operation (an unreachable target) is status 1 (:data:`REFUSED`).
@@ -63,8 +63,8 @@ class ArgumentParser(argparse.ArgumentParser):
 
 
 def run_checks(args: argparse.Namespace) -> None:
-    """Run the command's ``check(args)`` (if any); raises :class:`UsageError`."""
-    check = getattr(args, "check", None)
+    """Run the command's ``cli_check(args)`` (if any); raises :class:`UsageError`."""
+    check = getattr(args, "cli_check", None)
     if check is not None:
         check(args)
 

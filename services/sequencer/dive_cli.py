@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     # the world's bounds are the sim's declared params, checked with the launch file (services
     # do not import sim); here: finite numbers
-    parser.add_argument("--seed", type=int_in(0, None), help="seed of the simulated world")
+    parser.add_argument("--seed", type=int_in(None, None), help="seed of the simulated world")
     parser.add_argument(
         "--speed",
         type=from_param(launchfile.LAUNCH_PARAMS.by_name["speed"]),

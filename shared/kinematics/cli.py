@@ -128,7 +128,7 @@ def _add_ik(sub: argparse._SubParsersAction) -> None:
     p.add_argument("z", type=cli_args.coordinate, help="target z (negative: below the mount)")
     common(p)
     depth_args(p)
-    p.set_defaults(func=_run_ik, check=cli_args.check_ik)
+    p.set_defaults(func=_run_ik, cli_check=cli_args.check_ik)
 
 
 def _run_ik(args: argparse.Namespace) -> int:
@@ -188,7 +188,7 @@ def _add_fk(sub: argparse._SubParsersAction) -> None:
     for name in ("l1", "l2", "l3", "le"):
         p.add_argument(name, type=cli_args.length, help=f"{name} (m, or mm with --mm)")
     common(p, calibration=False)
-    p.set_defaults(func=_run_fk, check=cli_args.check_fk)
+    p.set_defaults(func=_run_fk, cli_check=cli_args.check_fk)
 
 
 def _run_fk(args: argparse.Namespace) -> int:
@@ -343,7 +343,7 @@ def _add_trajectory(sub: argparse._SubParsersAction) -> None:
         common(k)
         depth_args(k)
         k.set_defaults(
-            func=_run_trajectory, check=cli_args.check_trajectory, _defaults=(start, end, speed)
+            func=_run_trajectory, cli_check=cli_args.check_trajectory, _defaults=(start, end, speed)
         )
 
 

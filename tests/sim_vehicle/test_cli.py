@@ -40,8 +40,8 @@ def seapick(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
     [
         (["--mavlink", "serial:/dev/ttyS0"], "bad MAVLink endpoint"),
         (["--mavlink", "tcpin:127.0.0.1:99999"], "not 1..65535"),
-        (["--speed", "0"], "--speed must be"),
-        (["--seabed", "-3"], "depth_m: -3.0 is below the minimum"),
+        (["--speed", "0"], "argument --speed: must be > 0 and <= 1000 x, got 0"),
+        (["--seabed", "-3"], "argument --seabed: must be within 1..100 m, got -3"),
         (["--set", "physics_hz=50"], "physics_hz: unknown key"),
         (["--set", "start_depth_m=deep"], "start_depth_m: expected a number"),
         (["--param", "FS_GCS_ENABLED=1"], "unknown ArduSub parameter 'FS_GCS_ENABLED'"),
