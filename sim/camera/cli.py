@@ -35,24 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="frame.jpg",
         help="image file (.jpg or .png)",
     )
-    parser.add_argument(
-        "--width",
-        type=from_param(PARAMS.by_name["width"]),
-        default=640,
-        help="pixels (default 640)",
-    )
-    parser.add_argument(
-        "--height",
-        type=from_param(PARAMS.by_name["height"]),
-        default=480,
-        help="pixels (default 480)",
-    )
-    parser.add_argument(
-        "--hfov",
-        type=from_param(PARAMS.by_name["hfov_deg"]),
-        default=0.0,
-        help="horizontal field of view, deg (default: the camera's)",
-    )
+    for option, name, text in (
+        ("--width", "width", "pixels (default 640)"),
+        ("--height", "height", "pixels (default 480)"),
+        ("--hfov", "hfov_deg", "horizontal field of view, deg (default: the camera's)"),
+    ):  # the image options are sim.camera's own params: the same bounds as in a launch file
+        declared = PARAMS.by_name[name]
+        parser.add_argument(option, type=from_param(declared), default=declared.default, help=text)
     parser.add_argument(
         "--animal",
         type=int_in(0, None),
