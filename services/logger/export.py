@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import contextlib
 import csv
 import struct
 from collections.abc import Iterable, Iterator
@@ -77,38 +78,49 @@ def export_csv(
     if not topics:
         raise ValueError("no JSON topic matches (see `seapick log info` for the topics)")
     directory.mkdir(parents=True, exist_ok=True)
-    rows: dict[str, list[dict[str, Any]]] = {t: [] for t in topics}
-    columns: dict[str, dict[str, None]] = {t: {} for t in topics}
     hidden = {t: _base64_fields(channels[t]) for t in topics}
-    for m in log.messages(topics, start_ns, end_ns):
-        t = m.channel.topic
-        try:
-            doc = m.json()
-        except ValueError:
-            doc = {"undecodable": m.data[:200].decode("utf-8", "replace")}
-        if isinstance(doc, dict):
-            for field_name in hidden[t] & doc.keys():
-                value = doc.pop(field_name)
-                doc[f"{field_name}_bytes"] = (
-                    len(base64.b64decode(value)) if isinstance(value, str) else 0
-                )
-        row = {
-            "log_time_ns": m.log_time_ns,
-            "publish_time_ns": m.publish_time_ns,
-            "sequence": m.sequence,
-            **flatten(doc),
-        }
-        rows[t].append(row)
+
+    def rows() -> Iterator[tuple[str, dict[str, Any]]]:
+        for m in log.messages(topics, start_ns, end_ns):
+            t = m.channel.topic
+            try:
+                doc = m.json()
+            except ValueError:
+                doc = {"undecodable": m.data[:200].decode("utf-8", "replace")}
+            if isinstance(doc, dict):
+                for field_name in hidden[t] & doc.keys():
+                    value = doc.pop(field_name)
+                    doc[f"{field_name}_bytes"] = (
+                        len(base64.b64decode(value)) if isinstance(value, str) else 0
+                    )
+            yield (
+                t,
+                {
+                    "log_time_ns": m.log_time_ns,
+                    "publish_time_ns": m.publish_time_ns,
+                    "sequence": m.sequence,
+                    **flatten(doc),
+                },
+            )
+
+    # Two passes, so memory does not grow with the length of the window: the columns first
+    # (a CSV header needs them all), then the rows straight to the files.
+    columns: dict[str, dict[str, None]] = {t: {} for t in topics}
+    for t, row in rows():
         columns[t].update(dict.fromkeys(row))
-    results = []
-    for t in sorted(topics):
-        path = directory / csv_name(t)
-        with open(path, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(columns[t]), restval="")
-            w.writeheader()
-            w.writerows(rows[t])
-        results.append(CsvResult(path, t, len(rows[t]), len(columns[t])))
-    return results
+    counts = dict.fromkeys(topics, 0)
+    with contextlib.ExitStack() as files:
+        writers = {}
+        for t in sorted(topics):
+            f = files.enter_context(open(directory / csv_name(t), "w", newline=""))
+            writers[t] = csv.DictWriter(f, fieldnames=list(columns[t]), restval="")
+            writers[t].writeheader()
+        for t, row in rows():
+            writers[t].writerow(row)
+            counts[t] += 1
+    return [
+        CsvResult(directory / csv_name(t), t, counts[t], len(columns[t])) for t in sorted(topics)
+    ]
 
 
 @dataclass(frozen=True)
