@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     prog = getattr(args, "cli_prog", None) or f"seapick {args.command}"
     try:
         cliargs.run_checks(args)
-        if cliargs.parse_only():
+        if cliargs.parse_only() and not getattr(args, "cli_parses_in_func", False):
             return 0
         return int(args.func(args) or 0)
     except cliargs.UsageError as exc:

@@ -13,7 +13,9 @@ in one line ``<prog>: <reason>`` on stderr and exit status 2 (:data:`USAGE`); a 
 operation (an unreachable target) is status 1 (:data:`REFUSED`).
 
 With ``SEAPICK_CLI_PARSE_ONLY=1`` in the environment ``seapick`` stops after the checks (status
-0, nothing run): the CLI fuzz benchmark uses it for the commands that start a stack.
+0, nothing run): the CLI fuzz benchmark uses it for the commands that start a stack. A command
+that parses more options in its ``func`` (``seapick sim PART ...``) sets ``cli_parses_in_func``
+and honours :func:`parse_only` itself.
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = f"parts:\n{lines}\n\nseapick sim PART --help: the part's options"
     parser.add_argument("part", choices=sorted(PARTS), metavar="PART", help="which simulator part")
     parser.add_argument("args", nargs=argparse.REMAINDER, help="the part's options")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, cli_parses_in_func=True)  # the part's options: in run()
 
 
 def run(args: argparse.Namespace) -> int:

@@ -104,6 +104,8 @@ def test_parse_only_runs_nothing() -> None:
     assert proc.returncode == 0 and proc.stdout == "" and proc.stderr == ""
     proc = seapick("dive", "--sim", "--speed", "0", code=env_code)
     assert proc.returncode == 2 and "argument --speed: must be within 0.01..1000 x" in proc.stderr
+    proc = seapick("sim", "vehicle", "--speed", "nan", code=env_code)  # parsed in its func
+    assert proc.returncode == 2 and "argument --speed: expected a finite number" in proc.stderr
 
 
 # --- the validators, in-process -------------------------------------------------------------
