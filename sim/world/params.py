@@ -60,7 +60,7 @@ WORLD_PARAMS = Params(
         param(
             "lookalikes_per_m2",
             float,
-            0.02,
+            0.0,
             unit="1/m2",
             min=0.0,
             max=5.0,
@@ -70,7 +70,7 @@ WORLD_PARAMS = Params(
         param(
             "empty_shells_per_m2",
             float,
-            0.01,
+            0.0,
             unit="1/m2",
             min=0.0,
             max=5.0,
