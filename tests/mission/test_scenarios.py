@@ -49,7 +49,10 @@ async def mission(rov):
         pass
     await rov.surface()
 '''
-WALL_S = 90.0  # generous: sim time runs 10x, the machine may be busy
+# a bound only (each wait is for an event): lockstep sim time runs up to 10x, as fast as the
+# machine allows, which on a busy two-core machine can be slower than real time
+WALL_S = 600.0
+pytestmark = pytest.mark.timeout(900)
 
 
 @pytest.fixture(scope="module")
