@@ -193,11 +193,15 @@ class HistoryServer:
         try:
             check_schema(query.encoding, HistoryRequest)  # as the bus does for every command
             req = decode(payload.to_bytes() if payload is not None else b"", HistoryRequest)
-            if req.until_ns and req.until_ns < req.since_ns:
-                raise DecodeError(f"until_ns {req.until_ns} is before since_ns {req.since_ns}")
         except DecodeError as exc:
             self.refused += 1
             self._refuse(query, "invalid", str(exc))
+            return
+        if req.until_ns and req.until_ns < req.since_ns:  # decodes, but asks for nothing
+            self.refused += 1
+            self._refuse(
+                query, "rejected", f"until_ns {req.until_ns} is before since_ns {req.since_ns}"
+            )
             return
         try:
             self._pending.put_nowait((query, req))

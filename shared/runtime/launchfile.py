@@ -159,7 +159,9 @@ def parse_speed(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number or 'max'") from None
     if not 0.01 <= value <= SPEED_MAX:  # also refuses nan
-        raise argparse.ArgumentTypeError(f"{text} is outside 0.01..{SPEED_MAX:g} (or 'max')")
+        raise argparse.ArgumentTypeError(
+            f"must be within 0.01..{SPEED_MAX:g} x or 'max', got {text}"
+        )
     return value
 
 

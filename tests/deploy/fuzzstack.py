@@ -109,6 +109,9 @@ component = "camera"
 name = "{camera}"
 source = "sim"
 
+[services.perception]
+camera = "{camera}"
+
 [services.sequencer]
 mission = "missions/collect.py"
 autostart = false

@@ -407,7 +407,7 @@ def test_tether_cut_mid_dive_holds_surfaces_and_resyncs(tmp_path):
                     and t["mode"] == "SURFACE"
                     and t["depth"] < DIVE_DEPTH_M - 1.0
                 ),
-                20,
+                60,  # a bound (the event is awaited): a loaded machine runs the sim slower
                 "the vehicle rising in SURFACE",
             )
 

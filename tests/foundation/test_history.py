@@ -188,7 +188,14 @@ def _filled(bus_factory, n: int, size: int) -> tuple[HistoryServer, zenoh.Sessio
     )
     for i in range(n):
         server.recent.add(kept(1000.0 + i * 1e-3, size=size))
-    return server, bus_factory("client").session
+    session = bus_factory("client").session
+    # a new session learns of the queryable through the router a moment later: wait for it
+    # (an event, bounded in wall time), not a race
+    deadline = time.monotonic() + 30.0
+    while not _ask(session, encode(HistoryRequest(since_ns=0, max_samples=1)), 2.0):
+        assert time.monotonic() < deadline, "the history queryable never answered"
+        time.sleep(0.05)
+    return server, session
 
 
 def test_an_answer_is_capped_and_says_so_and_fetch_gets_the_rest(bus_factory):
@@ -219,7 +226,6 @@ def test_oversized_or_malformed_requests_get_a_clear_error_and_never_stall_it(bu
         for payload, what in (
             (b'{"since_ns": 0, "max_samples": 1000000}', "max_samples"),
             (b'{"since_ns": 0, "max_bytes": 0}', "max_bytes"),
-            (b'{"since_ns": 5, "until_ns": 4}', "until_ns 4 is before since_ns 5"),
             (b'{"since_ns": 1e400}', "since_ns"),
             (b"[" * 500, "Expected `object`, got `array`"),
             (b'{"since_ns": ', "malformed JSON"),
@@ -227,6 +233,10 @@ def test_oversized_or_malformed_requests_get_a_clear_error_and_never_stall_it(bu
             (reply,) = _ask(session, payload)
             err = _error(reply)
             assert err.code == "invalid" and what in err.reason, (payload, err)
+        # one that decodes but asks for nothing is refused, not invalid (the codec accepts it)
+        (reply,) = _ask(session, b'{"since_ns": 5, "until_ns": 4}')
+        err = _error(reply)
+        assert err.code == "rejected" and "until_ns 4 is before since_ns 5" in err.reason
         # a burst of the largest answers and oversized requests at once: every query answered
         # (samples, or refused as busy), none left to time out, and it still answers after
         handlers = [

@@ -16,7 +16,8 @@ from tests.logger.test_channels import foxglove_parse
 
 OFFICIAL = sorted(p.stem for p in FOXGLOVE_SCHEMAS.glob("foxglove.*.json"))
 # where seapick's foxglove.* types differ from the official ones, on purpose
-EXTRA_FIELDS = {"foxglove.CompressedImage": {"sequence"}}  # the camera's frame counter
+# the camera's frame counter
+EXTRA_FIELDS = {"foxglove.CompressedImage": {"sequence"}, "foxglove.CompressedVideo": {"sequence"}}
 # primitive lists seapick never fills (always []): typed as plain objects
 UNUSED = {"arrows", "cylinders", "triangles", "models"}
 

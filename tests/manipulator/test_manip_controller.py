@@ -109,7 +109,9 @@ def test_refusals_name_the_reason():
     ctrl = make(depth=40.0)
     with pytest.raises(Refused, match="unreachable: bending angle"):
         ctrl.goto([0.3, 0.0, -0.25], 0.0, 0.0)
-    with pytest.raises(Refused, match=r"above the 497 kPa channel maximum.*driver's 500 kPa"):
+    with pytest.raises(
+        Refused, match=r"above the 497(\.\d+)? kPa channel maximum.*driver's 500 kPa"
+    ):
         ctrl.goto([0.17, 0.0, -0.28], 0.0, 0.0)
     with pytest.raises(Refused, match="speed 0.5 m/s outside"):
         ctrl.goto([0.0, 0.0, -0.3], 0.5, 0.0)

@@ -128,7 +128,9 @@ def test_depth_sweep_same_tip_at_every_depth_and_refused_where_past_500_kpa(stac
         assert min(s.setpoints_pa[:4]) >= head - 1.0 and max(s.setpoints_pa) <= 500e3
     spread = max(np.linalg.norm(t - tips[0.0]) for t in tips.values())
     assert spread < 1.5e-3, {d: t * 1e3 for d, t in tips.items()}
-    with pytest.raises(CommandRejected, match=r"needs .* kPa at 40.\d m depth .* channel maximum"):
+    with pytest.raises(
+        CommandRejected, match=r"needs .* kPa at 40\.\d+ m depth .* channel maximum"
+    ):
         stack.goto(BIG)
     stack.request(VENT, ArmVent())
     stack.set_depth(30.0)  # vented: the ascent is harmless
