@@ -9,23 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.mission.test_dive_cli import ONE as PLAN  # one animal near the start
+
 REPO = Path(__file__).resolve().parents[2]
 UNDER_LOAD = REPO.parent / "shared" / "tools" / "under-load"
-PLAN = """name = "one animal near the start"
-
-[[step]]
-do = "dive"
-to_altitude = 0.6
-
-[[step]]
-do = "collect"
-area = [3, 3]
-max_animals = 1
-species = ["sea_cucumber", "urchin", "scallop"]
-
-[[step]]
-do = "surface"
-"""
 SAME = ("outcome", "seen", "attempts", "grasps", "picked", "placed", "lost", "species_placed")
 
 
