@@ -49,7 +49,9 @@ def truth_of(pose) -> SimVehicleTruth:
 @pytest.fixture
 def sim_camera(router, child_env, bus_factory):
     obs = bus_factory("observer")
-    clock = spawn_component("sim.clock", "sim.clock", router, child_env, {"rate_hz": 100}, speed=10)
+    # at 2x the frames come 10 per wall second, five times slower than the test feeds truths: a
+    # loaded machine slows the feeder, never below the frame rate (a frame shows a new truth)
+    clock = spawn_component("sim.clock", "sim.clock", router, child_env, {"rate_hz": 100}, speed=2)
     cam = spawn_component(
         "sim.camera",
         "sim.camera_top",
@@ -57,7 +59,7 @@ def sim_camera(router, child_env, bus_factory):
         child_env,
         {"name": "top", "world_seed": SEED, "fps": 5.0},
         sim_time=True,
-        speed=10,
+        speed=2,
     )
     stopping = threading.Event()
     pose = {"truth": None}

@@ -6,7 +6,6 @@ from __future__ import annotations
 import contextlib
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -131,10 +130,7 @@ def test_the_service_passes_the_simulator_through(stack):
         30,
         what="camera rates",
     )
-    t0, n0 = time.monotonic(), len(images)
-    time.sleep(3.0)
-    wall_fps = (len(images) - n0) / (time.monotonic() - t0)
-    assert wall_fps > 0.5 * 5 * SPEED, f"top camera at {wall_fps:.1f} frames per wall second"
+    # (frames per wall second depend on the machine: tests/bench/camera.py measures them)
 
 
 H264_LAUNCH = """
