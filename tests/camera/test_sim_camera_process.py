@@ -97,8 +97,11 @@ def test_frames_show_the_pose_they_are_fed(sim_camera):
     seqs = [f.sequence for f in frames]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     sim_dt = np.diff([f.stamp_ns for f in frames[1:]]) / 1e9
-    # 5 fps in sim time: a late frame is skipped (a loaded machine skips some), never doubled
-    assert 0.17 < float(np.median(sim_dt)) < 0.45 and sim_dt.min() > 0.02
+    # 5 fps in sim time: a late frame is skipped (a loaded machine skips some), never doubled;
+    # a frame is stamped with the truth it draws, so two frames drawn before the test's feeder
+    # sent another truth share a stamp (never go back)
+    assert 0.17 < float(np.median(sim_dt)) < 0.45 and sim_dt.min() >= 0.0
+    assert np.mean(sim_dt > 0.02) > 0.8
     assert cals[-1].K == pinhole_calibration(640, 480, math.radians(80), "camera_top").K
     last = frames[-1]
     assert last.frame_id == "camera_top" and last.format == "jpeg"
