@@ -206,7 +206,7 @@ listen = ["tcp/0.0.0.0:{PORT}"]
 config_file = "{tmp / "vehicle-zenoh.json5"}"
 
 [sim.clock]
-rate_hz = 50.0
+lockstep = true  # a loaded machine slows the dive down, never skips its physics
 
 [sim.vehicle]
 mavlink = "udpout:127.0.0.1:{mav}"
