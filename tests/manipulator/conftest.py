@@ -156,8 +156,9 @@ class Stack:
         return self.sim_ns / 1e9
 
     def start(self) -> None:
-        # paced as deploy/sim.toml, and tighter: at 2x a 0.08 s wall lag is half the driver timeout
-        clock = {"rate_hz": 100.0, "pace": True, "max_lag_wall_s": 0.04}
+        # lockstep at the arm's 50 Hz control rate: a loaded machine slows the run down, never
+        # the arm alone
+        clock = {"lockstep": True, "tick_s": 0.02}
         self.procs.start("sim.clock", "sim.clock", clock, sim_time=True, speed=SPEED)
         self.procs.start("sim.pneumatic", "sim.pneumatic", {"port": self.port}, True, SPEED)
         self.procs.start("sim.arm", "sim.arm", {}, True, SPEED)
