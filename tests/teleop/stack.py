@@ -129,6 +129,15 @@ class TeleopStack:
         time.sleep(seconds)
         self.pad(buttons={button: False})
 
+    def hold_until(self, button: str, predicate: Any, timeout: float, what: str) -> Any:
+        """Keep ``button`` pressed until ``predicate()`` holds: a held action (arm) needs its
+        hold time on the teleop's clock, which a loaded machine may start late."""
+        self.pad(buttons={button: True})
+        try:
+            return wait_for(predicate, timeout, what=what)
+        finally:
+            self.pad(buttons={button: False})
+
     def pid(self, instance: str) -> int:
         return wait_for(
             lambda: (h := self.health.get("launcher")) and h.counters.get(f"pid.{instance}"),

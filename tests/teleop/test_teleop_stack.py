@@ -35,9 +35,8 @@ def test_pad_drives_the_simulated_vehicle_and_arm(stack):
         )
         wait_for(lambda: stack.sent, 20, what="MANUAL_CONTROL from the vehicle service")
         stack.pad()  # the station answers: it is up
-        # arm with the pad: start held for a second
-        stack.hold("start", 1.3)
-        wait_for(lambda: stack.telemetry[-1].armed, 5, what="armed by the pad")
+        # arm with the pad: start held (for its hold time of a second) until the vehicle arms
+        stack.hold_until("start", lambda: stack.telemetry[-1].armed, 20, "armed by the pad")
         # stick ahead: MANUAL_CONTROL x = 500 (gain 0.5) and the vehicle moves ahead
         start_n = stack.truth[-1].position_ned_m[0]
         heading = stack.truth[-1].yaw_rad

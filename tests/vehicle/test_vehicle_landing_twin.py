@@ -50,7 +50,8 @@ def test_land_on_the_twins_seabed_hold_down_and_lift(stack):
     assert landed.altitude_valid and landed.altitude_source == "seabed_memory"
     # depth is base_link's; the sounder (altitude 0 when resting) sits at the frame's bottom
     assert landed.altitude_m <= 0.12 and abs(landed.seabed_depth_m - (SEABED_M - MOUNT_M)) <= 0.05
-    assert landed.manual_sent[2] < 500  # pressing down
+    # pressing down: the sample that says "landed" may predate the next MANUAL_CONTROL sent
+    stack.until(lambda t: t.landing == "landed" and t.manual_sent[2] < 500, 10, "pressing down")
     truth = stack.truth[-1]
     assert truth.bottom_contact, f"the twin is {truth.altitude_m:.2f} m up, not on its seabed"
 
