@@ -117,6 +117,13 @@ PARAMS = Params(
             help="fsync this often against power loss (0: only at the end of a part)",
         ),
         param(
+            "stop_at_summary",
+            bool,
+            False,
+            help="the dive's log ends with the mission's summary (sequencer/summary): the "
+            "stack's shutdown after it is not recorded (sim: one seed, one log)",
+        ),
+        param(
             "resume_window_s",
             float,
             120.0,

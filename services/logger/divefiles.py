@@ -32,10 +32,11 @@ from shared.runtime.history import is_video
 
 NS = 1_000_000_000
 # The launcher and the logger stamp a sample's arrival each by its own clock, microseconds to
-# (on a loaded machine) a tenth of a second apart: a restarted logger fetches from
-# FETCH_MARGIN_NS before the flushed mark, and skips what the digests of its predecessor's last
-# TAIL_NS of flushed samples say it already has (twice the margin: the skew cuts both ways).
-FETCH_MARGIN_NS = 250_000_000
+# (on a loaded machine, seen: more than a quarter of a second) apart: a restarted logger fetches
+# from FETCH_MARGIN_NS before the flushed mark, and skips what the digests of its predecessor's
+# last TAIL_NS of flushed samples say it already has (the skew cuts both ways). In lockstep
+# both stamp the sender's tick: no skew.
+FETCH_MARGIN_NS = 1_500_000_000
 TAIL_NS = 2 * FETCH_MARGIN_NS
 PROFILE = ""  # no MCAP profile: plain json + jsonschema channels
 LIBRARY = "seapick-logger"

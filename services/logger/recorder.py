@@ -36,6 +36,8 @@ from services.logger.divefiles import (
 )
 from services.logger.samplequeue import Sample, SampleQueue, digest
 from services.logger.trigger import DiveTrigger, TriggerMode, TriggerRule
+from shared.runtime.logtime import LogTime
+from shared.topics import CLOCK, CLOCK_TWINS, topic
 
 MAX_LIVE_DIGESTS = 500_000  # ~ minutes of a dive's samples while the history is fetched
 log = logging.getLogger("seapick.logger")
@@ -60,6 +62,9 @@ class RecorderSettings:
     metadata: dict[str, str] = field(default_factory=dict)  # into every part's seapick.dive
     extra_metadata: dict[str, dict[str, str]] = field(default_factory=dict)  # e.g. calibration
     attachments: tuple[Attachment, ...] = ()
+    # sim: the dive's log ends with the mission's summary (what follows is the stack's
+    # shutdown, whose timing is the machine's): two runs of one seed log the same samples
+    stop_at_summary: bool = False
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,8 @@ class RecorderStatus:
     dropped_write: int = 0  # write errors (disk full, ...)
     unknown_schema: int = 0  # channels of a JSON schema name seapick does not know
     not_json: int = 0  # channels kept without schema (not JSON)
+    after_end: int = 0  # samples after the mission's summary, not recorded (stop_at_summary)
+    clock_repeats: int = 0  # ticks the sim clock published again, recorded once
     frames_missed: int = 0  # publisher frame counters that skipped
     write_error: str = ""
     queue_fill: float = 0.0
@@ -125,10 +132,37 @@ class Recorder:
         self._backfills: deque[tuple[int, list[Sample]]] = deque()
         self._live_digests: set[int] | None = None
         self.backfilled = 0
+        # the log's timeline: sim time in a lockstep simulation, wall time elsewhere
+        self.log_time = LogTime()
+        self._clock_key = f"seapick/{settings.vehicle}/{CLOCK.key}"
+        # a tick the clock published again (nobody had acknowledged it yet) is not news: the
+        # repeats are the machine's timing, not the dive's
+        twins = f"seapick/{settings.vehicle}/{CLOCK_TWINS.key}"
+        self._last_clock = {self._clock_key: b"", twins: b""}
+        self.clock_repeats = 0
+        self._summary_key = f"seapick/{settings.vehicle}/{topic('sequencer/summary').key}"
+        self._end_ns: int | None = None  # the summary's log time (stop_at_summary)
+        self.after_end = 0
 
     # -- Zenoh's thread -----------------------------------------------------------------
-    def on_sample(self, key: str, encoding: str, payload: bytes) -> None:
-        self.queue.push(Sample(key, encoding, payload, time.time_ns()))
+    def on_sample(
+        self, key: str, encoding: str, payload: bytes, attachment: bytes | None = None
+    ) -> None:
+        last_clock = self._last_clock.get(key)
+        if last_clock is not None:
+            if payload == last_clock:
+                self.clock_repeats += 1
+                return
+            self._last_clock[key] = payload
+            if key == self._clock_key:
+                self.log_time.on_clock(payload)
+        log_time_ns = self.log_time.of(attachment)
+        if self._end_ns is not None and log_time_ns > self._end_ns:
+            self.after_end += 1
+            return
+        if self.settings.stop_at_summary and key == self._summary_key:
+            self._end_ns = log_time_ns  # the first summary: everything stamped later is the tail
+        self.queue.push(Sample(key, encoding, payload, log_time_ns))
 
     # -- control (any thread) -----------------------------------------------------------
     def start(self) -> None:
@@ -179,6 +213,8 @@ class Recorder:
         return replace(
             status,
             received=self.queue.pushed,
+            after_end=self.after_end,
+            clock_repeats=self.clock_repeats,
             dropped_queue=self.queue.dropped_total,
             queue_fill=round(min(self.queue.fill(), 1.0), 4),
         )
@@ -194,7 +230,7 @@ class Recorder:
 
     def _loop(self) -> None:
         s = self.settings
-        self._apply(self.trigger.begin(time.time_ns()), "")
+        self._apply(self.trigger.begin(self.log_time.now()), "")
         next_flush = time.monotonic() + s.flush_interval_s
         next_fsync = (
             time.monotonic() + s.fsync_interval_s if s.fsync_interval_s > 0 else float("inf")
@@ -317,7 +353,7 @@ class Recorder:
             done.set()
 
     def _periodic(self, now: float) -> None:
-        self._apply(self.trigger.tick(time.time_ns()), "")
+        self._apply(self.trigger.tick(self.log_time.now()), "")
         if self._part is not None:
             try:
                 size = self._part.flush()

@@ -7,6 +7,7 @@ sample is dropped and counted per key, and the writer's health says the disk can
 from __future__ import annotations
 
 import threading
+import time
 import zlib
 from collections import Counter, deque
 from typing import NamedTuple
@@ -16,7 +17,7 @@ class Sample(NamedTuple):
     key: str
     encoding: str
     payload: bytes
-    log_time_ns: int  # wall clock when it arrived
+    log_time_ns: int  # wall clock when it arrived (sim time in lockstep: shared/runtime/logtime)
 
 
 def digest(key: str, payload: bytes) -> int:
@@ -31,6 +32,7 @@ class SampleQueue:
             raise ValueError("queue bounds must be > 0")
         self.max_bytes, self.max_samples = max_bytes, max_samples
         self._items: deque[Sample] = deque()
+        self._arrivals: deque[int] = deque()  # wall ns: requests are ordered against these
         self._bytes = 0
         self._cond = threading.Condition(threading.Lock())
         self._waiting = False
@@ -45,6 +47,7 @@ class SampleQueue:
                 self.dropped[sample.key] += 1
                 return False
             self._items.append(sample)
+            self._arrivals.append(time.time_ns())
             self._bytes += size
             self.pushed += 1
             fill = max(self._bytes / self.max_bytes, len(self._items) / self.max_samples)
@@ -63,13 +66,14 @@ class SampleQueue:
                 self._waiting = False
             items = list(self._items)
             self._items.clear()
+            self._arrivals.clear()
             self._bytes = 0
         return items
 
     def oldest_ns(self) -> int | None:
-        """The arrival time of the oldest queued sample (None when empty)."""
+        """The arrival (wall) time of the oldest queued sample (None when empty)."""
         with self._cond:
-            return self._items[0].log_time_ns if self._items else None
+            return self._arrivals[0] if self._arrivals else None
 
     def wake(self) -> None:
         with self._cond:

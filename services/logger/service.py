@@ -62,6 +62,7 @@ def recorder_settings(config: Config, vehicle: str) -> tuple[RecorderSettings, l
         flush_interval_s=config.flush_interval_s,
         fsync_interval_s=config.fsync_interval_s,
         resume_window_s=config.resume_window_s,
+        stop_at_summary=config.stop_at_summary,
         queue_bytes=int(config.queue_mib * MIB),
         queue_samples=config.queue_samples,
         metadata=meta,
@@ -103,6 +104,7 @@ def update_health(
     )
     c["channels.unknown_schema"], c["channels.not_json"] = s.unknown_schema, s.not_json
     c["frames_missed"], c["bytes"], c["part"] = s.frames_missed, s.bytes, s.part
+    c["after_end"], c["clock_repeats"] = s.after_end, s.clock_repeats
     health.figures["queue_fill"] = s.queue_fill
     if s.write_error:
         health.error(f"cannot write the dive log: {s.write_error}")
@@ -134,7 +136,13 @@ async def run(config: Config, bus: Bus, clock, health: Health) -> None:
         key = sample.key_expr
         if excluded and any(ex.includes(key) for ex in excluded):
             return
-        recorder.on_sample(str(key), str(sample.encoding), sample.payload.to_bytes())
+        attachment = sample.attachment  # in lockstep: the sender's step, the sample's log time
+        recorder.on_sample(
+            str(key),
+            str(sample.encoding),
+            sample.payload.to_bytes(),
+            attachment.to_bytes() if attachment is not None else None,
+        )
 
     subs = [bus.session.declare_subscriber(k, on_sample) for k in record_keys(config, bus.vehicle)]
 

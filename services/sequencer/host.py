@@ -121,7 +121,9 @@ class MissionHost:
         while True:
             if self.summary is not None:
                 self.bus.publish(SUMMARY, self.summary)
-            await asyncio.sleep(period_s)  # wall time: a listener wants it promptly
+            # on the dive's clock (sim time in a simulation, so a lockstep dive republishes at
+            # the same steps in every run; at a speed-up that is sooner than wall time)
+            await self.clock.sleep(period_s)
 
     # -- commands --------------------------------------------------------------------------
     async def _on_pause(self, _req: Any) -> Accepted:

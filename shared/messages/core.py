@@ -41,6 +41,7 @@ class Clock(Message):
     # of ``phase`` has acknowledged its work for the tick (docs/architecture.md, "Sim time")
     lockstep: bool = False
     tick: Annotated[int, msgspec.Meta(ge=0)] = 0
+    tick_ns: Annotated[int, msgspec.Meta(ge=0)] = 0  # the tick's length: tick k is at t0 + k x it
     phase: Literal["sim", "service"] = "sim"
     # lockstep's first tick goes to one participant at a time (``only``), so that what one
     # publishes at its start reaches exactly those that started before it, in every run

@@ -41,7 +41,8 @@ from shared.messages import (
     encoding_of,
 )
 from shared.messages.core import HISTORY_MAX_BYTES, HISTORY_MAX_SAMPLES
-from shared.topics import TOPICS, full_key, topic
+from shared.runtime.logtime import LogTime
+from shared.topics import CLOCK, TOPICS, full_key, topic
 
 log = logging.getLogger("seapick.launch")
 HISTORY = topic("launcher/history")
@@ -146,6 +147,7 @@ class HistoryServer:
         keep_s: float,
         max_bytes: int,
         left_out: Sequence[str] = (),
+        lockstep_epoch_ns: int = 0,
     ) -> None:
         self.recent = RecentSamples(keep_s, max_bytes)
         self._encoding = zenoh.Encoding(encoding_of(HistorySample))
@@ -153,6 +155,8 @@ class HistoryServer:
         self.key = full_key(vehicle, HISTORY.key)
         self._left_out = [zenoh.KeyExpr(self.key), *(zenoh.KeyExpr(k) for k in left_out)]
         self._keeps: dict[str, bool] = {}
+        self.log_time = LogTime(lockstep_epoch_ns)  # in lockstep: sim time, as the logger's
+        self._clock_key = full_key(vehicle, CLOCK.key)
         self.served = self.refused = self.busy = self.cut = 0
         self._pending: queue.Queue[tuple[zenoh.Query, HistoryRequest] | None] = queue.Queue(
             MAX_PENDING
@@ -166,6 +170,8 @@ class HistoryServer:
         if sample.kind != zenoh.SampleKind.PUT:
             return
         key = str(sample.key_expr)
+        if key == self._clock_key:
+            self.log_time.on_clock(sample.payload.to_bytes())
         keep = self._keeps.get(key)
         if keep is None:  # once per key: the bus has a few hundred at most
             ke = zenoh.KeyExpr(key)
@@ -177,7 +183,8 @@ class HistoryServer:
                 data.decode("utf-8")
             except UnicodeDecodeError:
                 return  # not a seapick message (they are JSON): not kept for a logger
-            self.recent.add(Kept(time.time_ns(), key, str(sample.encoding), data))
+            log_time = self.log_time.of_sample(sample)
+            self.recent.add(Kept(log_time, key, str(sample.encoding), data))
 
     def _refuse(self, query: zenoh.Query, code: str, reason: str) -> None:
         error = CommandError(code=code, reason=f"launcher/history: {reason}")

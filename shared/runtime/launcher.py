@@ -22,7 +22,12 @@ from shared.bus import Bus, ZenohSettings
 from shared.runtime.health import Health
 from shared.runtime.history import HistoryServer
 from shared.runtime.launchfile import Entry, LaunchSpec
-from shared.runtime.lockstep import ENV_PARTICIPANTS, LOCKSTEP_EPOCH_NS, format_participants
+from shared.runtime.lockstep import (
+    ENV_EPOCH,
+    ENV_PARTICIPANTS,
+    LOCKSTEP_EPOCH_NS,
+    format_participants,
+)
 from shared.topics import HEALTH
 
 log = logging.getLogger("seapick.launch")
@@ -95,6 +100,7 @@ class Launcher:
                 launch.history_s,
                 int(launch.history_mib * MIB),
                 sorted(left_out),
+                lockstep_epoch_ns=self.epoch_ns if self.spec.lockstep else 0,
             )
 
     # -- processes ----------------------------------------------------------------------
@@ -109,7 +115,7 @@ class Launcher:
         env = dict(os.environ)
         env.update(self.common.zenoh.env())
         env["SEAPICK_SIM_SPEED"] = repr(self.common.speed)
-        env["SEAPICK_SIM_EPOCH_NS"] = str(self.epoch_ns)
+        env[ENV_EPOCH] = str(self.epoch_ns)
         env[ENV_PARTICIPANTS] = format_participants(self.spec.lockstep_participants())
         out = None
         if self.log_dir:

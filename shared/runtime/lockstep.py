@@ -48,6 +48,7 @@ _STAMP = struct.Struct("<QB")  # the sender's tick and phase (then its name): th
 
 
 ENV_PARTICIPANTS = "SEAPICK_LOCKSTEP_PARTICIPANTS"
+ENV_EPOCH = "SEAPICK_SIM_EPOCH_NS"  # set by the launcher: the sim time of tick 0
 
 
 def parse_participants(text: str) -> dict[str, str]:

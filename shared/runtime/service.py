@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import os
 import signal
 import sys
@@ -173,7 +174,29 @@ async def _main(component: Component, instance: str, config: Config, common: Com
                 health.figures["lockstep.settle_rounds"] = round(step.settle_rounds, 2)
             with contextlib.suppress(Exception):
                 bus.publish(HEALTH, health.message(clock.now_ns(), extra), service=instance)
+            await health_period()
+
+    async def health_period() -> None:
+        """1 s of wall time, but in a lockstep launch: once at start, then every second of sim
+        time from the first tick, in a step (the dive log's health is the same in every run)."""
+        if not (isinstance(clock, SimClock) and os.environ.get(ENV_PARTICIPANTS)):
             await asyncio.sleep(1.0)
+            return
+        # until this process has stepped a tick (its time is the tick's only from then on)
+        while not (clock.lockstep and clock.lockstep.stamp_ns) and not stopping.is_set():
+            await asyncio.sleep(0.01)
+        if stopping.is_set():  # time may stand still now: "stopping" goes out on wall time
+            await asyncio.sleep(1.0)
+            return
+        # on whole sim seconds: the same steps whenever this process noticed its first tick
+        due = math.floor(clock.now()) + 1.0
+        waits = {
+            asyncio.ensure_future(clock.sleep_until(due)),
+            asyncio.ensure_future(stopping.wait()),
+        }
+        _, pending = await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+        for p in pending:
+            p.cancel()
 
     health_task = asyncio.create_task(publish_health())
     code = 0

@@ -25,12 +25,11 @@ from shared.clock import WallClock
 from shared.config import Config
 from shared.messages import Clock, ClockAck
 from shared.runtime import Health
-from shared.runtime.lockstep import ENV_PARTICIPANTS, parse_participants
+from shared.runtime.lockstep import ENV_EPOCH, ENV_PARTICIPANTS, parse_participants
 from shared.topics import CLOCK, CLOCK_ACK, CLOCK_TWINS
 from sim.clock.lockstep import Barrier
 
-# Set by the launcher: the launch's speed and start, shared by a restarted clock.
-ENV_EPOCH = "SEAPICK_SIM_EPOCH_NS"
+# Set by the launcher: the launch's speed and start (ENV_EPOCH), shared by a restarted clock.
 ENV_SPEED = "SEAPICK_SIM_SPEED"
 
 
@@ -220,7 +219,7 @@ async def run_lockstep(
                 for only in turns:
                     await _run_phase(bus, barrier, changed, health, config, last, Clock(
                         stamp_ns=now, speed=speed, paused=paused, lockstep=True, tick=tick,
-                        phase=phase, only=only))  # fmt: skip
+                        tick_ns=tick_ns, phase=phase, only=only))  # fmt: skip
             health.count("ticks")
             elapsed = time.monotonic() - started_wall
             if elapsed > 1.0:

@@ -188,7 +188,9 @@ def test_clock_follows_the_recorded_sim_clock(router, bus_factory, tmp_path):
     for t_rx, h in healths:
         before = [c for t, c in clocks if t <= t_rx]
         if before:
-            assert abs(before[-1].stamp_ns - h.stamp_ns) < 0.1 * NS  # 10 ms of wall at 10x
+            # within half the health's period (50 ms of wall at 10x: a loaded machine delays
+            # one publication or the other; the replay benchmark measures the lateness)
+            assert abs(before[-1].stamp_ns - h.stamp_ns) < 0.5 * NS
 
 
 def test_loop_and_bad_arguments(router, bus_factory, tmp_path):

@@ -10,7 +10,6 @@ import os
 import signal
 import subprocess
 import threading
-import time
 from collections import Counter
 
 import jsonschema
@@ -20,6 +19,8 @@ from pymavlink import mavutil
 from services.logger.logfile import DiveLog
 from shared.bus import ZenohSettings
 from shared.runtime.launchfile import free_port
+from shared.runtime.lockstep import LOCKSTEP_EPOCH_NS
+from shared.runtime.logtime import LogTime
 from tests.foundation.stack import REPO
 from tests.logger.conftest import SEAPICK, dive_folders, foxglove_schema, log_info, seapick
 
@@ -59,8 +60,13 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     got: list[tuple[int, str, bytes]] = []
     lock = threading.Lock()
 
+    # the logger's own timeline (sim time: the sender's lockstep tick), for this subscriber too
+    stamper = LogTime(LOCKSTEP_EPOCH_NS)
+
     def on_sample(s) -> None:
-        t = time.time_ns()
+        if str(s.key_expr).endswith("/sim/clock"):
+            stamper.on_clock(s.payload.to_bytes())
+        t = stamper.of_sample(s)
         with lock:
             got.append((t, str(s.key_expr), s.payload.to_bytes()))
 
@@ -157,13 +163,13 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
             )
     dive = next(d for d in info["metadata"] if d["name"] == "seapick.dive")["data"]
     assert dive["launch_file"] == launch
-    # publish_time is the sim stamp: sim time runs up to SPEED times faster than the receive
-    # time (lockstep: SPEED is a ceiling; a busy machine runs it slower, never faster)
+    # log time is sim time (lockstep): the dive's own timeline, the clock's stamps on it
     clock = [m for m in recorded if m.channel.topic.endswith("sim/clock")]
     ratio = (clock[-1].publish_time_ns - clock[0].publish_time_ns) / (
         clock[-1].log_time_ns - clock[0].log_time_ns
     )
-    assert 0 < ratio < 1.2 * SPEED
+    assert abs(ratio - 1.0) < 0.01, ratio
+    assert first == LOCKSTEP_EPOCH_NS, "the log does not start at the sim clock's first tick"
     # the vehicle's real MAVLink traffic as a .tlog, read back by pymavlink
     tlog = tmp_path / "dive.tlog"
     assert seapick("log", "export", str(folder), "--tlog", str(tlog)).returncode == 0

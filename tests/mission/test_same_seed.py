@@ -1,18 +1,24 @@
 """Same seed, same dive ([sim-time] item 3): one short seeded dive, whole stack, in lockstep,
 at --speed 3, at --speed 10 and beside two busy loops (../shared/tools/under-load), run side by
-side: the same outcome, counts and species, the dive time within 2 %."""
+side: the same outcome, counts and species, the dive time within 2 %; their dive logs are on
+the sim timeline (log time = sim time) with the same messages per topic."""
 
 import json
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
+from shared.runtime.lockstep import LOCKSTEP_EPOCH_NS
 from tests.mission.test_dive_cli import ONE as PLAN  # one animal near the start
 
 REPO = Path(__file__).resolve().parents[2]
 UNDER_LOAD = REPO.parent / "shared" / "tools" / "under-load"
+# what watches the machine runs on its (wall) time: the launcher, the clock and the logger
+WALL_TIMED = ("/launcher/health", "/sim.clock/health", "/logger/health", "/logger/status")
 SAME = ("outcome", "seen", "attempts", "grasps", "picked", "placed", "lost", "species_placed")
 
 
@@ -30,6 +36,23 @@ def start(tmp: Path, name: str, speed: str, wrapper: list[str]) -> subprocess.Po
     return subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.PIPE, text=True)
 
 
+def logged(folder: Path) -> tuple[Counter, int, int]:
+    """Messages per topic in a dive's MCAP files, and the first and last log time."""
+    counts: Counter = Counter()
+    first, last = 1 << 63, 0
+    files = sorted((folder / "logs").rglob("*.mcap"))
+    assert files, f"no dive log under {folder}"
+    for path in files:
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+        assert summary is not None and summary.statistics is not None, path
+        stats = summary.statistics
+        for channel_id, n in stats.channel_message_counts.items():
+            counts[summary.channels[channel_id].topic] += n
+        first, last = min(first, stats.message_start_time), max(last, stats.message_end_time)
+    return counts, first, last
+
+
 def test_a_seeded_dive_is_the_same_at_any_speed_and_under_load(tmp_path):
     (tmp_path / "one.toml").write_text(PLAN)
     runs = {"3x": start(tmp_path, "3x", "3", []), "10x": start(tmp_path, "10x", "10", [])}
@@ -45,5 +68,13 @@ def test_a_seeded_dive_is_the_same_at_any_speed_and_under_load(tmp_path):
     for name, s in summaries.items():
         assert {k: s[k] for k in SAME} == {k: first[k] for k in SAME}, (name, s, first)
         assert abs(s["dive_time_s"] - first["dive_time_s"]) <= 0.02 * first["dive_time_s"], name
+    logs = {name: logged(tmp_path / name) for name in runs}
+    counts, start_ns, end_ns = logs["3x"]
+    # the dive's own timeline: from the sim clock's first tick, as long as the dive
+    assert start_ns == LOCKSTEP_EPOCH_NS
+    assert (end_ns - start_ns) / 1e9 >= first["dive_time_s"]
+    for name, (c, _, _) in logs.items():
+        diff = {k: (c[k], counts[k]) for k in c | counts if c[k] != counts[k]}
+        assert not {k: v for k, v in diff.items() if not k.endswith(WALL_TIMED)}, (name, diff)
     if not UNDER_LOAD.exists():
         pytest.skip(f"the under-load run needs {UNDER_LOAD} (beside the checkout, as in CI)")
