@@ -17,6 +17,7 @@ from shared.messages.vehicle import StatusText, VehicleTelemetry
 
 TELEMETRY_STALE_S = 1.0
 STATION_STALE_S = 3.0
+VIDEO_STALE_S = 3.0  # a camera with no H.264 unit this long is shown as JPEG (MJPEG)
 _LOG_LEVELS = {3: "warning", 4: "error", 5: "error"}
 
 
@@ -60,6 +61,7 @@ class Hud:
         self.me: TeleopStatus | None = None
         self.stations: dict[str, tuple[TeleopStatus, float]] = {}
         self.frames: dict[str, dict[str, float]] = {}  # camera -> sequence, t, fps
+        self.video_t: dict[str, float] = {}  # camera -> when its last H.264 unit came
         self._health: dict[str, str] = {}
         self._failsafes: set[str] = set()
         self._telemetry_lost = False
@@ -144,6 +146,14 @@ class Hud:
             f["fps"] = 0.8 * f["fps"] + 0.2 / dt if f["fps"] else 1.0 / dt
         f["sequence"], f["t"], f["frames"] = sequence, now, f["frames"] + 1
 
+    def on_video(self, camera: str, now: float) -> None:
+        """An H.264 unit came: the page may play this camera with WebCodecs."""
+        if camera not in self.cameras:
+            self.cameras.append(camera)
+        if now - self.video_t.get(camera, -1e9) > VIDEO_STALE_S:
+            self._touch()  # (again) a video camera: the page switches at once
+        self.video_t[camera] = now
+
     def check(self, now: float, stamp_ns: int) -> None:
         """Time-based alerts (call at the page rate)."""
         if (
@@ -184,6 +194,7 @@ class Hud:
                     "fps": round(self.frames.get(c, {}).get("fps", 0.0), 1),
                     "frames": int(self.frames.get(c, {}).get("frames", 0)),
                     "age_s": _round(now - self.frames[c]["t"]) if c in self.frames else None,
+                    "video": now - self.video_t.get(c, -1e9) <= VIDEO_STALE_S,
                 }
                 for c in self.cameras
             ],

@@ -25,10 +25,11 @@ from services.teleop.lease import Change
 from services.teleop.leasing import LeaseAgent
 from services.teleop.mapping import load_mapping
 from services.teleop.web.server import FrameHub, PageServer
+from services.teleop.web.video import VideoHub
 from shared.bus import Bus, CommandFailed, Reject
 from shared.clock import Clock
 from shared.config import Config
-from shared.messages import CompressedImage, Empty, Health, Log
+from shared.messages import CompressedImage, CompressedVideo, Empty, Health, Log
 from shared.messages.arm import ArmGoto, ArmGripper
 from shared.messages.mission import AbortRequest
 from shared.messages.teleop import LeaseState, TeleopStatus
@@ -51,6 +52,7 @@ STATUS = topic("teleop/{station}/status")
 HEARTBEAT = topic("teleop/{station}/heartbeat")
 ARM_STATE = topic("manipulator/state")
 IMAGE = topic("camera/{camera}/image")
+VIDEO = topic("camera/{camera}/video")
 SEQUENCER_STATE = topic("sequencer/state")
 # actions any station may send; the others need the lease (they move the vehicle or arm)
 ANYONE = {
@@ -96,6 +98,7 @@ class Teleop:
         self.jog = ArmJog()
         self.hud = Hud(self.station, list(config.cameras))
         self.frames = FrameHub()
+        self.video = VideoHub()
         self.camera = config.cameras[0] if config.cameras else ""
         self.manual = Neutral
         self.gripper = ""
@@ -398,6 +401,8 @@ class Teleop:
         bus.subscribe(HEALTH, self._on_health)
         for name in self.config.cameras:
             bus.subscribe(IMAGE, self._on_image, latest=True, with_key=True, camera=name)
+            # every unit (a P-frame needs the ones before it); the hub skips for slow viewers
+            bus.subscribe(VIDEO, self._on_video, with_key=True, camera=name)
         self.lease.serve()
 
     def _on_station(self, msg: TeleopStatus) -> None:
@@ -419,6 +424,14 @@ class Teleop:
         self.hud.on_frame(camera, msg.sequence, time.monotonic())
         self.health.count(f"frames.{camera}")
 
+    def _on_video(self, msg: CompressedVideo, key: str) -> None:
+        camera = key.split("/")[3]
+        if msg.format != "h264":
+            return  # the page plays H.264 only; this camera stays on its JPEGs
+        self.video.put(camera, msg.data, msg.stamp_ns)
+        self.hud.on_video(camera, time.monotonic())
+        self.health.count(f"video.{camera}")
+
 
 async def run(config: Config, bus: Bus, clock: Clock, health: HealthReport) -> None:
     t = Teleop(config, bus, clock, health)
@@ -431,6 +444,7 @@ async def run(config: Config, bus: Bus, clock: Clock, health: HealthReport) -> N
             {"lease/take": t.page_take, "lease/release": t.page_release, "camera": t.page_camera},
             config.http_host,
             config.http_port,
+            video=t.video,
         )
         try:
             await t.page.start()

@@ -24,7 +24,7 @@ TOPICS: list[Topic] = [
         qos="video",
         rate_hz=30.0,
         publisher="camera",
-        subscribers=("logger", "foxglove"),
+        subscribers=("logger", "teleop", "foxglove"),
         description="H.264 as the source sent it (Annex B, one access unit per message, SPS/PPS "
         "with every keyframe, stamps from the source); only for a video source",
     ),

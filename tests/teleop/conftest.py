@@ -1,8 +1,10 @@
 """Fixtures of the teleop tests: real teleop processes with a simulated gamepad inside SDL, a
-recorder of what they publish, and Debian's Chromium driven by Playwright."""
+recorder of what they publish, Debian's Chromium driven by Playwright, and a page station fed
+by test publishers (cameras, vehicle, arm, mission)."""
 
 from __future__ import annotations
 
+import http.client
 import os
 import shutil
 import threading
@@ -11,10 +13,15 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
+import numpy as np
 import pytest
 
+from shared.messages import CompressedImage, Time
+from shared.messages.arm import ArmState
+from shared.messages.mission import SequencerState
 from shared.messages.teleop import LeaseState, TeleopStatus
-from shared.messages.vehicle import ManualInput
+from shared.messages.vehicle import ManualInput, VehicleTelemetry
 from shared.runtime.launchfile import free_port
 from shared.topics import topic
 from tests.foundation.stack import spawn_component, stop, wait_for
@@ -180,3 +187,108 @@ def chromium() -> Iterator[Any]:
             yield browser
         finally:
             browser.close()
+
+
+IMAGE = topic("camera/{camera}/image")
+
+
+def jpeg(width: int, height: int, shade: int) -> bytes:
+    img = np.full((height, width, 3), shade, np.uint8)
+    cv2.putText(
+        img, str(shade), (10, height // 2), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2
+    )
+    ok, buf = cv2.imencode(".jpg", img)
+    assert ok
+    return buf.tobytes()
+
+
+class Publishers:
+    """Cameras at 10 Hz and the vehicle, arm and mission at 10 Hz, until stopped."""
+
+    def __init__(self, bus) -> None:
+        self.bus = bus
+        self.depth_m = 1.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self.frames = {"side": jpeg(320, 240, 60), "top": jpeg(160, 120, 120)}
+
+    def start(self) -> Publishers:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        n = 0
+        while not self._stop.is_set():
+            n += 1
+            stamp = time.time_ns()
+            for cam, data in self.frames.items():
+                msg = CompressedImage(
+                    timestamp=Time.from_ns(stamp),
+                    frame_id=f"camera_{cam}",
+                    data=data,
+                    format="jpeg",
+                    sequence=n,
+                )
+                self.bus.publish(IMAGE, msg, camera=cam)
+            self.depth_m += 0.01
+            self.bus.publish(
+                topic("vehicle/telemetry"),
+                VehicleTelemetry(
+                    stamp_ns=stamp,
+                    link="connected",
+                    armed=True,
+                    mode="ALT_HOLD",
+                    depth_m=self.depth_m,
+                    heading_rad=1.0,
+                    altitude_valid=True,
+                    altitude_m=0.8,
+                ),
+            )
+            self.bus.publish(
+                topic("manipulator/state"),
+                ArmState(
+                    stamp_ns=stamp,
+                    motion="holding",
+                    link="connected",
+                    tip_estimate_m=[0.01, 0.02, -0.28],
+                    measured_pa=[41000.0, 42000.0, 43000.0, 20000.0, 60000.0],
+                    gripper="closed",
+                ),
+            )
+            self.bus.publish(
+                topic("sequencer/state"),
+                SequencerState(
+                    stamp_ns=stamp, state="search", mission="missions/demo.py", detail="leg 2 of 4"
+                ),
+            )
+            time.sleep(0.1)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+
+
+@pytest.fixture
+def page_station(router, child_env, bus_factory):
+    port = free_port()
+    proc = spawn_component(
+        "services.teleop",
+        "teleop-page",
+        router,
+        child_env,
+        {"station": "page", "input": "none", "http_port": port, "lease_timeout_s": 0.5},
+    )
+    pubs = Publishers(bus_factory("publishers")).start()
+
+    def up() -> bool:
+        try:
+            c = http.client.HTTPConnection("127.0.0.1", port, timeout=1)
+            c.request("GET", "/api/state")
+            return c.getresponse().status == 200
+        except OSError:
+            return False
+
+    wait_for(up, 20.0, interval=0.1, what="the page server")
+    yield port, pubs
+    pubs.stop()
+    stop(proc)

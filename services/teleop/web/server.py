@@ -5,6 +5,9 @@
     GET  /api/events            the HUD as Server-Sent Events, at most ``sse_hz``
     GET  /camera/<name>.mjpg    live frames as multipart/x-mixed-replace (an <img> plays it)
     GET  /camera/<name>.jpg     the newest frame
+    GET  /camera/<name>.h264    WebSocket: the camera's H.264 access units as binary messages
+                                (``video.py``: every unit in order; a slow viewer skips to the
+                                next keyframe), for the page's WebCodecs decoder
     POST /api/<action>          page controls (lease take/release, camera); needs the header
                                 ``X-Seapick: 1`` (a cross-site page cannot send it without a
                                 CORS preflight, which this server never grants)
@@ -26,8 +29,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from aiohttp import web
+from aiohttp import WSMsgType, web
 from aiohttp.http_exceptions import HttpProcessingError
+
+from services.teleop.web.video import Cursor, VideoHub
 
 log = logging.getLogger("seapick.teleop.web")
 
@@ -109,8 +114,10 @@ class PageServer:
         host: str = "127.0.0.1",
         port: int = 8088,
         sse_hz: float = 10.0,
+        video: VideoHub | None = None,
     ) -> None:
         self.snapshot, self.version, self.frames, self.actions = snapshot, version, frames, actions
+        self.video = video if video is not None else VideoHub()
         self.host, self.port, self.sse_hz = host, port, sse_hz
         self._runner: web.AppRunner | None = None
 
@@ -129,6 +136,7 @@ class PageServer:
         app.router.add_get("/api/events", self._events, allow_head=False)
         app.router.add_get("/camera/{camera}.mjpg", self._mjpeg, allow_head=False)
         app.router.add_get("/camera/{camera}.jpg", self._jpeg)
+        app.router.add_get("/camera/{camera}.h264", self._h264, allow_head=False)
         app.router.add_post("/api/{action:.+}", self._action)
         runner = web.AppRunner(
             app,
@@ -231,6 +239,33 @@ class PageServer:
     async def _mjpeg(self, request: web.Request) -> web.StreamResponse:
         ctype = f"multipart/x-mixed-replace; boundary={_BOUNDARY}"
         return await _stream(request, ctype, self._parts(request.match_info["camera"]))
+
+    async def _h264(self, request: web.Request) -> web.StreamResponse:
+        origin = request.headers.get("Origin")
+        if origin is not None and origin.split("://", 1)[-1] != request.headers.get("Host"):
+            # a WebSocket has no CORS: a page of another origin could read the video otherwise
+            raise HttpError(403, f"Origin {origin!r} is not this server")
+        ws = web.WebSocketResponse(max_msg_size=4096)
+        if not ws.can_prepare(request).ok:
+            raise HttpError(400, "/camera/<name>.h264 is a WebSocket (send Upgrade: websocket)")
+        await ws.prepare(request)
+        sender = asyncio.create_task(self._units(ws, request.match_info["camera"]))
+        try:
+            async for msg in ws:  # the page sends nothing; this ends when it goes
+                if msg.type == WSMsgType.ERROR:
+                    break
+        finally:
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await sender
+        return ws
+
+    async def _units(self, ws: web.WebSocketResponse, camera: str) -> None:
+        cursor = Cursor()
+        with contextlib.suppress(ConnectionError):  # the viewer went
+            while not ws.closed:
+                unit = await self.video.next(camera, cursor)
+                await ws.send_bytes(unit.message())  # waits while the viewer's socket is full
 
     async def _snapshots(self) -> AsyncIterator[bytes]:
         period = 1.0 / self.sse_hz

@@ -1,4 +1,5 @@
-// seapick surface page: live cameras (MJPEG <img>) and the HUD (Server-Sent Events).
+// seapick surface page: live cameras (H.264 through WebCodecs: video.js; else MJPEG <img>)
+// and the HUD (Server-Sent Events).
 "use strict";
 
 const $ = (id) => document.getElementById(id);
@@ -24,21 +25,53 @@ function cameraSlot(name) {
   img.className = "camera";
   img.alt = name + " camera";
   img.dataset.camera = name;
+  const canvas = document.createElement("canvas");
+  canvas.className = "camera";
+  canvas.dataset.camera = name;
   const label = document.createElement("span");
   label.className = "label";
   label.textContent = name;
   const novideo = document.createElement("div");
   novideo.className = "novideo";
   novideo.textContent = "no video";
-  slot.append(img, label, novideo);
-  const connect = () => { img.src = "/camera/" + encodeURIComponent(name) + ".mjpg?t=" + Date.now(); };
+  slot.append(img, canvas, label, novideo);
+  s = { slot, img, canvas, mode: "", view: null, failed: "" };
+  const connect = () => {
+    if (s.mode === "mjpeg") img.src = "/camera/" + encodeURIComponent(name) + ".mjpg?t=" + Date.now();
+  };
+  s.connect = connect;
   img.addEventListener("load", () => slot.classList.add("live"));
-  img.addEventListener("error", () => { slot.classList.remove("live"); setTimeout(connect, 1000); });
+  img.addEventListener("error", () => {
+    if (s.mode !== "mjpeg") return;
+    slot.classList.remove("live");
+    setTimeout(connect, 1000);
+  });
   slot.addEventListener("click", () => selectCamera(name));
-  connect();
-  s = { slot, img };
   slots.set(name, s);
   return s;
+}
+
+// H.264 through WebCodecs when the camera sends it and this page can decode it; else the
+// camera's JPEGs as MJPEG (for a video camera: the ones the camera service decodes at image_fps).
+function playCamera(s, camera) {
+  const missing = webcodecsMissing();
+  const reason = !camera.video ? "the camera sends JPEG" : s.failed || missing;
+  const mode = reason ? "mjpeg" : "h264";
+  if (mode === s.mode) return;
+  s.mode = s.slot.dataset.mode = mode;
+  s.slot.classList.remove("live");
+  if (mode === "h264") {
+    s.img.removeAttribute("src"); // closes the MJPEG stream
+    s.view = new H264View(camera.name, s.canvas, () => s.slot.classList.add("live"), (why) => {
+      s.failed = why;
+      playCamera(s, camera);
+    });
+  } else {
+    if (s.view) s.view.close();
+    s.view = null;
+    seapickVideo[camera.name] = { mode, reason, decoded: 0 };
+    s.connect();
+  }
 }
 
 function layoutCameras(cameras, wanted) {
@@ -46,8 +79,11 @@ function layoutCameras(cameras, wanted) {
   if (!names.length) return;
   const main = names.includes(wanted) ? wanted : names.includes(selected) ? selected : names[0];
   selected = main;
-  for (const name of names) {
-    const { slot } = cameraSlot(name);
+  for (const camera of cameras) {
+    const name = camera.name;
+    const s = cameraSlot(name);
+    const slot = s.slot;
+    playCamera(s, camera);
     const parent = name === main ? $("camera-main") : $("camera-thumbs");
     slot.classList.toggle("main", name === main);
     if (slot.parentElement !== parent) parent.append(slot);
