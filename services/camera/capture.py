@@ -3,7 +3,8 @@ reopen with backoff when the source goes away.
 
 It never blocks the service's loop: frames go to ``on_frame`` (which must be quick and
 thread-safe: the service posts them to its loop, keeping only the newest), H.264 access units
-to ``on_video`` (every one, in order: the service bounds what waits), state changes to
+to ``on_video`` (every one, in order, called on this thread: the service publishes it at
+once), state changes to
 ``on_state``. Reads that block (a dead network stream) are bounded by OpenCV's and FFmpeg's
 timeouts. The source's JPEGs and H.264 are handed over as they came.
 """
@@ -129,6 +130,8 @@ class CaptureWorker(threading.Thread):
             except SourceGone as exc:
                 self._down(str(exc))
             except Exception as exc:  # an OpenCV surprise must not end the capture for good
+                if self._stop.is_set():
+                    return  # stopping: the bus may be closing under a unit being published
                 log.exception("capture of %s failed", self.spec.describe())
                 self._down(f"{type(exc).__name__}: {exc}")
             finally:

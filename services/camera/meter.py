@@ -1,8 +1,10 @@
 """Frame statistics for health: rate over a sliding window, drops, mean encode time (pure;
-times are passed in, so tests drive it)."""
+times are passed in, so tests drive it). Thread-safe: a video source's units are counted on
+the capture thread, health reads it on the service's loop."""
 
 from __future__ import annotations
 
+import threading
 from collections import deque
 
 
@@ -14,28 +16,33 @@ class FrameMeter:
         self.frames = 0
         self.drops = 0
         self._last: float | None = None
+        self._lock = threading.Lock()
 
     def frame(self, now_s: float, encode_ms: float | None = None) -> None:
-        self.frames += 1
-        self._last = now_s
-        self._times.append(now_s)
-        if encode_ms is not None:
-            self._encode.append(encode_ms)
-        self._trim(now_s)
+        with self._lock:
+            self.frames += 1
+            self._last = now_s
+            self._times.append(now_s)
+            if encode_ms is not None:
+                self._encode.append(encode_ms)
+            self._trim(now_s)
 
     def dropped(self, n: int = 1) -> None:
-        self.drops += n
+        with self._lock:
+            self.drops += n
 
     def fps(self, now_s: float) -> float:
         """Frames per second over the last window (0 when fewer than two frames in it)."""
-        self._trim(now_s)
-        if len(self._times) < 2:
-            return 0.0
-        span = self._times[-1] - self._times[0]
-        return (len(self._times) - 1) / span if span > 0 else 0.0
+        with self._lock:
+            self._trim(now_s)
+            if len(self._times) < 2:
+                return 0.0
+            span = self._times[-1] - self._times[0]
+            return (len(self._times) - 1) / span if span > 0 else 0.0
 
     def encode_ms(self) -> float:
-        return sum(self._encode) / len(self._encode) if self._encode else 0.0
+        with self._lock:
+            return sum(self._encode) / len(self._encode) if self._encode else 0.0
 
     def last_frame_age(self, now_s: float) -> float | None:
         """Seconds since the last frame (None: no frame yet)."""

@@ -22,7 +22,6 @@ from services.camera import calibration as calib
 from services.camera import jpeg
 from services.camera.blueos import BlueOsVideo
 from services.camera.capture import CaptureSettings, CaptureWorker, Frame, LatestSlot, VideoFrame
-from services.camera.flow import VideoGate
 from services.camera.meter import FrameMeter
 from services.camera.pixels import PixelTap
 from services.camera.source import SourceSpec, parse_source
@@ -121,6 +120,7 @@ async def run(config, bus, clock, health) -> None:
         cam.base_calibration = calib.load_file(config.calibration_file, cam.frame_id)
     loop = asyncio.get_running_loop()
     health.figures.update(fps=0.0, drops=0, encode_ms=0.0)
+    health.count("frames", 0)  # the key exists before the capture thread counts in it
     worker = None
     pool = ThreadPoolExecutor(1, thread_name_prefix=f"camera-{name}")
     blueos = BlueOsVideo(bus.session, config.blueos_name or name) if config.blueos_video else None
@@ -255,18 +255,6 @@ def _start_capture(
     spec, config, clock, loop, cam: CameraState, publish, publish_video
 ) -> CaptureWorker:
     on_frame = _latest_poster(loop, cam, publish)
-    gate = VideoGate()
-
-    def handle_video(frame: VideoFrame) -> None:
-        gate.done()
-        publish_video(frame)
-
-    def on_video(frame: VideoFrame) -> None:  # capture thread: every unit, in order
-        if not gate.admit(frame.keyframe):
-            cam.meter.dropped()  # the loop is far behind: up to the next keyframe
-            return
-        with contextlib.suppress(RuntimeError):
-            loop.call_soon_threadsafe(handle_video, frame)
 
     def on_state(connected: bool, reason: str) -> None:  # capture thread
         def apply() -> None:
@@ -290,7 +278,10 @@ def _start_capture(
         codec=config.codec,
         rtsp_transport=config.rtsp_transport,
     )
-    worker = CaptureWorker(spec, settings, clock, on_frame, on_state, on_video)
+    # every unit published on the capture thread as it comes, in order: no hop through the
+    # loop (a wake-up and a thread switch per unit were a third of the passthrough's CPU);
+    # Zenoh's DROP congestion control never blocks the put, the pixel tap has its own gate
+    worker = CaptureWorker(spec, settings, clock, on_frame, on_state, publish_video)
     worker.start()
     return worker
 
