@@ -13,8 +13,9 @@ import numpy as np
 from services.perception.detector import make_detector, seabed_m_per_px
 from services.perception.grasp import GraspRules
 from services.perception.judging import GraspJudge
-from services.perception.localise import CameraModel, Pose, place_pixels
+from services.perception.localise import CameraModel, Pose, pixel_of_body_point, place_pixels
 from services.perception.selfmask import SelfMask
+from services.perception.servoing import Servoing
 from services.perception.tracks import FrameTracker
 from shared.config import Config
 from shared.frames import DEFAULT_MOUNTS
@@ -32,6 +33,8 @@ from shared.topics import topic
 TARGETS = topic("perception/targets")
 GRASP = topic("perception/grasp")
 JUDGE = topic("perception/cmd/judge_grasp")
+SERVO = topic("perception/servo")
+SERVO_CMD = topic("perception/cmd/servo")
 
 
 def position_time_ns(t: VehicleTelemetry) -> int:
@@ -64,6 +67,9 @@ class Perception:
         self.seabed: tuple[float, int] | None = None  # last seabed depth seen, its stamp
         self.backbone: np.ndarray | None = None
         self.gripper_shut = False  # closing or closed: it may hold an animal
+        self.gripper = "open"
+        # the last decoded frame: its stamp, image and the pose it was taken at
+        self.frame: tuple[int, np.ndarray, VehicleTelemetry | None] | None = None
         self._mask_key: tuple | None = None
         self._mask: np.ndarray | None = None
         self.tracker = FrameTracker(config.track_radius_m, config.track_timeout_s)
@@ -130,6 +136,11 @@ class Perception:
         if len(state.backbone_m) >= 2:
             self.backbone = np.asarray(state.backbone_m, float)
         self.gripper_shut = state.gripper in ("closing", "closed")
+        self.gripper = state.gripper
+
+    def camera_pixel(self, point_body_m: np.ndarray) -> tuple[float, float]:
+        uv = pixel_of_body_point(self.camera, point_body_m)[0]
+        return float(uv[0]), float(uv[1])
 
     def mask(self) -> np.ndarray | None:
         if self.selfmask is None:
@@ -159,6 +170,7 @@ class Perception:
                 f"calibration {self.camera.width}x{self.camera.height}"
             )
         t = self.pose_at(frame.stamp_ns)
+        self.frame = (frame.stamp_ns, img, t)
         age_s = abs(t.stamp_ns - frame.stamp_ns) / 1e9 if t is not None else math.inf
         fresh = (
             age_s <= self.config.telemetry_max_age_s
@@ -256,7 +268,7 @@ class Perception:
 async def run(config: Config, bus, clock, health) -> None:
     p = Perception(config, clock)
 
-    def on_frame(frame: CompressedImage) -> None:
+    def measure(frame: CompressedImage) -> None:
         try:
             out = p.process(frame)
         except ValueError as exc:
@@ -271,6 +283,15 @@ async def run(config: Config, bus, clock, health) -> None:
         health.count("frames")
         health.figures["latency_ms"] = out.latency_ms
         health.figures["detections"] = float(len(out.detections))
+
+    servo = Servoing(p)
+    bus.serve(SERVO_CMD, servo.on_target)
+
+    def on_frame(frame: CompressedImage) -> None:
+        measure(frame)
+        offset = servo.measure(frame)
+        if offset is not None:
+            bus.publish(SERVO, offset)
 
     judge = GraspJudge(clock, p.recent, p.rules, lambda v: bus.publish(GRASP, v))
     bus.serve(JUDGE, judge.handle)

@@ -37,6 +37,7 @@ from services.sequencer.search import Area
 from services.sequencer.searching import Searcher
 from services.sequencer.settings import Settings
 from services.sequencer.sightings import Sightings
+from services.sequencer.stream import Stream
 from services.sequencer.tracker import Target, Tracker
 from shared.messages import ArmState, CameraCalibration, Targets, VehicleTelemetry
 from shared.messages.mission import SPECIES, SearchedArea
@@ -64,17 +65,18 @@ class Rov(Seabed, Sightings):
         self.tracker = Tracker(min_confidence=self.settings.min_confidence)
         self.odometry = Odometry()
         self.runtime = runtime or MissionRuntime(clock, self.context)
-        self.frames: deque[Targets] = deque(maxlen=50)
+        self._frames, self._servo = Stream(clock), Stream(clock, maxlen=8)
+        self.frames: deque[Targets] = self._frames.messages
         self.calibration: CameraCalibration | None = None
         self.holding: Target | None = None
         self.navigation = "unknown"
-        self._frame_event = asyncio.Event()
         self._searcher = Searcher(self)
         self._picker = Picker(self)
         s = self.settings
         bus.subscribe(topic("vehicle/telemetry"), self._on_telemetry)
         bus.subscribe(topic("manipulator/state"), self._on_arm_state, latest=True)
         bus.subscribe(topic("perception/targets"), self._on_targets)
+        bus.subscribe(topic("perception/servo"), self._servo.append)
         bus.subscribe(topic("camera/{camera}/calibration"), self._on_calibration, camera=s.camera)
 
     # -- what the vehicle reports ----------------------------------------------------------

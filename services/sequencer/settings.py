@@ -107,6 +107,16 @@ PARAMS = Params(
               help="without a DVL, offsets smaller than this are not nudged"),
         param("judge_timeout_s", float, 20.0, unit="s", min=1.0, max=120.0,
               help="longest wait for perception's grasp verdict (perception/cmd/judge_grasp)"),
+        param("servo", bool, True,
+              help="close the final approach on the top camera (perception/servo); false: "
+                   "dead reckoning only (re-aims from the DVL)"),
+        param("servo_done_m", float, 0.005, unit="m", min=0.001, max=0.05,
+              help="visual servoing closes when the target is this close to the tip"),
+        param("servo_gain", float, 0.8, min=0.1, max=1.0,
+              help="part of the measured offset each servo move corrects"),
+        param("servo_max_moves", int, 6, min=1, max=20, help="servo moves before closing anyway"),
+        param("servo_max_step_m", float, 0.04, unit="m", min=0.002, max=0.1,
+              help="longest single servo move of the arm's goal"),
         param("land_above_current_m_s", float, 0.8, unit="m/s", min=0.0, max=5.0,
               help="land (vehicle/cmd/land) before reaching when the current exceeds this"),
         param("current_m_s", float, 0.0, unit="m/s", min=0.0, max=5.0,
@@ -172,6 +182,11 @@ class Settings:
     judge_timeout_s: float
     land_above_current_m_s: float
     current_m_s: float
+    servo: bool = True
+    servo_done_m: float = 0.005
+    servo_gain: float = 0.8
+    servo_max_moves: int = 6
+    servo_max_step_m: float = 0.04
 
     @classmethod
     def from_config(cls, config: Any) -> Settings:

@@ -6,20 +6,19 @@ it only without a DVL, with the dead-reckoned position).
 
 from __future__ import annotations
 
-import asyncio
-from collections import deque
 from typing import Any
 
 from services.sequencer.pick.sight import detection_ned
-from shared.messages import Targets
+from services.sequencer.stream import Stream
+from shared.messages import ServoOffset, Targets
 
 
 class Sightings:
     """``next_frame`` and the targets subscription (needs ``tracker``, ``runtime``,
     ``telemetry``, ``clock``, ``_picker``)."""
 
-    frames: deque[Targets]
-    _frame_event: asyncio.Event
+    _frames: Stream
+    _servo: Stream
     tracker: Any
     runtime: Any
     clock: Any
@@ -27,9 +26,7 @@ class Sightings:
     telemetry: Any
 
     def _on_targets(self, msg: Targets) -> None:
-        self.frames.append(msg)
-        self._frame_event.set()
-        self._frame_event = asyncio.Event()
+        self._frames.append(msg)
         if self.telemetry is None:
             return
         now = self.clock.now()
@@ -61,18 +58,8 @@ class Sightings:
 
     async def next_frame(self, after_ns: int, timeout_s: float = 2.0) -> Targets | None:
         """The next perception frame stamped after ``after_ns`` (None if none in time)."""
-        deadline = max(self.clock.now(), after_ns / 1e9) + timeout_s
-        while True:
-            for msg in self.frames:
-                if msg.stamp_ns > after_ns:
-                    return msg
-            remaining = deadline - self.clock.now()
-            if remaining <= 0:
-                return None
-            waiter = asyncio.ensure_future(self._frame_event.wait())
-            sleeper = asyncio.ensure_future(self.clock.sleep(min(remaining, 0.5)))
-            try:
-                await asyncio.wait({waiter, sleeper}, return_when=asyncio.FIRST_COMPLETED)
-            finally:
-                waiter.cancel()
-                sleeper.cancel()
+        return await self._frames.next(after_ns, timeout_s)
+
+    async def next_servo(self, after_ns: int, timeout_s: float = 2.0) -> ServoOffset | None:
+        """The next ``perception/servo`` measurement stamped after ``after_ns``."""
+        return await self._servo.next(after_ns, timeout_s)

@@ -42,6 +42,7 @@ from shared.messages.foxglove import (
 )
 from shared.messages.logger import *  # noqa: F403
 from shared.messages.mission import *  # noqa: F403
+from shared.messages.servo import *  # noqa: F403
 from shared.messages.sim import *  # noqa: F403
 from shared.messages.teleop import *  # noqa: F403
 from shared.messages.tether import *  # noqa: F403

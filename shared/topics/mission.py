@@ -10,6 +10,7 @@ from shared.messages.mission import (
     SequencerState,
     Targets,
 )
+from shared.messages.servo import ServoOffset, ServoTarget
 from shared.topics.table import Topic
 
 _SURFACE = ("teleop", "logger", "seapick dive", "seapick mission")
@@ -104,5 +105,26 @@ TOPICS: list[Topic] = [
         subscribers=("sequencer",),
         description="judge a grasp in steps (reference: the empty gripper closed; gripper: "
         "closed on the target; spot: opened, the spot looked at); replies the step's verdict",
+    ),
+    Topic(
+        "perception/servo",
+        ServoOffset,
+        rate_hz=5.0,
+        publisher="perception",
+        subscribers=("sequencer", "logger"),
+        description="visual servoing, per top-camera frame while a target is set: the arm's tip "
+        "(found by its fingers) and the target in the image, the target's offset from the tip "
+        "(arm_mount, m)",
+    ),
+    Topic(
+        "perception/cmd/servo",
+        ServoTarget,
+        kind="command",
+        qos="command",
+        reply=Accepted,
+        publisher="perception",
+        subscribers=("sequencer",),
+        description="set (or clear) the target whose offset from the arm's tip perception "
+        "measures on perception/servo",
     ),
 ]

@@ -30,6 +30,11 @@ PARAMS = Params((
     *mount_params("mount", DEFAULT_MOUNTS.arm_mount_m),
     param("water_density_kg_m3", float, 1025.0, unit="kg/m^3", min=990.0, max=1050.0,
           help="density of the water around the arm"),
+    param("tip_offset_m", list, [0.0, 0.0, 0.0], item_type=float,
+          validate=lambda v: None if len(v) == 3 and all(abs(c) <= 0.1 for c in v)
+          else f"expected 3 offsets within 0.1 m, got {v}",
+          help="the true arm's offset from its model (arm_mount x, y, z, m): a mis-measured "
+               "mount; what the camera sees and the world grasps with, not what the model says"),
     param("backbone_points", int, 8, min=2, max=64, help="backbone points per bending segment"),
 ))  # fmt: skip
 

@@ -99,6 +99,7 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
                   hysteresis_fraction=config.hysteresis_fraction,
                   water_density_kg_m3=config.water_density_kg_m3)  # fmt: skip
     index = np.array([*config.channels, config.gripper_channel])
+    offset = np.asarray(config.tip_offset_m, float)  # the true arm off its model (a bad mount)
     latest = {"pressures": np.zeros(10)}
     depths = ArmDepth(config.depth_source, (config.mount_x_m, config.mount_y_m, config.mount_z_m))
 
@@ -123,8 +124,8 @@ async def run(config: Config, bus: Bus, clock: Clock, health: Health) -> None:
             drawn = (lengths, bent.tolist(), flow)
         closure = gripper_closure(float(diff[4]), config.gripper_close_pa)
         bus.publish(TRUTH, ArmTruth(
-            stamp_ns=clock.now_ns(), tip_m=drag_offset_arm_m(tip, flow).tolist(),
-            backbone_m=drawn[1],
+            stamp_ns=clock.now_ns(), tip_m=(drag_offset_arm_m(tip, flow) + offset).tolist(),
+            backbone_m=(np.asarray(drawn[1]) + offset).tolist(),
             chamber_lengths_m=lengths.tolist(), differential_pa=diff.tolist(), depth_m=depth,
             gripper_closure=closure, gripper_closed=closure >= 0.9,
         ))  # fmt: skip

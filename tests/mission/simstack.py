@@ -40,7 +40,8 @@ LEAVE_OUT = ("sim.camera_side", "camera_side", "logger", "sequencer")
 
 
 class SimStack:
-    def __init__(self, log_dir: str) -> None:
+    def __init__(self, log_dir: str, overrides: dict[str, dict] | None = None) -> None:
+        """``overrides``: config values per instance (e.g. ``{"sim.arm": {...}}``)."""
         args = argparse.Namespace(
             launch=str(REPO / "deploy" / "sim.toml"),
             mission=None,
@@ -53,6 +54,7 @@ class SimStack:
         spec.entries = [e for e in spec.entries if e.instance not in LEAVE_OUT]
         for e in spec.entries:
             e.config.update({k: v for k, v in WORLD.items() if k in e.config})
+            e.config.update((overrides or {}).get(e.instance, {}))
         self.world = generate(WORLD)
         self.launcher = Launcher(spec, log_dir=log_dir)
         self.log_dir = log_dir

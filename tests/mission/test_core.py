@@ -135,6 +135,7 @@ def test_the_dry_run_offers_every_call_of_the_real_api(real, check):
     missing = _public(real) - _public(check)
     assert missing <= {
         "next_frame",
+        "next_servo",
         "context",
         "wait_ready",
         "missing",

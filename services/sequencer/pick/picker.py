@@ -19,6 +19,7 @@ import numpy as np
 from services.sequencer.checks import MissionError
 from services.sequencer.pick import approach, close, reach, verify
 from services.sequencer.pick.place import place
+from services.sequencer.pick.servo import servo
 from services.sequencer.pick.sight import Seen, reacquire
 from services.sequencer.picking import GraspPlan, horizontal_offset_m, plan_grasp
 from services.sequencer.runtime import Aborted
@@ -38,6 +39,7 @@ class Picker:
         self.arm_busy = False
         self.landed = False  # the vehicle landed to pick (approach.py)
         self.no_landing = False  # the vehicle service does not offer landing
+        self.no_servo = False  # perception does not offer visual servoing
         self.correct_s = rov.settings.correct_s  # a last correction's duration, as measured
         self.basket_arm_m = tuple(float(v) for v in body_to_arm(np.asarray(rov.settings.basket_m)))
         self._camera_m = np.asarray(DEFAULT_MOUNTS.camera_top_m)
@@ -192,7 +194,7 @@ class Picker:
         try:
             # the closed, empty gripper as seen here and now (the seabed behind the basket)
             await verify.learn_empty_gripper(self)
-            plan = await reach.reach(self, target, seen)
+            plan = await reach.reach(self, target, seen, servo)
             await close.close(self, target, seen, plan, k)
             taken = await verify.verify(self, target, seen, plan, k)
         finally:

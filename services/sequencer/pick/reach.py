@@ -9,6 +9,7 @@ over its age and the look-ahead. Without one the arm goes where the target was s
 from __future__ import annotations
 
 import math
+from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -68,8 +69,12 @@ async def aim(p: Picker, target: Target, seen: Seen, ahead_s: float = 0.0) -> Gr
         raise AimLost(str(exc)) from None
 
 
-async def reach(p: Picker, target: Target, seen: Seen) -> GraspPlan:
-    """Open, go over the target, down onto it and correct; returns the plan closed on."""
+Final = Callable[["Picker", "Target", "Seen", GraspPlan], Awaitable[GraspPlan]]
+
+
+async def reach(p: Picker, target: Target, seen: Seen, final: Final | None = None) -> GraspPlan:
+    """Open, go over the target, down onto it and correct (``final``: the last approach,
+    visual servoing; default: the DVL re-aims of ``correct``); returns the plan closed on."""
     rov, s = p.rov, p.rov.settings
     await rov.arm.grip("open")
     first = await aim(p, target, seen)
@@ -77,7 +82,7 @@ async def reach(p: Picker, target: Target, seen: Seen) -> GraspPlan:
     # the vehicle drifted while the arm travelled: aim again, where the target will be
     plan = await aim(p, target, seen, s.reach_s + s.close_s)
     await rov.arm.goto(plan.grasp_m, s.arm_reach_speed_m_s)
-    plan = await correct(p, target, seen, plan)
+    plan = await (final or correct)(p, target, seen, plan)
     drift = math.dist(plan.grasp_m[:2], first.grasp_m[:2])
     if drift > s.max_drift_m:
         raise AimLost(f"the vehicle drifted {drift:.2f} m while the arm reached")
