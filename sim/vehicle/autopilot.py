@@ -13,7 +13,13 @@ import math
 from dataclasses import dataclass, field
 
 from sim.vehicle import pilot
-from sim.vehicle.controllers import DepthController, HeadingController, PositionController, clamp
+from sim.vehicle.controllers import (
+    DepthController,
+    HeadingController,
+    PositionController,
+    YawGains,
+    clamp,
+)
 from sim.vehicle.failsafe import Failsafes
 from sim.vehicle.modes import (
     ACCEPTED,
@@ -52,7 +58,6 @@ from sim.vehicle.sensors import ATMOSPHERE_PA, Readings
 
 ATTITUDE_TARGET_TIMEOUT_S = 5.0  # SET_ATTITUDE_TARGET replaces the pilot's attitude this long
 YAW_SETTLE_S = 0.25  # after pilot yaw input, wait this long before holding the new heading
-MAX_YAW_RATE = 1.5  # rad/s, heading-hold rate limit
 POSITION_LOST_S = 5.0  # no DVL lock this long: no position estimate
 BOTTOM_DETECT_S = 1.0
 MOTOR_DETECT_S = 2.0
@@ -379,27 +384,28 @@ class Autopilot:
     def _pilot_yaw_rate(self, yaw_in: float) -> float:
         return math.radians(yaw_in * 45.0 * self.p["ACRO_YAW_P"])
 
-    def _yaw_rate(self, yaw_in: float, dt: float) -> float:
+    def _yaw_gains(self) -> YawGains:
         p = self.p
-        return self.heading.rate(
-            self._pilot_yaw_rate(yaw_in),
-            self.est.yaw_rate_rad_s,
-            dt,
-            p["ATC_RAT_YAW_P"],
-            p["ATC_RAT_YAW_I"],
+        return YawGains(
+            angle_p=p["ATC_ANG_YAW_P"],
+            rate_p=p["ATC_RAT_YAW_P"],
+            rate_i=p["ATC_RAT_YAW_I"],
+            rate_imax=p["ATC_RAT_YAW_IMAX"],
+            slew_rad_s=math.radians(p["ATC_SLEW_YAW"] / 100.0),
+            accel_rad_s2=math.radians(p["ATC_ACCEL_Y_MAX"] / 100.0),
+            input_tc_s=p["ATC_INPUT_TC"],
+            target_filter_hz=p["ATC_RAT_YAW_FLTT"],
+            rate_max_rad_s=math.radians(p["ATC_RATE_Y_MAX"] or 360.0),
         )
 
+    def _yaw_rate(self, yaw_in: float, dt: float) -> float:
+        e = self.est
+        rate = self._pilot_yaw_rate(yaw_in)
+        return self.heading.rate(rate, e.yaw_rad, e.yaw_rate_rad_s, dt, self._yaw_gains())
+
     def _hold_heading(self, dt: float) -> float:
-        p = self.p
-        return self.heading.hold(
-            self.est.yaw_rad,
-            self.est.yaw_rate_rad_s,
-            dt,
-            p["ATC_ANG_YAW_P"],
-            p["ATC_RAT_YAW_P"],
-            p["ATC_RAT_YAW_I"],
-            MAX_YAW_RATE,
-        )
+        e = self.est
+        return self.heading.hold(e.yaw_rad, e.yaw_rate_rad_s, dt, self._yaw_gains())
 
     def _yaw(self, yaw_in: float, dt: float, use_target: bool) -> float:
         """ModeAlthold::run_pre's yaw: an attitude target (5 s), else pilot rate, else hold."""

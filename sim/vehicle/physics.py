@@ -1,10 +1,12 @@
 """Rigid-body physics of the paper's 4-DOF ROV (surge, sway, heave, yaw): pure, no I/O.
 
-The vehicle (10 kg, 600 x 500 x 300 mm) has added mass, linear + quadratic damping on its
-velocity through the water, slight positive buoyancy that fades as the hull breaks the
-surface, a yaw moment from the current (Munk moment plus an off-centre centre of pressure), and
-six thrusters in ArduSub's "vectored" frame: four horizontal ones at the corners at 45 degrees
-and two vertical ones. Roll and pitch are passively stable and not modelled.
+The vehicle (600 x 500 x 300 mm; mass, drag and thrusters those of ArduPilot's SITL submarine,
+SIM_Submarine, so that the twin flies like the firmware in SITL) has quadratic damping on its
+velocity through the water (added mass and linear damping are supported, zero by default),
+slight positive buoyancy that fades as the hull breaks the surface, a yaw moment from the
+current (Munk moment plus an off-centre centre of pressure), and six thrusters in ArduSub's
+"vectored" frame: four horizontal ones at the corners at 45 degrees and two vertical ones.
+Roll and pitch are passively stable and not modelled.
 
 State is in ``ned`` (position, heading) and ``base_link`` (FRD body velocities). The step is
 semi-implicit Euler with the damping treated implicitly, so it stays stable at any rate the
@@ -21,30 +23,57 @@ import math
 from dataclasses import dataclass
 
 GRAVITY = 9.80665
-_HALF_SQRT2 = math.sqrt(0.5)
+
+
+# ArduPilot's SITL vehicle model for ArduSub (libraries/SITL/SIM_Submarine.{h,cpp}), whose
+# constants the hull takes so that the twin flies like the firmware in SITL (issue 16):
+SITL_WATER_DENSITY_KG_M3 = 1023.6
+SITL_SPHERE_RADIUS_M = 0.2  # its "equivalent sphere" (drag area, inertia)
+_SITL_SPHERE_MASS_KG = 4.0 / 3.0 * math.pi * SITL_SPHERE_RADIUS_M**3 * 500.0  # 16.76 kg
+# drag area: pi/4 * (3 V / 4)^(2/3), V the sphere's volume: 0.0674 m^2
+_SITL_DRAG_AREA_M2 = math.pi / 4 * (SITL_SPHERE_RADIUS_M**3 * math.pi) ** (2.0 / 3.0)
+_SITL_DRAG_CD = (1.4, 1.8, 2.0)  # surge, sway, heave
+_SITL_QUAD = tuple(0.5 * SITL_WATER_DENSITY_KG_M3 * _SITL_DRAG_AREA_M2 * cd for cd in _SITL_DRAG_CD)
+# its rotational drag: Cd 1.05 times the area times 1000/2 times the sphere radius (N m s^2)
+_SITL_YAW_QUAD = 1.05 * _SITL_DRAG_AREA_M2 * 1000.0 / 2 * SITL_SPHERE_RADIUS_M
 
 
 @dataclass(frozen=True)
 class Hull:
-    """Physical constants of the vehicle (SI). Defaults: the paper's ROV with T100-class thrusters."""
+    """Physical constants of the vehicle (SI).
 
-    mass_kg: float = 10.0
+    The size is the paper's ROV (600 x 500 x 300 mm); mass, drag, inertia and thrusters are
+    ArduPilot's SITL submarine (SIM_Submarine): 10.5 kg, quadratic drag 0.5 rho A Cd on an
+    equivalent sphere (A = 0.067 m^2, Cd 1.4 / 1.8 / 2.0), no added mass, T200 thrusters of
+    51.48 N at full command with a quadratic curve and an ESC dead band of +-25 us. The paper
+    gives no hydrodynamic coefficients; these make the twin fly like the firmware's own model.
+    """
+
+    mass_kg: float = 10.5  # SIM_Submarine's "weight": thrust and drag accelerate this mass
     length_m: float = 0.6
     width_m: float = 0.5
     height_m: float = 0.3
-    added_mass_kg: tuple[float, float, float] = (3.0, 5.0, 8.0)  # surge, sway, heave
-    inertia_z_kg_m2: float = 0.51  # 10 kg box: m (l^2 + w^2) / 12
-    added_inertia_z_kg_m2: float = 0.2
-    # Damping on the velocity relative to the water: F = -(lin + quad |v|) v, per axis.
-    linear_damping: tuple[float, float, float, float] = (5.0, 6.0, 8.0, 1.5)
-    quadratic_damping: tuple[float, float, float, float] = (77.0, 92.0, 154.0, 3.0)
-    buoyancy_n: float = 1.0  # net upward force when fully submerged (slightly positive)
-    cop_offset_m: float = 0.05  # centre of pressure ahead of the centre: sway drag yaws it
-    thrust_forward_n: float = 23.0  # per thruster, full forward command
-    thrust_reverse_n: float = 18.0  # per thruster, full reverse command
+    added_mass_kg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # surge, sway, heave
+    # SIM_Submarine: a 0.2 m sphere of 16.76 kg, I = 2 m r^2 / 5
+    inertia_z_kg_m2: float = 2.0 * _SITL_SPHERE_MASS_KG * SITL_SPHERE_RADIUS_M**2 / 5.0
+    added_inertia_z_kg_m2: float = 0.0
+    # Damping on the velocity relative to the water: F = -(lin + quad |v|) v, per axis
+    # (surge, sway, heave in N s/m and N s^2/m^2; yaw in N m s and N m s^2). SIM_Submarine has
+    # only the quadratic part; a little linear (skin-friction) damping lets the hull come to
+    # rest (afloat, it would bob for minutes on quadratic drag alone) and costs < 5 % of speed.
+    linear_damping: tuple[float, float, float, float] = (2.0, 2.0, 2.0, 0.2)
+    quadratic_damping: tuple[float, float, float, float] = (*_SITL_QUAD, _SITL_YAW_QUAD)
+    buoyancy_n: float = 1.0  # net upward force when fully submerged (SIM_BUOYANCY: 1 N)
+    cop_offset_m: float = 0.02  # centre of pressure ahead of the centre: sway drag yaws it
+    thrust_forward_n: float = 51.48  # per thruster, full forward command (SIM_Submarine)
+    thrust_reverse_n: float = 51.48  # per thruster, full reverse command
+    thrust_exponent: float = 2.0  # thrust = full * |u|^exponent (SIM_Submarine: quadratic)
+    thrust_dead_band: float = 0.0625  # |u| below this gives no thrust (ESC: 1475..1525 us)
     thruster_time_constant_s: float = 0.05
-    thruster_x_m: float = 0.2  # horizontal thrusters at (+-x, +-y)
-    thruster_y_m: float = 0.15
+    # SIM_Submarine's vectored factors: each horizontal thruster pushes its full thrust along
+    # both surge and sway (factors +-1, not cos 45 degrees) and yaws at 0.25 m
+    horizontal_factor: float = 1.0
+    thruster_mount_radius_m: float = 0.25
     water_density_kg_m3: float = 1025.0
     friction: float = 0.5  # Coulomb friction coefficient on the seabed (sand: ~0.5)
     skid_height_m: float = 0.0  # landing skids / legs below the hull (0: it rests on its belly)
@@ -52,7 +81,15 @@ class Hull:
 
     @property
     def max_surge_force_n(self) -> float:
-        return 4 * _HALF_SQRT2 * self.thrust_forward_n
+        return 4 * self.horizontal_factor * self.thrust_forward_n
+
+    def thrust_n(self, command: float) -> float:
+        """A thruster's steady force for a command in -1..1 (forward/up positive)."""
+        a = abs(command)
+        if a < self.thrust_dead_band:
+            return 0.0
+        full = self.thrust_forward_n if command >= 0.0 else -self.thrust_reverse_n
+        return full * min(a, 1.0) ** self.thrust_exponent
 
 
 # Horizontal thruster i pushes along (c, s) at (x, y): motor order as ArduSub's vectored frame
@@ -105,7 +142,7 @@ class RovPhysics:
             h.inertia_z_kg_m2 + h.added_inertia_z_kg_m2,
         )
         self._weight = h.mass_kg * GRAVITY
-        self._arm = _HALF_SQRT2 * (h.thruster_x_m + h.thruster_y_m)
+        self._arm = h.thruster_mount_radius_m
         self._munk = h.added_mass_kg[1] - h.added_mass_kg[0]
         self._lag_dt, self._lag = 0.0, 0.0  # thruster lag factor, cached for the step's dt
 
@@ -151,11 +188,11 @@ class RovPhysics:
         h, s, f = self.hull, self.state, self.thrust_n
         if dt != self._lag_dt:
             self._lag_dt, self._lag = dt, 1.0 - math.exp(-dt / h.thruster_time_constant_s)
-        lag, fwd, rev = self._lag, h.thrust_forward_n, h.thrust_reverse_n
+        lag, thrust, k = self._lag, h.thrust_n, h.horizontal_factor
         for i, u in enumerate(commands):
-            f[i] += (u * (fwd if u >= 0.0 else rev) - f[i]) * lag
-        fx = _HALF_SQRT2 * (f[0] + f[1] + f[2] + f[3])
-        fy = _HALF_SQRT2 * (-f[0] + f[1] + f[2] - f[3])
+            f[i] += (thrust(u) - f[i]) * lag
+        fx = k * (f[0] + f[1] + f[2] + f[3])
+        fy = k * (-f[0] + f[1] + f[2] - f[3])
         mz = self._arm * (-f[0] + f[1] - f[2] + f[3])
         # Weight down, buoyancy up; buoyancy fades as the hull leaves the water.
         submerged = min(max((s.down_m + h.height_m / 2) / h.height_m, 0.0), 1.0)

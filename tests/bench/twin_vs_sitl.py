@@ -18,7 +18,8 @@ What it measures, all in vehicle time (the autopilot's time_boot_ms, never wall 
 - a 90 degree heading change (SET_ATTITUDE_TARGET at 2 Hz): settling time to within 3 degrees,
   the mean yaw rate from 10 % to 90 % of the turn and the peak rate (ATTITUDE.yawspeed);
 - manual surge, MANUAL_CONTROL x=500 at 25 Hz for 5 s: the horizontal speed over the last 1 s
-  (GLOBAL_POSITION_INT vx/vy, VFR_HUD groundspeed if those stay zero) and the peak;
+  (GLOBAL_POSITION_INT vx/vy, VFR_HUD groundspeed if those stay zero), the peak, and the true
+  speed from positions (SITL's SIMSTATE, the twin's GLOBAL_POSITION_INT lat/lon);
 - GCS loss: every GCS message stops (a tether cut); time from the last GCS heartbeat until the
   firmware's FS_GCS fires (HEARTBEAT system_status CRITICAL or disarmed, or a STATUSTEXT).
 Each row prints twin | SITL | ratio (twin / SITL) and whether it is within 25 %. The SITL
@@ -79,6 +80,9 @@ class Gcs:
         self.yaw: list[tuple[float, float, float]] = []  # (t, yaw rad, yaw rate rad/s)
         self.speed: list[tuple[float, float]] = []
         self.ground: list[tuple[float, float]] = []  # VFR_HUD groundspeed
+        # (t, lat, lon in deg): SIMSTATE (SITL's true position) or GLOBAL_POSITION_INT
+        self.truth: list[tuple[float, float, float]] = []
+        self.fixes: list[tuple[float, float, float]] = []
         self.events: list[tuple[float, str]] = []  # failsafe-like events
         self.texts: list[tuple[float, str]] = []
         self.state: dict[str, Any] = {}
@@ -161,6 +165,10 @@ class Gcs:
         elif kind == "GLOBAL_POSITION_INT":
             self.depth.append((t, -msg.relative_alt / 1000.0))
             self.speed.append((t, math.hypot(msg.vx, msg.vy) / 100.0))
+            if msg.lat or msg.lon:
+                self.fixes.append((t, msg.lat / 1e7, msg.lon / 1e7))
+        elif kind == "SIMSTATE":
+            self.truth.append((t, msg.lat / 1e7, msg.lng / 1e7))
         elif kind == "ATTITUDE":
             self.yaw.append((t, msg.yaw, msg.yawspeed))
         elif kind == "VFR_HUD":
@@ -195,6 +203,17 @@ def settled(samples: list[tuple[float, float]], target: float, band: float, hold
 def mean_since(samples: list[tuple[float, float]], t0: float) -> float | None:
     values = [v for t, v in samples if t >= t0]
     return sum(values) / len(values) if values else None
+
+
+def speed_between(fixes: list[tuple[float, float, float]], t0: float, t1: float) -> float | None:
+    """Mean horizontal speed (m/s) from the first to the last position in [t0, t1]."""
+    inside = [f for f in fixes if t0 <= f[0] <= t1]
+    if len(inside) < 2 or inside[-1][0] - inside[0][0] < 0.5 * (t1 - t0):
+        return None
+    (ta, la, oa), (tb, lb, ob) = inside[0], inside[-1]
+    north = math.radians(lb - la) * 6378137.0
+    east = math.radians(ob - oa) * 6378137.0 * math.cos(math.radians(la))
+    return math.hypot(north, east) / (tb - ta)
 
 
 def ask(gcs: Gcs, key: str, send: Callable[[], None], what: str, vehicle_s: float = 10.0) -> Any:
@@ -285,6 +304,13 @@ def fly(gcs: Gcs, out: dict[str, Any]) -> None:
     out["surge speed, last 1 s (m/s)"] = mean_since(speed, t_surge + SURGE_S - 1.0)
     out["peak surge speed (m/s)"] = max((v for _, v in speed), default=None)
     out["VFR_HUD groundspeed, last 1 s (m/s)"] = mean_since(ground, t_surge + SURGE_S - 1.0)
+    # The vehicle's own speed from positions: SITL's truth (SIMSTATE) where there is one,
+    # else the autopilot's position (the twin's: dead-reckoned from its DVL)
+    fixes = gcs.truth or gcs.fixes
+    out["true surge speed source"] = "SIMSTATE" if gcs.truth else "GLOBAL_POSITION_INT lat/lon"
+    out["true surge speed, last 1 s (m/s)"] = speed_between(
+        fixes, t_surge + SURGE_S - 1.0, t_surge + SURGE_S
+    )
     gcs.sleep(1.0)
     out["streams in flight"] = rates(gcs, flight_t0, gcs.t)
 
@@ -373,6 +399,7 @@ ROWS = (
     "surge speed, last 1 s (m/s)",
     "peak surge speed (m/s)",
     "VFR_HUD groundspeed, last 1 s (m/s)",
+    "true surge speed, last 1 s (m/s)",
     "GCS failsafe after (s)",
 )
 
@@ -411,7 +438,12 @@ def table(twin: dict[str, Any], sitl: dict[str, Any] | None) -> str:
     for who, res in (("twin", twin), ("SITL", sitl)):
         if res is None:
             continue
-        for key in ("GCS failsafe seen as", "surge speed source", "error"):
+        for key in (
+            "GCS failsafe seen as",
+            "surge speed source",
+            "true surge speed source",
+            "error",
+        ):
             if key in res:
                 lines.append(f"{who}: {key}: {res[key]}")
     return "\n".join(lines)

@@ -105,7 +105,7 @@ def test_time_is_the_sum_of_the_steps_exactly():
         ({"forward": 0.5}, "north", 1),
         ({"forward": -0.5}, "north", -1),
         ({"lateral": 0.5}, "east", 1),
-        ({"yaw": 0.05}, "yaw", 1),
+        ({"yaw": 0.2}, "yaw", 1),
         ({"throttle": -0.5}, "down", 1),
         ({"throttle": 0.5}, "down", -1),
     ],
@@ -113,7 +113,7 @@ def test_time_is_the_sum_of_the_steps_exactly():
 def test_ardusub_s_vectored_mixing_moves_the_twin_as_asked(demand, axis, sign):
     # A symmetric hull (no reverse-thrust deficit, no centre-of-pressure offset, neutral) so
     # that only the mixing geometry shows: each demand moves one axis and no other.
-    hull = Hull(buoyancy_n=0.0, thrust_reverse_n=23.0, cop_offset_m=0.0)
+    hull = Hull(buoyancy_n=0.0, thrust_reverse_n=Hull.thrust_forward_n, cop_offset_m=0.0)
     ph = JsonPhysics(hull, BodyState(down_m=5.0), uniform_environment((0.0, 0.0, 0.0), 10.0))
     fly(ph, 4.0, ardusub_pwm(**demand), rate=200)
     s = ph.physics.state
@@ -134,7 +134,7 @@ def test_neutral_and_unset_channels_give_no_thrust():
 
 def test_accelerating_forward_shows_in_the_imu_and_the_current_carries_it():
     ph = deep()
-    state = fly(ph, 0.3, ardusub_pwm(forward=1.0))
+    state = fly(ph, 0.1, ardusub_pwm(forward=1.0))
     assert state.accel_body_m_s2[0] > 1.0 and abs(state.accel_body_m_s2[1]) < 1e-6
     drifting = deep(current=(0.0, 0.3, 0.0))
     fly(drifting, 30.0, ardusub_pwm(), rate=200)

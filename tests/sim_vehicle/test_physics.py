@@ -39,12 +39,18 @@ def test_full_surge_reaches_the_speed_drag_allows():
     lin, quad = h.linear_damping[0], h.quadratic_damping[0]
     expected = (-lin + math.sqrt(lin * lin + 4 * quad * force)) / (2 * quad)
     assert ph.state.surge_m_s == pytest.approx(expected, rel=0.01)
-    assert 0.8 < expected < 1.0
+    assert 2.0 < expected < 2.1  # SIM_Submarine: 4 x 51.48 N against 48 N per (m/s)^2
     assert abs(ph.state.east_m) < 1e-6 and abs(ph.state.yaw_rad) < 1e-6, "pure surge stays straight"
 
 
-def test_reverse_thrust_is_weaker_than_forward():
-    fwd, rev = RovPhysics(), RovPhysics()
+def test_thrust_is_quadratic_with_an_esc_dead_band():
+    # SIM_Submarine: output * |output| * 51.48 N, nothing within +-25 us of 1500
+    h = Hull()
+    assert h.thrust_n(1.0) == pytest.approx(51.48) and h.thrust_n(-1.0) == pytest.approx(-51.48)
+    assert h.thrust_n(0.5) == pytest.approx(51.48 / 4)
+    assert h.thrust_n(0.06) == 0.0 and h.thrust_n(-0.06) == 0.0
+    weak = Hull(thrust_reverse_n=40.0)
+    fwd, rev = RovPhysics(weak), RovPhysics(weak)
     for ph, u in ((fwd, 1.0), (rev, -1.0)):
         ph.set_environment((0.0, 0.0, 0.0), math.inf)
         ph.state.down_m = 5.0

@@ -46,17 +46,20 @@ def _moved(ph: RovPhysics) -> float:
     return math.hypot(ph.state.north_m, ph.state.east_m)
 
 
-def test_drag_is_quadratic_in_the_water_speed_and_beats_the_thrusters_at_2_mps():
+def test_drag_is_quadratic_in_the_water_speed_and_beats_the_thrusters_broadside_at_2_mps():
     h = Hull()
-    # F = 0.5 rho Cd A v^2: the frontal 0.5 x 0.3 m face at Cd ~1
-    drag_2 = h.linear_damping[0] * 2.0 + h.quadratic_damping[0] * 2.0**2
-    assert h.quadratic_damping[0] == pytest.approx(0.5 * 1025 * 1.0 * 0.15, rel=0.01)
-    assert drag_2 > 4 * h.max_surge_force_n  # ~320 N against ~65 N
+    # F = 0.5 rho Cd A v^2: SIM_Submarine's equivalent sphere (A = 0.067 m^2), Cd 1.4 / 1.8
+    assert h.quadratic_damping[0] == pytest.approx(0.5 * 1023.6 * 0.0674 * 1.4, rel=0.01)
+    sway_2 = h.linear_damping[1] * 2.0 + h.quadratic_damping[1] * 2.0**2
+    assert sway_2 > h.max_surge_force_n  # ~250 N against ~206 N of full lateral thrust
 
 
-def test_hovering_in_2_mps_drifts_even_at_full_thrust_against_the_current():
-    ph = RovPhysics(state=BodyState(down_m=SEABED_M - 1.0, yaw_rad=_upstream_yaw()))
-    track = _fly(ph, _world(2.0), 10.0, [1.0, 1.0, 1.0, 1.0, -0.05, -0.05])
+def test_hovering_broadside_in_2_mps_drifts_even_at_full_thrust_against_the_current():
+    # the current from starboard; full lateral thrust into it (motors -1, 1, 1, -1 push to
+    # starboard): ~206 N against ~250 N of broadside drag
+    yaw = _upstream_yaw() - math.pi / 2
+    ph = RovPhysics(state=BodyState(down_m=SEABED_M - 1.0, yaw_rad=yaw))
+    track = _fly(ph, _world(2.0), 10.0, [-1.0, 1.0, 1.0, -1.0, -0.05, -0.05])
     assert not any(c for _, _, c, _ in track), "it hovers: no bottom contact"
     assert _moved(ph) > 1.0
     # downstream: along the current's heading
