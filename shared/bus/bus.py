@@ -35,6 +35,7 @@ from shared.bus.errors import (
     CommandUnavailable,
     Reject,
 )
+from shared.bus.join import FirstPublications, Latch, Newest
 from shared.bus.qos import QOS
 from shared.bus.ratelimit import RateLimitedLog
 from shared.bus.zenoh_config import ZenohSettings
@@ -46,6 +47,7 @@ log = logging.getLogger("seapick.bus")
 
 Handler = Callable[[Any], Any]
 _RETRY_S = 0.05
+LATCH_QUERY_S = 10.0  # s: a joiner's query for the latched samples (answered in ms)
 
 
 @functools.cache
@@ -77,6 +79,11 @@ def _reply_stamp(reply: zenoh.Reply) -> bytes | None:
         return None
 
 
+def _on_latched(sub: Subscription, reply: zenoh.Reply) -> None:  # Zenoh's thread
+    if reply.ok is not None and not sub.bus._closed:
+        sub._on_sample(reply.ok)
+
+
 @dataclass(frozen=True, slots=True)
 class _Call:
     """One command being answered; replies carry the queryable's own key."""
@@ -87,7 +94,8 @@ class _Call:
 
 
 class Subscription:
-    """A live subscription; ``received`` and ``dropped`` count its samples."""
+    """A live subscription; ``received`` and ``dropped`` count its samples. ``caught_up`` is
+    set once a latched topic's publishers have answered with what they published before."""
 
     def __init__(
         self,
@@ -104,12 +112,18 @@ class Subscription:
         self._gated = gated
         self.received = 0
         self.dropped = 0
+        self.caught_up = threading.Event()
         self._pending: tuple[Any, str] | None = None
         self._lock = threading.Lock()
         self._zenoh: Any = None
+        self._querier: Any = None
+        # a latched topic: live samples and the latch's replies, each passed once
+        self.newest: Newest | None = Newest() if topic.latched else None
 
     def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread
         key = str(sample.key_expr)
+        if self.newest is not None and not self.newest.admit(key, sample.timestamp):
+            return
         try:
             msg = decode(sample.payload.to_bytes(), self.topic.type)
         except DecodeError as exc:
@@ -160,6 +174,9 @@ class Subscription:
         if self._zenoh is not None:
             self._zenoh.undeclare()
             self._zenoh = None
+        if self._querier is not None:
+            self._querier.undeclare()
+            self._querier = None
 
 
 class Bus:
@@ -187,6 +204,8 @@ class Bus:
         self.errors = 0
         self._ratelog = RateLimitedLog(log)
         self._closed = False
+        self._first = FirstPublications()  # what a young session publishes is not lost
+        self._latch = Latch(session)
         # lockstep sim (shared/runtime/lockstep.py): stamps what is published, holds what
         # arrives until its step; one priority for everything, so no message overtakes another
         self.gate: Any = None
@@ -229,6 +248,8 @@ class Bus:
         if self._closed:
             return
         self._closed = True
+        self._first.forget()
+        self._latch.close()
         for sub in self._subs:
             sub.close()
         for q in self._queryables:
@@ -277,10 +298,18 @@ class Bus:
         if not isinstance(msg, topic.type):
             raise TypeError(f"{topic.key} carries {topic.type.__name__}, not {type(msg).__name__}")
         pub = self.publisher(topic, **params)
+        payload = encode(msg)
+        extra: dict[str, Any] = {}
         if self.gate is not None:
-            pub.put(encode(msg), attachment=self.gate.stamp())
+            extra["attachment"] = self.gate.stamp()
+        if topic.latched:  # kept for late joiners, stamped so a joiner takes it once
+            extra["timestamp"] = self._latch.keep(
+                str(pub.key_expr), payload, _encoding(topic.type), extra.get("attachment")
+            )
+        if self._first.active:
+            self._first.put(pub, payload, **extra)
         else:
-            pub.put(encode(msg))
+            pub.put(payload, **extra)
         self.published[topic.key] += 1
 
     # -- subscribe ----------------------------------------------------------------------
@@ -309,6 +338,21 @@ class Bus:
         sub = Subscription(self, topic, key, callback, with_key, latest, gated)
         sub._zenoh = self.session.declare_subscriber(key, sub._on_sample)
         self._subs.append(sub)
+        if topic.latched:  # what was published before we joined: the publishers' latches
+            querier = self.session.declare_querier(
+                key,
+                target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=LATCH_QUERY_S,
+            )
+            sub._querier = querier
+            handler = zenoh.handlers.Callback(
+                lambda reply: _on_latched(sub, reply), sub.caught_up.set
+            )
+            # a young session does not know the queryables yet: ask once it does
+            self._first.when_matching(querier, lambda: querier.get(handler), anyway=True)
+        else:
+            sub.caught_up.set()
         return sub
 
     # -- commands -----------------------------------------------------------------------

@@ -16,6 +16,8 @@ def render() -> str:
         "Every key is under `seapick/<vehicle>/`; `{name}` parts are filled in at run time.",
         "Liveliness tokens: `seapick/<vehicle>/@alive/<service>`. `access`: who may write the key",
         '(docs/deploy.md, "Who may do what"; the router\'s ACL is generated from it).',
+        "A latched stream's newest sample is kept by its publisher and handed once to a",
+        "subscriber that joins later (shared/bus/join.py).",
         "",
         "| key | kind | access | type | reply | QoS | rate (Hz) | publisher / server | subscribers "
         "| description |",
@@ -25,7 +27,7 @@ def render() -> str:
         reply = t.reply.__schema__ if t.reply is not None else ""
         rate = "" if t.rate_hz is None else f"{t.rate_hz:g}"
         lines.append(
-            f"| `{t.key}` | {t.kind} | {t.access} | `{t.type.__schema__}` | {f'`{reply}`' if reply else ''} | {t.qos} "
+            f"| `{t.key}` | {t.kind}{' (latched)' if t.latched else ''} | {t.access} | `{t.type.__schema__}` | {f'`{reply}`' if reply else ''} | {t.qos} "
             f"| {rate} | {t.publisher} | {', '.join(t.subscribers)} | {t.description} |"
         )
     return "\n".join(lines) + "\n"

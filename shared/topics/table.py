@@ -40,7 +40,8 @@ class Topic:
     kind ``publish``: a stream of ``type``; kind ``command``: a queryable that takes a ``type``
     request and answers ``reply`` (or an error reply with a ``CommandError``).
     ``access``: who may write it (see ``Access``); None: ``state`` for a stream, ``control``
-    for a command.
+    for a command. ``latched``: a stream published once (or seldom) whose newest sample a
+    subscriber that joins later still gets, exactly once (shared/bus/join.py).
     """
 
     key: str
@@ -53,6 +54,7 @@ class Topic:
     reply: type | None = None
     description: str = ""
     access: Access | None = None
+    latched: bool = False
     params: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -67,7 +69,9 @@ class Topic:
             )
         elif self.kind == "publish" and self.access == "query":
             raise ValueError(f"topic {self.key}: a stream cannot be access 'query'")
-        elif self.kind == "command" and self.access in ("state", "report"):
+        if self.latched and self.kind != "publish":
+            raise ValueError(f"command topic {self.key}: only a stream can be latched")
+        if self.kind == "command" and self.access in ("state", "report"):
             raise ValueError(f"command topic {self.key}: access {self.access!r} is for streams")
 
     @property

@@ -68,6 +68,7 @@ TOPICS: list[Topic] = [
         "vehicle/params",
         VehicleParams,
         qos="log",
+        latched=True,
         publisher="vehicle",
         subscribers=("logger",),
         description="all the autopilot's parameters, read at connect (PARAM_REQUEST_LIST); once "
