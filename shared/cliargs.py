@@ -240,7 +240,10 @@ def writable_dir(text: str) -> str:
     probe = path
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
-    problem = _folder_problem(probe) if probe.exists() else f"folder {probe} does not exist"
+    if probe.exists() and not probe.is_dir():
+        problem: str | None = f"{probe} is a file, not a folder"
+    else:
+        problem = _folder_problem(probe) if probe.exists() else f"folder {probe} does not exist"
     if problem:
         raise argparse.ArgumentTypeError(f"cannot write into {text}: {problem}")
     return text

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from shared.cliargs import writable_dir
 from shared.security.keys import IDENTITIES, KeyError_, init_keys
 
 
@@ -12,7 +13,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="keys_command", metavar="ACTION", required=True)
     init = sub.add_parser("init", help="make passwords, a CA and the router's TLS certificate")
     init.add_argument(
-        "--out", default="~/.config/seapick/keys", help="directory (outside the repo)"
+        "--out",
+        type=writable_dir,  # checked before anything is made: one line, exit 2
+        default="~/.config/seapick/keys",
+        help="directory (outside the repo)",
     )
     init.add_argument("--vehicle", default="rov1", help="vehicle id (names the CA)")
     init.add_argument(
@@ -32,9 +36,9 @@ def run_init(args: argparse.Namespace) -> int:
         keys = init_keys(
             out, args.vehicle, tuple(args.host or ("127.0.0.1", "localhost")), force=args.force
         )
-    except (KeyError_, OSError) as exc:
+    except (KeyError_, OSError) as exc:  # keys there already, or the disk refused: refused
         print(f"seapick keys init: {exc}", file=sys.stderr)
-        return 2
+        return 1
     print(f"keys for {args.vehicle} in {keys.directory} (secrets mode 0600):")
     print(f"  router dictionary {keys.passwords}")
     for i in IDENTITIES:

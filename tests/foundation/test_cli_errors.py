@@ -108,6 +108,29 @@ def test_parse_only_runs_nothing() -> None:
     assert proc.returncode == 2 and "argument --speed: expected a finite number" in proc.stderr
 
 
+def test_keys_init_checks_out_before_making_anything(tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    for out, reason in (
+        ("/proc/nonexistent/keys", "cannot write into /proc/nonexistent/keys: folder /proc is "
+                                   "not writable"),
+        (str(afile), f"{afile} is a file, not a folder"),
+        (str(afile / "keys"), f"{afile} is a file, not a folder"),
+        ("", "expected a folder name, got ''"),
+    ):  # fmt: skip
+        proc = seapick("keys", "init", "--out", out)
+        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+        assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+        assert lines[0].startswith("seapick keys init: argument --out: "), lines[0]
+        assert reason in lines[0] and "Traceback" not in proc.stderr
+    out = tmp_path / "keys"
+    assert seapick("keys", "init", "--out", str(out)).returncode == 0
+    proc = seapick("keys", "init", "--out", str(out))  # a refused operation: status 1
+    assert proc.returncode == 1 and proc.stderr.strip() == (
+        f"seapick keys init: {out}: keys exist already (use --force to replace them)"
+    )
+
+
 # --- the validators, in-process -------------------------------------------------------------
 def test_validators(tmp_path: Path) -> None:
     parser = cliargs.ArgumentParser(prog="t")
@@ -131,7 +154,7 @@ def test_validators(tmp_path: Path) -> None:
         (["--n", "1.5"], "expected an integer, got '1.5'"),
         (["--o", str(tmp_path / "a.txt")], "must end in .csv"),
         (["--o", str(tmp_path / "no" / "a.csv")], "does not exist"),
-        (["--d", str(tmp_path / "a.csv" / "x")], "does not exist"),
+        (["--d", str(tmp_path / "a.csv" / "x")], "a.csv is a file, not a folder"),
     ):
         with pytest.raises(argparse.ArgumentTypeError, match=reason):
             parser._option_string_actions[argv[0]].type(argv[1])
