@@ -4,6 +4,7 @@ re-encode (H.264 decoded and sent as JPEG, what every frame cost before passthro
     .venv/bin/python tests/bench/video.py [--seconds 10] [--size 1280x720] [--fps 30]
         [--modes jpeg,h264,reencode]
 
+Beside a whole simulated dive (`seapick dive --sim`, started first; --no-dive leaves it out).
 Per mode: two camera services, each reading its own loopback source at 1280 x 720, 30 fps (an
 HTTP MJPEG stream as IP cameras send it, or an RTSP H.264 stream as BlueOS's camera manager
 does), publish through a Zenoh router to a subscriber in this process that does not decode.
@@ -18,7 +19,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -148,12 +152,31 @@ def run_mode(mode: str, seconds: float, size, fps: float, media, env) -> dict:
         router.close()
 
 
+def start_dive(env: dict) -> subprocess.Popen:
+    """A whole simulated dive (its own router and ports, its log in a temporary folder),
+    running beside the cameras until the benchmark ends."""
+    out = tempfile.mkdtemp(prefix="seapick-bench-video-")
+    cmd = [sys.executable, "-m", "shared.cli", "dive", "--sim", "--quiet", "--timeout", "3600",
+           "--log-dir", out]  # fmt: skip
+    dive = subprocess.Popen(
+        cmd, cwd=out, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    time.sleep(20.0)  # its start-up (router, 13 processes) is not what is measured
+    return dive
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--size", default="1280x720")
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--modes", default="jpeg,h264,reencode")
+    ap.add_argument(
+        "--no-dive",
+        action="store_true",
+        help="without the simulated dive that runs beside the cameras by default (issue 18: "
+        "the figures are taken beside a running dive)",
+    )
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x"))
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -163,8 +186,17 @@ def main() -> int:
     h264_kb = np.mean([len(u) for u, _, _ in media[1]]) / 1024
     print(f"  source frames: JPEG {jpeg_kb:.0f} kB, H.264 {h264_kb:.0f} kB (mean)")
     results = {}
-    for mode in args.modes.split(","):
-        results[mode] = run_mode(mode, args.seconds, size, args.fps, media, env)
+    dive = None if args.no_dive else start_dive(env)
+    try:
+        for mode in args.modes.split(","):
+            results[mode] = run_mode(mode, args.seconds, size, args.fps, media, env)
+    finally:
+        if dive is not None:
+            alive = dive.poll() is None
+            dive.send_signal(signal.SIGINT)
+            dive.wait(timeout=60)
+            print(f"  beside a simulated dive (seapick dive --sim): {'ran' if alive else 'ENDED EARLY'}"
+                  " throughout")  # fmt: skip
 
     def ms(pair) -> str:
         return "     -        " if pair is None else f"{pair[0]:6.1f} {pair[1]:7.1f}"
