@@ -135,6 +135,7 @@ def access_control(
                           "permission": "allow", "key_exprs": keys_of(topics, access, ops[0])})  # fmt: skip
             for i in users:
                 granted[i].append(rid)
+    _latch_rules(topics, identities, who, rules, granted)
     return {
         "enabled": True,
         "default_permission": "deny",
@@ -142,3 +143,32 @@ def access_control(
         "subjects": [{"id": i, "usernames": [i]} for i in identities],
         "policies": [{"rules": granted[i], "subjects": [i]} for i in identities],
     }
+
+
+def _latch_rules(
+    topics: Sequence[Topic],
+    identities: Sequence[str],
+    who: Mapping,
+    rules: list[dict[str, Any]],
+    granted: dict[str, list[str]],
+) -> None:
+    """A latched stream (``Topic.latched``, shared/bus/join.py): its publishers answer a
+    joiner's query with the newest sample, so whoever may publish it may serve it and every
+    reader may ask for it (an answer is a sample it could have received anyway)."""
+    latched = [t for t in topics if t.kind == "publish" and t.latched]
+    if not latched:
+        return
+    rules.append({"id": "ask-latched", "messages": OP_MESSAGES["ask"], "flows": ["ingress"],
+                  "permission": "allow", "key_exprs": [key_expr(t) for t in latched]})  # fmt: skip
+    for i in identities:
+        granted[i].append("ask-latched")
+    for access in ACCESS_CLASSES:
+        keys = [key_expr(t) for t in latched if t.access == access]
+        users = [i for i in identities if allowed(i, access, "publish", who)]
+        if not keys or not users:
+            continue
+        rid = f"serve-latched-{access}"
+        rules.append({"id": rid, "messages": OP_MESSAGES["serve"], "flows": ["ingress"],
+                      "permission": "allow", "key_exprs": keys})  # fmt: skip
+        for i in users:
+            granted[i].append(rid)

@@ -211,3 +211,27 @@ def test_a_sample_carries_no_authenticated_origin(stack):
     while not got and time.monotonic() < deadline:
         time.sleep(0.02)
     assert got and got[0].source_info is None
+
+
+def test_a_latched_stream_is_served_by_its_publishers_and_asked_by_every_reader(stack):
+    """A late joiner asks the publishers of a latched stream (shared/bus/join.py) for the
+    newest sample: the vehicle may serve ``vehicle/params``, every identity may ask, and a
+    reader's forged latch is never heard."""
+    latched = [t for t in STREAMS if t.latched]
+    assert "vehicle/params" in {t.key for t in latched}
+    keys = [key(t) for t in latched]
+    real, forged = stack.client("vehicle"), stack.client("logger")
+    servers = [real.declare_queryable(k, lambda q: q.reply(str(q.key_expr), b"served"))
+               for k in keys]  # fmt: skip
+    servers += [forged.declare_queryable(k, lambda q: q.reply(str(q.key_expr), b"forged"))
+                for k in keys]  # fmt: skip
+    time.sleep(1.0)  # declarations reach the router (a missed one shows as a failure below)
+    for identity in sorted(MAY):
+        replies = [stack.writers[identity].get(k, timeout=QUERY_S, target=zenoh.QueryTarget.ALL,
+                                               consolidation=zenoh.ConsolidationMode.NONE)
+                   for k in keys]  # fmt: skip
+        payloads = [r.ok.payload.to_bytes() for rs in replies for r in rs if r.ok is not None]
+        assert payloads.count(b"served") == len(keys), identity
+        assert b"forged" not in payloads, identity
+    for q in servers:
+        q.undeclare()

@@ -63,12 +63,16 @@ def test_a_reader_writes_only_reports_and_asks_only_queries():
     queries = {key_expr(topic(k)) for k in READ_ONLY_QUERIES}
     assert writable_by(acl, "logger", "put") == reports
     assert writable_by(acl, "logger", "delete") == reports
-    assert writable_by(acl, "logger", "query") == queries
+    latched = {key_expr(t) for t in TOPICS if t.kind == "publish" and t.latched}
+    assert latched and key_expr(topic("vehicle/params")) in latched
+    # and the latched streams' newest samples (a late joiner's query; shared/bus/join.py)
+    assert writable_by(acl, "logger", "query") == queries | latched
     assert writable_by(acl, "logger", "declare_queryable") == set()
     assert writable_by(acl, "logger", "reply") == set()
     manual = key_expr(topic("vehicle/manual"))
     assert manual in writable_by(acl, "surface", "put")
     assert manual not in writable_by(acl, "vehicle", "put")  # the vehicle reads the pilot
+    assert latched <= writable_by(acl, "vehicle", "declare_queryable")  # its publisher serves it
     commands = {key_expr(t) for t in COMMANDS if t.access == "control"}
     assert commands <= writable_by(acl, "vehicle", "query") & writable_by(acl, "surface", "query")
     assert acl["default_permission"] == "deny"
