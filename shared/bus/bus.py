@@ -306,7 +306,9 @@ class Bus:
             extra["timestamp"] = self._latch.keep(
                 str(pub.key_expr), payload, _encoding(topic.type), extra.get("attachment")
             )
-        if self._first.active:
+        # not in lockstep: there what a participant publishes at its start reaches exactly
+        # those that started before it, in every run (a held sample would depend on timing)
+        if self._first.active and self.gate is None:
             self._first.put(pub, payload, **extra)
         else:
             pub.put(payload, **extra)
