@@ -2,6 +2,7 @@
 
 from shared.config import Params, param
 from shared.runtime import Component
+from shared.security.mavlink_signing import key_file_problem
 
 PARAMS = Params(
     (
@@ -45,6 +46,23 @@ PARAMS = Params(
             min=1,
             max=255,
             help="our component id (190: MAV_COMP_ID_MISSIONPLANNER)",
+        ),
+        param(
+            "mavlink_signing_key_file",
+            str,
+            "",
+            help="MAVLink 2 signing key (`seapick keys mavlink --out FILE`, mode 0600): sign "
+            "everything sent and drop unsigned or wrongly signed frames from the autopilot; "
+            "empty: signing off",
+            validate=key_file_problem,
+        ),
+        param(
+            "mavlink_link_id",
+            int,
+            0,
+            min=0,
+            max=255,
+            help="the link id in our signatures (one per link of the same key)",
         ),
         param("heartbeat_hz", float, 1.0, unit="Hz", min=0.5, max=10.0, help="GCS HEARTBEAT rate"),
         param(

@@ -20,6 +20,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from shared.security.mavlink_signing import enable_signing, is_rejected
+
 KINDS = ("udpin", "udpout", "tcp", "tcpin", "serial")
 READ_SIZE = 65536
 MAX_PENDING = 65536  # TCP bytes queued for a slow autopilot before frames are dropped
@@ -251,14 +253,28 @@ def make_transport(endpoint: Endpoint) -> Transport:
 
 
 class Codec:
-    """MAVLink 2 framing with pymavlink: bytes -> messages, messages -> bytes (our sysid)."""
+    """MAVLink 2 framing with pymavlink: bytes -> messages, messages -> bytes (our sysid).
 
-    def __init__(self, sysid: int, compid: int) -> None:
+    With ``signing_key`` (32 bytes) every frame sent is signed and only signed frames are taken
+    (shared/security/mavlink_signing.py); ``rejected`` counts the dropped ones."""
+
+    def __init__(
+        self, sysid: int, compid: int, signing_key: bytes | None = None, link_id: int = 0
+    ) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
         self.bad = 0
         self.unknown = 0  # well-formed frames of messages this dialect does not know
         self.received = 0
+        self.rejected = 0  # unsigned or wrongly signed frames dropped (signing on)
+        self.signing = signing_key is not None
+        if signing_key is not None:
+            enable_signing(self.mav.signing, signing_key, link_id)
+
+    @property
+    def bad_signatures(self) -> int:
+        """Of ``rejected``: the frames that carried a signature that did not check out."""
+        return int(self.mav.signing.badsig_count)
 
     def decode(self, data: bytes) -> list[Any]:
         """The good messages in ``data`` (partial frames wait for the next call)."""
@@ -272,7 +288,9 @@ class Codec:
         good = []
         for msg in msgs:
             kind = msg.get_type()
-            if kind == "BAD_DATA":
+            if is_rejected(msg):
+                self.rejected += 1
+            elif kind == "BAD_DATA":
                 self.bad += 1
             elif kind == "UNKNOWN" or msg.get_msgId() < 0:
                 self.unknown += 1

@@ -44,6 +44,8 @@ from shared.messages.vehicle import (
     VehicleParams,
 )
 from shared.runtime import Health
+from shared.security.keys import KeyError_
+from shared.security.mavlink_signing import read_key
 from shared.topics import LOG, topic
 
 log = logging.getLogger("seapick.vehicle")
@@ -134,6 +136,16 @@ def settings_from(config: Config) -> CoreSettings:
     )
 
 
+def _signing_key(config: Config) -> bytes | None:
+    """The MAVLink signing key ``mavlink_signing_key_file`` names (None: signing off)."""
+    if not config.mavlink_signing_key_file:
+        return None
+    try:
+        return read_key(config.mavlink_signing_key_file)
+    except KeyError_ as exc:
+        raise ValueError(f"vehicle: mavlink_signing_key_file: {exc}") from None
+
+
 class VehicleService:
     def __init__(self, config: Config, bus: Bus, clock: Clock, health: Health) -> None:
         self.config, self.bus, self.clock, self.health = config, bus, clock, health
@@ -146,7 +158,10 @@ class VehicleService:
         except ValueError as exc:
             raise ValueError(f"vehicle: {exc}") from None
         self.core = VehicleCore(settings)
-        self.codec = Codec(config.gcs_sysid, config.gcs_compid)
+        self.codec = Codec(
+            config.gcs_sysid, config.gcs_compid, _signing_key(config), config.mavlink_link_id
+        )
+        self._rejected_seen = 0
         self.transport: Transport = make_transport(self.endpoint)
         self.loop = asyncio.get_running_loop()
         self._closed = asyncio.Event()
@@ -331,6 +346,13 @@ class VehicleService:
             if text is not None:
                 self._publish_text(text.severity, text.text, stamp)
         self._heartbeat(now)  # by vehicle time too: its uptime just moved on
+        if self.codec.rejected != self._rejected_seen:
+            self._rejected_seen = self.codec.rejected
+            self._ratelog.warning(
+                "unsigned",
+                f"dropped unsigned or wrongly signed frames from the autopilot "
+                f"({self.codec.rejected} so far; signing is on: does it hold our key?)",
+            )
         if self.codec.bad != bad:
             self._ratelog.warning(
                 "bad", f"dropped bad bytes on the autopilot link ({self.codec.bad} so far)"
@@ -461,6 +483,14 @@ class VehicleService:
             self.codec.bad,
             self.codec.unknown,
         )
+        if self.codec.signing:
+            c["mavlink.signing.rejected"] = self.codec.rejected
+            c["mavlink.signing.bad_signatures"] = self.codec.bad_signatures
+            if not link.connected and self.codec.rejected:
+                self.health.degraded(
+                    f"autopilot frames rejected by MAVLink signing ({self.codec.rejected}): "
+                    "set our key on the autopilot (SETUP_SIGNING)"
+                )
         c["link.losses"], c["autopilot.reboots"] = link.losses, link.reboots
         c["streams.refused"] = self.core.stream_refusals
         c["streams.confirmed"] = len(self.core.streams.confirmed)

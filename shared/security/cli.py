@@ -1,4 +1,5 @@
-"""``seapick keys init``: credentials and TLS certificates for a new vehicle."""
+"""``seapick keys init``: credentials and TLS certificates for a new vehicle;
+``seapick keys mavlink``: a MAVLink 2 signing key (shared/security/mavlink_signing.py)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     init.add_argument("--force", action="store_true", help="replace existing keys")
     init.set_defaults(func=run_init)
+    mav = sub.add_parser(
+        "mavlink",
+        help="make a MAVLink 2 signing key (32 bytes as 64 hex digits, mode 0600)",
+        description="Write a MAVLink 2 signing key for the vehicle service "
+        "(mavlink_signing_key_file) and the autopilot (SETUP_SIGNING; docs/vehicle.md).",
+    )
+    mav.add_argument("--out", required=True, metavar="FILE", help="the key file to write")
+    mav.add_argument(
+        "--passphrase-stdin",
+        action="store_true",
+        help="derive the key from a passphrase read from stdin (SHA-256, as MAVProxy's "
+        "`signing setup` and Mission Planner do) instead of a random one",
+    )
+    mav.add_argument("--force", action="store_true", help="replace an existing key file")
+    mav.set_defaults(func=run_mavlink)
 
 
 def run_init(args: argparse.Namespace) -> int:
@@ -40,4 +56,20 @@ def run_init(args: argparse.Namespace) -> int:
     for i in IDENTITIES:
         print(f"  {i:8s} password {keys.secret(i)}")
     print(f"  CA {keys.ca_cert}, router certificate {keys.router_cert}")
+    return 0
+
+
+def run_mavlink(args: argparse.Namespace) -> int:
+    from shared.security.mavlink_signing import key_from_passphrase, new_key, write_key
+
+    try:
+        if args.passphrase_stdin:
+            key = key_from_passphrase(sys.stdin.readline().rstrip("\r\n"))
+        else:
+            key = new_key()
+        path = write_key(args.out, key, force=args.force)
+    except KeyError_ as exc:
+        print(f"seapick keys mavlink: {exc}", file=sys.stderr)
+        return 2
+    print(f"MAVLink signing key in {path} (mode 0600)")
     return 0

@@ -11,6 +11,7 @@ WORLD_PARAMS: give every sim component the same values and they share one seabed
 
 from shared.config import Params, param
 from shared.runtime import Component
+from shared.security.mavlink_signing import key_file_problem
 from sim.vehicle.params import check_ardusub_params
 from sim.world.params import WORLD_PARAMS
 
@@ -20,6 +21,15 @@ OWN_PARAMS = (
         str,
         "udpout:127.0.0.1:14550",
         help="MAVLink endpoint: tcpin:HOST:PORT (like SITL's tcp 5760), tcp:, udpin:, udpout:",
+    ),
+    param(
+        "mavlink_signing_key_file",
+        str,
+        "",
+        validate=key_file_problem,
+        help="MAVLink 2 signing key (`seapick keys mavlink`): sign everything and ignore "
+        "unsigned or wrongly signed frames, as ArduSub after SETUP_SIGNING; empty: off "
+        "(SETUP_SIGNING still turns it on)",
     ),
     param(
         "physics_rate_hz",

@@ -40,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="MAVLink endpoint (default %(default)s, like ArduSub SITL): tcpin:, tcp:, udpin:, udpout:",
     )
     parser.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing key file (`seapick keys mavlink --out FILE`): unsigned or "
+        "wrongly signed messages are ignored, as by ArduSub after SETUP_SIGNING",
+    )
+    parser.add_argument(
         "--speed",
         type=finite_in(0.0, 1000.0, "x", lo_open=True),
         default=1.0,
@@ -121,6 +127,8 @@ def config_from_args(args: argparse.Namespace) -> dict[str, Any]:
     from sim.vehicle import PARAMS
 
     values: dict[str, Any] = {"mavlink": args.mavlink}
+    if args.signing_key is not None:
+        values["mavlink_signing_key_file"] = args.signing_key
     for key, value in (
         ("depth_m", args.seabed),
         ("current_mps", args.current),

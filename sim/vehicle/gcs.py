@@ -20,6 +20,13 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from shared.security.mavlink_signing import (
+    TICKS_PER_S,
+    disable_signing,
+    enable_signing,
+    is_rejected,
+    signing_timestamp,
+)
 from sim.vehicle import modes as apm
 from sim.vehicle.autopilot import Autopilot
 from sim.vehicle.simulator import VehicleSim
@@ -52,11 +59,19 @@ class _Writer:
 
 
 class Channel:
-    def __init__(self, name: str, write: Callable[[bytes], None], sysid: int) -> None:
+    def __init__(
+        self,
+        name: str,
+        write: Callable[[bytes], None],
+        sysid: int,
+        signing: mavlink.MAVLinkSigning | None = None,
+    ) -> None:
         self.name = name
         self._writer = _Writer(write)
         self.mav = mavlink.MAVLink(self._writer, srcSystem=sysid, srcComponent=1)
         self.mav.robust_parsing = True
+        if signing is not None:  # one signing state for all channels, as ArduPilot's
+            self.mav.signing = signing
         self.streams = StreamSchedule()
         self.rx_bytes = 0
 
@@ -68,9 +83,11 @@ class Channel:
         if msg is not None:
             self.mav.send(msg)
 
-    def parse(self, data: bytes) -> list[mavlink.MAVLink_message]:
+    def parse(self, data: bytes) -> mavlink.MAVLink_message | None:
+        """Take ``data`` and return its first whole message; ``parse(b"")`` the next. One at a
+        time, as ArduPilot: a SETUP_SIGNING applies to the very next frame."""
         self.rx_bytes += len(data)
-        return self.mav.parse_buffer(data) or []
+        return self.mav.parse_char(data)
 
     def reset_parser(self) -> None:
         self.mav.buf = bytearray()
@@ -81,7 +98,11 @@ class Gcs:
     """Everything the vehicle says and hears on MAVLink."""
 
     def __init__(
-        self, sim: VehicleSim, origin: Origin | None = None, origin_delay_s: float = -1.0
+        self,
+        sim: VehicleSim,
+        origin: Origin | None = None,
+        origin_delay_s: float = -1.0,
+        signing_key: bytes | None = None,
     ) -> None:
         self.sim = sim
         self.telemetry = Telemetry(sim)
@@ -93,6 +114,10 @@ class Gcs:
         self._origin_delay_s = origin_delay_s
         self._ap: Autopilot | None = sim.autopilot
         self._warned: dict[str, float] = {}
+        # MAVLink 2 signing (ArduPilot's GCS_Signing.cpp): a key from the config or SETUP_SIGNING
+        self.signing = mavlink.MAVLinkSigning()
+        if signing_key is not None:
+            enable_signing(self.signing, signing_key)
         self._handlers: dict[str, Callable[[Channel, Autopilot, mavlink.MAVLink_message], None]] = {
             "HEARTBEAT": self._heartbeat,
             "MANUAL_CONTROL": self._manual_control,
@@ -112,11 +137,12 @@ class Gcs:
             "TIMESYNC": self._timesync,
             "SET_GPS_GLOBAL_ORIGIN": self._set_origin,
             "FILE_TRANSFER_PROTOCOL": self._ftp,
+            "SETUP_SIGNING": self._setup_signing,
         }
 
     # -- channels ----------------------------------------------------------------------------
     def add_channel(self, name: str, write: Callable[[bytes], None]) -> Channel:
-        ch = Channel(name, write, self.sysid)
+        ch = Channel(name, write, self.sysid, self.signing)
         self.channels.append(ch)
         return ch
 
@@ -134,18 +160,27 @@ class Gcs:
 
     # -- receiving ---------------------------------------------------------------------------
     def receive(self, ch: Channel, data: bytes) -> None:
-        try:
-            messages = ch.parse(data)
-        except Exception as exc:  # pymavlink raises on some malformed frames even when robust
-            ch.reset_parser()
-            self.warn(
-                "rx_bad",
-                f"{ch.name}: unparsable MAVLink bytes dropped ({type(exc).__name__}: {exc})",
-            )
-            return
-        ap = self.sim.autopilot
-        for msg in messages:
+        while True:
+            try:
+                msg = ch.parse(data)
+            except Exception as exc:  # pymavlink raises on some malformed frames even if robust
+                ch.reset_parser()
+                self.warn(
+                    "rx_bad",
+                    f"{ch.name}: unparsable MAVLink bytes dropped ({type(exc).__name__}: {exc})",
+                )
+                break
+            if msg is None:
+                break
+            data = b""
+            ap = self.sim.autopilot
             kind = msg.get_type()
+            if is_rejected(msg):
+                self.warn(
+                    "rx_signing_rejected",
+                    f"{ch.name}: unsigned or wrongly signed MAVLink dropped (signing is on)",
+                )
+                continue
             if kind == "BAD_DATA":
                 self.warn(
                     "rx_bad", f"{ch.name}: bad MAVLink data dropped ({getattr(msg, 'reason', '')})"
@@ -433,6 +468,21 @@ class Gcs:
             return
         self.telemetry.origin = Origin(m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
         self.broadcast(self.telemetry.gps_global_origin(ap))
+
+    def _setup_signing(self, ch: Channel, ap: Autopilot, m: mavlink.MAVLink_message) -> None:
+        """ArduPilot stores the key and signs from now on, on every channel; an all-zero key
+        with timestamp 0 turns signing off. Its timestamp starts a minute past the one given
+        (or at the wall clock, as a GPS-timed autopilot: our peers stamp by the wall clock)."""
+        key = bytes(m.secret_key)
+        if not any(key) and m.initial_timestamp == 0:
+            disable_signing(self.signing)
+            log.info("MAVLink signing off (SETUP_SIGNING from %s)", ch.name)
+            return
+        if not any(key):
+            return
+        start = m.initial_timestamp + 60 * TICKS_PER_S
+        enable_signing(self.signing, key, timestamp=max(start, signing_timestamp()))
+        log.info("MAVLink signing on (SETUP_SIGNING from %s)", ch.name)
 
     def _ftp(self, ch: Channel, ap: Autopilot, m: mavlink.MAVLink_message) -> None:
         """MAVLink FTP: no files here, so every request gets a NAK (GCSs then fetch parameters

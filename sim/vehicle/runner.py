@@ -15,6 +15,7 @@ import time
 from collections.abc import Mapping
 from typing import Any, Protocol
 
+from shared.security.mavlink_signing import read_key
 from sim.clock.publisher import SimTime
 from sim.vehicle.gcs import Channel, Gcs
 from sim.vehicle.params import ParamStore
@@ -99,7 +100,9 @@ def build_sim(config: Mapping[str, Any], t0: float) -> tuple[VehicleSim, Gcs]:
     )
     sim = VehicleSim(t0, settings, world_environment(world), params)
     origin = Origin(config["origin_lat_deg"], config["origin_lon_deg"], 0.0)
-    return sim, Gcs(sim, origin, config["origin_delay_s"])
+    key_file = config.get("mavlink_signing_key_file", "")
+    key = read_key(key_file) if key_file else None
+    return sim, Gcs(sim, origin, config["origin_delay_s"], signing_key=key)
 
 
 class SimVehicle:
