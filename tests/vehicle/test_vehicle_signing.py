@@ -12,24 +12,17 @@ from shared.bus import CommandRejected
 from shared.messages import Health
 from shared.messages.vehicle import ArmRequest, VehicleTelemetry
 from shared.runtime.launchfile import free_port
-from shared.security.mavlink_signing import new_key, write_key
-from shared.topics import HEALTH, topic
+from shared.security.mavlink_signing import new_key, setup_signing_message, write_key
+from shared.topics import topic
 from tests.foundation.stack import spawn_component, stop, wait_for
 from tests.sim_vehicle.helpers import MavClient, RunningSim
-from tests.sim_vehicle.signing import arms_acked, probe, ready, sign, unsigned_arm
+from tests.sim_vehicle.signing import M, arms_acked, probe, ready, sign, unsigned_arm
+from tests.vehicle.test_vehicle_service import Observer as ServiceObserver
 
-TELEMETRY = topic("vehicle/telemetry")
 ARM_CMD = topic("vehicle/cmd/arm")
 
 
-class Observer:
-    def __init__(self, bus) -> None:
-        self.bus = bus
-        self.tm: list[VehicleTelemetry] = []
-        self.health: dict[str, Health] = {}
-        bus.subscribe(TELEMETRY, self.tm.append)
-        bus.subscribe(HEALTH, lambda h: self.health.__setitem__(h.service, h))
-
+class Observer(ServiceObserver):
     def telemetry(self, pred, what: str, timeout: float = 60.0) -> VehicleTelemetry:
         return wait_for(lambda: self.tm and pred(self.tm[-1]) and self.tm[-1], timeout, what=what)
 
@@ -135,3 +128,58 @@ def test_a_bad_key_file_is_refused_with_one_line(vehicle_service, tmp_path, cont
     assert proc.returncode != 0
     assert "mavlink_signing_key_file" in out and reason in out, out
     assert "Traceback" not in out, out
+
+
+def test_on_the_firmware_after_setup_signing(vehicle_service, bus_factory, tmp_path):
+    """ArduSub SITL: SETUP_SIGNING on serial0 (which the firmware trusts, signed or not), then
+    an unsigned arm on serial1 is ignored and the keyed service on serial2 arms it."""
+    from tests.vehicle import sitl
+
+    why = sitl.skip_reason()
+    if why is not None:
+        pytest.skip(why)
+    key = new_key()
+    key_file = write_key(tmp_path / "sitl.key", key)
+    autopilot = sitl.Sitl(tmp_path / "sitl")
+    console = raw = None
+    try:
+        console = MavClient(f"tcp:127.0.0.1:{autopilot.port}")  # serial0: SITL boots on it
+        console.heartbeats(1.0)
+        console.wait("HEARTBEAT", timeout=120.0, after=0)
+        sign(console, None)  # MAVLink 2 now: SETUP_SIGNING exists only there
+        console.mav.send(setup_signing_message(key, 1, 1))
+        raw = MavClient(f"tcp:127.0.0.1:{autopilot.port + 2}")  # serial1
+        raw.wait("HEARTBEAT", timeout=60.0, after=0)
+        unsigned_arm(raw)
+        sign(raw, key, link_id=9)
+        probe(raw)
+        assert arms_acked(raw) == 0
+        assert not raw.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+
+        obs = Observer(bus_factory("observer"))
+        vehicle_service(
+            mavlink=f"tcp:127.0.0.1:{autopilot.port + 3}",  # serial2
+            mavlink_signing_key_file=str(key_file),
+            mavlink_link_id=2,
+        )
+        obs.telemetry(lambda t: t.link == "connected", "the signed service on SITL", 120.0)
+        wait_for(lambda: _try_arm(obs.bus), 120.0, interval=1.0, what="arming (pre-arm checks)")
+        obs.telemetry(lambda t: t.armed, "armed telemetry from SITL", 60.0)
+        h = obs.vehicle_health(lambda h: "mavlink.signing.rejected" in h.counters, "counters")
+        assert h.counters["mavlink.signing.rejected"] == 0
+    except BaseException:
+        print(autopilot.tail())
+        raise
+    finally:
+        for c in (raw, console):
+            if c is not None:
+                c.close()
+        autopilot.close()
+
+
+def _try_arm(bus) -> bool:
+    try:
+        bus.request(ARM_CMD, ArmRequest(), timeout=10.0)
+    except CommandRejected:
+        return False
+    return True
