@@ -144,6 +144,15 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
         "seapick/rov1/sim/clock",
     ):
         assert per_topic[key] > 0, key
+    # the autopilot's parameters (read at connect, once per dive) and its STATUSTEXTs are in
+    # the dive log ([ardusub] item 4)
+    logged = Counter(m.channel.topic for m in recorded)
+    assert logged["seapick/rov1/vehicle/params"] >= 1
+    params = json.loads(next(m.data for m in recorded if m.channel.topic.endswith("/params")))
+    assert params["complete"] and {"FS_GCS_ENABLE", "FS_GCS_TIMEOUT", "FRAME_CONFIG"} <= set(
+        params["params"]
+    )
+    assert logged["seapick/rov1/vehicle/statustext"] >= 1, "no STATUSTEXT in the dive log"
     # log info agrees with the file, and everything validates
     info = log_info(folder, validate=True)
     assert {k: t["count"] for k, t in info["topics"].items()} == dict(
