@@ -33,6 +33,15 @@ PARAMS = Params((
           help="grasp verdict: frames with an animal at the spot meaning it is still there"),
     param("stone_max_chroma", float, 14.0, min=0.0, max=255.0,
           help="grasp verdict: what is held is a stone if its colour channels differ this little"),
+    param("lookalike_min_halo", float, 0.08, min=0.0, max=2.0,
+          help="an 'urchin' whose ring outside is darkened and purple less than this (spines, "
+               "over its own contrast) ..."),
+    param("lookalike_min_roughness", float, 1.05, min=1.0, max=2.0,
+          help="... and whose outline is smoother than this (length over its convex hull's) "
+               "is a stone (rejected)"),
+    param("lookalike_min_valve", float, 0.4, min=0.0, max=10.0,
+          help="a 'scallop' with a pale region this big (in its areas) beside it is an empty "
+               "shell (its open inner valve; rejected)"),
 ))  # fmt: skip
 
 COMPONENT = Component(

@@ -17,11 +17,13 @@ vehicle's own arm and basket).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import cv2
 import numpy as np
+
+from services.perception.lookalike import BlobShape, LookalikeRules, blob_shape, lookalike
 
 SIZE_M = {"sea_cucumber": (0.06, 0.32), "urchin": (0.045, 0.17), "scallop": (0.045, 0.18)}
 
@@ -34,6 +36,9 @@ class PixelDetection:
     center_px: tuple[float, float]
     length_px: float  # longest side of the rotated box
     width_px: float
+    # a look-alike of ``species`` (lookalike.py): "stone" or "shell", not a target; else None
+    rejected: str | None = None
+    shape: BlobShape | None = None
 
 
 class Detector(Protocol):
@@ -46,6 +51,12 @@ class Detector(Protocol):
     ) -> list[PixelDetection]:
         """Animals in a BGR image; ``m_per_px`` the seabed scale at the image centre (None:
         unknown, sizes unchecked); ``mask`` (uint8, nonzero = ignore) the vehicle's parts."""
+        ...
+
+    def detect_all(
+        self, image_bgr: np.ndarray, m_per_px: float | None = None, mask: np.ndarray | None = None
+    ) -> list[PixelDetection]:
+        """``detect``'s animals and the look-alikes it rejected (``rejected`` set)."""
         ...
 
 
@@ -62,6 +73,7 @@ class ColourDetector:
     body_ratio: float = 0.36  # a dark body is this dark on average (stones' shadows are not)
     min_area_px: int = 25
     background_px: int = 11  # median window on the 1/8 image: the sand's level around objects
+    lookalikes: LookalikeRules = field(default_factory=LookalikeRules)
 
     def features(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Brightness over the sand's, and (green - red), (blue - red) minus the sand's."""
@@ -83,6 +95,11 @@ class ColourDetector:
         )
 
     def detect(
+        self, image_bgr: np.ndarray, m_per_px: float | None = None, mask: np.ndarray | None = None
+    ) -> list[PixelDetection]:
+        return [d for d in self.detect_all(image_bgr, m_per_px, mask) if d.rejected is None]
+
+    def detect_all(
         self, image_bgr: np.ndarray, m_per_px: float | None = None, mask: np.ndarray | None = None
     ) -> list[PixelDetection]:
         img = np.asarray(image_bgr)
@@ -159,8 +176,16 @@ class ColourDetector:
             if not lo <= length * m_per_px <= hi:
                 return None
         conf = max(min(conf, 1.0), 0.0) * (0.7 if cut else 1.0)
+        shape = blob_shape(region, contour, (ratio, gr, br), (x, y, w, h), self.lookalikes)
         return PixelDetection(
-            species, round(conf, 3), (x, y, w, h), (x + cx, y + cy), length, width
+            species,
+            round(conf, 3),
+            (x, y, w, h),
+            (x + cx, y + cy),
+            length,
+            width,
+            rejected=lookalike(species, shape, self.lookalikes),
+            shape=shape,
         )
 
 
@@ -185,11 +210,13 @@ def _centroid(region: np.ndarray) -> tuple[float, float]:
 DETECTORS = {"colour": ColourDetector}
 
 
-def make_detector(name: str) -> Detector:
+def make_detector(name: str, lookalikes: LookalikeRules | None = None) -> Detector:
+    """The detector called ``name``, with the look-alike rule's thresholds (default: its own)."""
     try:
-        return DETECTORS[name]()
+        cls = DETECTORS[name]
     except KeyError:
         raise ValueError(f"unknown detector {name!r} (known: {', '.join(DETECTORS)})") from None
+    return cls() if lookalikes is None else cls(lookalikes=lookalikes)
 
 
 def seabed_m_per_px(k: np.ndarray, camera_height_m: float) -> float:

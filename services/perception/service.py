@@ -14,6 +14,7 @@ from services.perception.detector import make_detector, seabed_m_per_px
 from services.perception.grasp import GraspRules
 from services.perception.judging import GraspJudge
 from services.perception.localise import CameraModel, Pose, pixel_of_body_point, place_pixels
+from services.perception.lookalike import LookalikeRules
 from services.perception.selfmask import SelfMask
 from services.perception.servoing import Servoing
 from services.perception.tracks import FrameTracker
@@ -56,7 +57,14 @@ class Perception:
 
     def __init__(self, config: Config, clock) -> None:
         self.config, self.clock = config, clock
-        self.detector = make_detector(config.detector)
+        self.detector = make_detector(
+            config.detector,
+            LookalikeRules(
+                urchin_min_halo=config.lookalike_min_halo,
+                urchin_min_roughness=config.lookalike_min_roughness,
+                shell_min_valve=config.lookalike_min_valve,
+            ),
+        )
         self.basket_mouth = _vec(config.basket_mouth_m, "basket_mouth_m")
         self.basket_size = _vec(config.basket_size_m, "basket_size_m")
         self.camera: CameraModel | None = None
@@ -189,12 +197,18 @@ class Perception:
         )
         found = [
             d
-            for d in self.detector.detect(img, m_per_px, self.mask())
+            for d in self.detector.detect_all(img, m_per_px, self.mask())
             if d.confidence >= self.config.min_confidence and not _touches(d.box_px, held)
         ]
         detections = self._identify(
-            frame.stamp_ns, [self._place(d, t, altitude, m_per_px) for d in found]
+            frame.stamp_ns,
+            [self._place(d, t, altitude, m_per_px) for d in found if d.rejected is None],
         )
+        rejected = [
+            msgspec.structs.replace(self._place(d, t, altitude, m_per_px), lookalike=d.rejected)
+            for d in found
+            if d.rejected is not None
+        ]
         pose_ok = fresh and t is not None and t.local_position_valid
         out = Targets(
             stamp_ns=frame.stamp_ns,
@@ -203,6 +217,7 @@ class Perception:
             detector=self.detector.name,
             altitude_m=altitude,
             detections=detections,
+            rejected=rejected,
             vehicle_position_ned_m=t.position_ned_m if pose_ok else None,
             vehicle_yaw_rad=t.yaw_rad if pose_ok else None,
             gripper_patch=self.selfmask.gripper_patch(img, self.backbone),
@@ -283,6 +298,7 @@ async def run(config: Config, bus, clock, health) -> None:
         health.count("frames")
         health.figures["latency_ms"] = out.latency_ms
         health.figures["detections"] = float(len(out.detections))
+        health.figures["rejected"] = float(len(out.rejected))
 
     servo = Servoing(p)
     bus.serve(SERVO_CMD, servo.on_target)

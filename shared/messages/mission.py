@@ -191,6 +191,8 @@ class Detection(msgspec.Struct, kw_only=True):
     position_ned_m: Vec3 | None = None
     # perception's identity of the animal across frames: the same id while it stays in view
     track_id: int | None = None
+    # in ``Targets.rejected``: what this look-alike of ``species`` is ("stone", "shell")
+    lookalike: Literal["stone", "shell"] | None = None
 
 
 class Targets(Message):
@@ -210,6 +212,8 @@ class Targets(Message):
     # the image between the gripper's fingers (a few pixels, BGR row-major): what it holds
     gripper_patch: list[int] | None = None
     detections: list[Detection] = []
+    # look-alikes perception rejected (stones shaped like animals, empty shells): not targets
+    rejected: list[Detection] = []
     latency_ms: float = 0.0
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.camera.geometry import NEAR_M, CameraRig, VehiclePose, View, object_plane_depth
-from sim.camera.species import animal_sprite
+from sim.camera.species import animal_sprite, lookalike_sprite
 from sim.world import DynamicState, World
 
 
@@ -41,25 +41,38 @@ def visible_animals(
     state: DynamicState | None = None,
     *,
     min_size_px: int = 1,
+    lookalikes: bool = False,
 ) -> list[VisibleAnimal]:
     """Animals on the seabed whose visible outline falls in the image, nearest first.
 
     ``min_size_px``: drop boxes narrower or shorter than this. Animals held or in the basket
-    are not listed (they are not targets); neither are fully buried ones.
+    are not listed (they are not targets); neither are fully buried ones. ``lookalikes``: list
+    the world's look-alikes (stones like animals, empty shells) instead, ``species`` their
+    kind (``urchin_stone``, ``cucumber_stone``, ``empty_shell``), ``id`` their index.
     """
     state = state or DynamicState(world)
+    if lookalikes:
+        things = [(world.lookalikes[int(k)], n, e, y) for k, n, e, y in state.lookalike_poses()]
+        rows = [(k, k.kind, n, e, y, not state.lookalike_moved(k.id)) for k, n, e, y in things]
+        return _visible(world, rig, pose, rows, lookalike_sprite, min_size_px)
+    animals = [(world.animals[int(i)], n, e, y) for i, n, e, y in state.seabed_poses()]
+    rows = [(a, a.species, n, e, y, not state.moved(a.id)) for a, n, e, y in animals]
+    return _visible(world, rig, pose, rows, animal_sprite, min_size_px)
+
+
+def _visible(world, rig, pose, objects, sprite_of, min_size_px: int) -> list[VisibleAnimal]:
+    """``objects``: (thing, label, north, east, yaw, buried) rows; ``sprite_of`` its sprite."""
     view = View(rig, pose)
     seabed = pose.seabed_depth_m if pose.seabed_depth_m is not None else world.depth_m
     green = world.water.attenuation_rgb_per_m[1]
     out: list[VisibleAnimal] = []
-    for aid, north, east, yaw in state.seabed_poses():
-        a = world.animals[int(aid)]
+    for a, label, north, east, yaw, buried in objects:
         centre_cam = view.ned_to_camera(
             np.array([north, east, object_plane_depth(seabed, a.height_m)])
         )
         if centre_cam[2] <= NEAR_M - a.length_m or np.linalg.norm(centre_cam) > 50.0:
             continue
-        sprite = animal_sprite(a, buried=not state.moved(a.id))
+        sprite = sprite_of(a, buried=buried)
         hull = sprite.hull_m
         if not len(hull):
             continue
@@ -86,7 +99,7 @@ def visible_animals(
         out.append(
             VisibleAnimal(
                 id=a.id,
-                species=a.species,
+                species=label,
                 bbox_px=(int(cx0), int(cy0), int(cx1), int(cy1)),
                 centre_px=(float(u), float(v)),
                 range_m=rng,

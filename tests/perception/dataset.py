@@ -8,7 +8,7 @@ mission keeps it while looking; ground truth is sim/camera/truth.py's visible an
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,6 +40,7 @@ class Frame:
     altitude_m: float
     m_per_px: float
     mask: np.ndarray
+    lookalikes: list = field(default_factory=list)  # VisibleAnimal rows labelled by kind
 
 
 def frames(
@@ -49,8 +50,12 @@ def frames(
     height: int = 240,
     hfov_deg: float = 80.0,
     altitudes=(0.33, 0.45, 0.6),
+    world: dict | None = None,
+    centre_on: str = "animals",
 ) -> list[Frame]:
-    """``n`` frames over seeded worlds, each centred near an animal (most frames show one)."""
+    """``n`` frames over seeded worlds, each centred near an animal (most frames show one);
+    ``world`` overrides WORLD's keys, ``centre_on="lookalikes"`` centres them near look-alikes
+    (the world needs some: ``lookalikes_per_m2``, ``empty_shells_per_m2``)."""
     rng = np.random.default_rng(seed)
     rig = CameraRig.of("top", width, height, math.radians(hfov_deg))
     arm, backbone_arm = parked_arm()
@@ -58,27 +63,33 @@ def frames(
     out = []
     per_world = 8
     for w in range(math.ceil(n / per_world)):
-        world = generate({**WORLD, "world_seed": seed * 1000 + w})
-        renderer = Renderer(world, rig)
+        sea = generate({**WORLD, **(world or {}), "world_seed": seed * 1000 + w})
+        renderer = Renderer(sea, rig)
+        things = sea.lookalikes if centre_on == "lookalikes" else sea.animals
         for k in range(per_world):
             if len(out) >= n:
                 break
-            a = world.animals[int(rng.integers(len(world.animals)))]
+            a = things[int(rng.integers(len(things)))]
             alt = float(altitudes[int(rng.integers(len(altitudes)))])
             yaw = float(rng.uniform(-math.pi, math.pi))
             off = rng.uniform(-0.25, 0.25, 2)
-            depth = world.depth_m - DEFAULT_MOUNTS.rangefinder_m[2] - alt
+            depth = sea.depth_m - DEFAULT_MOUNTS.rangefinder_m[2] - alt
             cam_n = a.north_m + off[0] - DEFAULT_MOUNTS.camera_top_m[0] * math.cos(yaw)
             cam_e = a.east_m + off[1] - DEFAULT_MOUNTS.camera_top_m[0] * math.sin(yaw)
             pose = VehiclePose(north_m=cam_n, east_m=cam_e, depth_m=depth, yaw_rad=yaw)
             img = renderer.render(pose, arm=arm, frame_index=k)
             truth = [
                 v
-                for v in visible_animals(world, rig, pose)
+                for v in visible_animals(sea, rig, pose)
+                if v.visible_fraction > 0.4 and not _masked(v, mask)
+            ]
+            fakes = [
+                v
+                for v in visible_animals(sea, rig, pose, lookalikes=True)
                 if v.visible_fraction > 0.4 and not _masked(v, mask)
             ]
             height_m = alt + DEFAULT_MOUNTS.rangefinder_m[2] - DEFAULT_MOUNTS.camera_top_m[2]
-            out.append(Frame(img, truth, alt, seabed_m_per_px(rig.K, height_m), mask))
+            out.append(Frame(img, truth, alt, seabed_m_per_px(rig.K, height_m), mask, fakes))
     return out
 
 
