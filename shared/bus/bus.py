@@ -306,10 +306,11 @@ class Bus:
             extra["timestamp"] = self._latch.keep(
                 str(pub.key_expr), payload, _encoding(topic.type), extra.get("attachment")
             )
-        # not in lockstep: there what a participant publishes at its start reaches exactly
-        # those that started before it, in every run (a held sample would depend on timing)
-        if self._first.active and self.gate is None:
-            self._first.put(pub, payload, **extra)
+        if self._first.active:
+            # not held in lockstep: there what a participant publishes at its start reaches
+            # exactly those that started before it, in every run (held, it would depend on
+            # timing)
+            self._first.put(pub, payload, hold=self.gate is None, **extra)
         else:
             pub.put(payload, **extra)
         self.published[topic.key] += 1

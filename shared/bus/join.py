@@ -33,8 +33,18 @@ MAX_HELD = 256  # publications held per publisher during the grace (the newest a
 _POLL_S = 0.002
 
 
-def _matching(entity: Any) -> bool:
-    status = entity.matching_status  # a Publisher's is an object, a Querier's a bool
+_GONE = "gone"
+
+
+def _matching(entity: Any) -> bool | str:
+    """Whether ``entity`` matches now; ``_GONE`` once it is undeclared. Another thread using
+    the entity at this moment (pyo3: "Already mutably borrowed") reads as not yet."""
+    try:
+        status = entity.matching_status  # a Publisher's is an object, a Querier's a bool
+    except RuntimeError:
+        return False
+    except Exception:  # zenoh.ZError: undeclared (its bus closed): nothing to wait for
+        return _GONE
     return bool(getattr(status, "matching", status))
 
 
@@ -46,7 +56,7 @@ class FirstPublications:
         self._until = time.monotonic() + grace_s
         # entity -> what waits for it to match: (action, run it anyway when the grace ends)
         self._held: dict[Any, deque[tuple[Callable[[], Any], bool]]] = {}
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # a put may call a local subscriber that publishes
         self._thread: threading.Thread | None = None
         self.released = 0
         self.expired = 0
@@ -56,10 +66,14 @@ class FirstPublications:
         """True while publications may still be held (checked before each put)."""
         return self._until > 0.0
 
-    def put(self, pub: Any, payload: bytes, **kwargs: Any) -> None:
-        self.when_matching(pub, lambda: pub.put(payload, **kwargs))
+    def put(self, pub: Any, payload: bytes, hold: bool = True, **kwargs: Any) -> None:
+        """``pub.put``, held while ``pub`` matches nobody yet (``hold=False``: put now, unless
+        earlier ones wait, in order). Under this lock: the watcher reads the same publisher."""
+        self.when_matching(pub, lambda: pub.put(payload, **kwargs), hold=hold)
 
-    def when_matching(self, entity: Any, action: Callable[[], Any], anyway: bool = False) -> None:
+    def when_matching(
+        self, entity: Any, action: Callable[[], Any], anyway: bool = False, hold: bool = True
+    ) -> None:
         """Run ``action`` now if ``entity`` matches or the grace is over, else once it matches
         (in order with what already waits for it); at the end of the grace, only if
         ``anyway``."""
@@ -67,7 +81,7 @@ class FirstPublications:
             held = self._held.get(entity)
             if held is None:
                 expired = time.monotonic() >= self._until
-                if expired or _matching(entity):
+                if not hold or expired or _matching(entity) is True:
                     if expired and not self._held:
                         self._until = 0.0  # the grace is over: no more checks
                     action()
@@ -88,12 +102,17 @@ class FirstPublications:
                 expired = time.monotonic() >= self._until
                 for entity in list(self._held):
                     matched = _matching(entity)
-                    if matched or expired:
+                    if matched is _GONE:
+                        self.expired += len(self._held.pop(entity))
+                    elif matched or expired:
                         for action, anyway in self._held.pop(entity):
-                            if matched or anyway:
+                            if not (matched or anyway):  # nobody subscribed: Zenoh would
+                                self.expired += 1  # have dropped it too
+                                continue
+                            try:
                                 action()
                                 self.released += 1
-                            else:  # nobody subscribed: Zenoh would have dropped it too
+                            except Exception:  # its bus closed meanwhile: never the thread
                                 self.expired += 1
                 if expired or not self._held:
                     if expired:
