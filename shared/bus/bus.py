@@ -469,6 +469,7 @@ class Bus:
         key, payload = self._prepare(topic, request, params)
         qos = QOS["command"]
         deadline = time.monotonic() + timeout
+        empty = [False]  # an attempt came back empty before its own timeout: nobody serves it
         while True:
             start = time.monotonic()
             replies = self.session.get(
@@ -482,7 +483,7 @@ class Bus:
             )
             for reply in replies:
                 return self._parse_reply(topic, key, reply)
-            if not self._retry_unavailable(key, start, deadline, timeout):
+            if not self._retry_unavailable(key, start, deadline, timeout, empty):
                 continue
             time.sleep(_RETRY_S)
 
@@ -515,6 +516,7 @@ class Bus:
 
         deadline = start + timeout
         qos = QOS["command" if self.gate is None else "lockstep"]
+        empty = [False]  # see request()
 
         def send() -> None:
             sent = time.monotonic()
@@ -523,7 +525,7 @@ class Bus:
                 if fut.done():
                     return
                 try:
-                    self._retry_unavailable(key, sent, deadline, timeout)
+                    self._retry_unavailable(key, sent, deadline, timeout, empty)
                 except CommandFailed as exc:
                     settle(None, exc)
                 else:  # nobody answered yet (a service starting): ask again
@@ -584,12 +586,18 @@ class Bus:
         raise BY_CODE.get(body.code, CommandFailed)(key, body.reason)
 
     @staticmethod
-    def _retry_unavailable(key: str, start: float, deadline: float, timeout: float) -> bool:
+    def _retry_unavailable(
+        key: str, start: float, deadline: float, timeout: float, empty: list[bool]
+    ) -> bool:
         """After an empty answer: raise if the time is up, else True (retry: a service that
-        just started may not have its queryable known to us yet)."""
+        just started may not have its queryable known to us yet). Unavailable when some
+        attempt came back empty well before its own timeout (nobody serves the key; the last,
+        short attempt may end late on a busy machine), a timeout when none did."""
         now = time.monotonic()
+        if now - start < 0.9 * (deadline - start):
+            empty[0] = True
         if now >= deadline - _RETRY_S:
-            if now - start < 0.9 * (deadline - start):
+            if empty[0]:
                 raise CommandUnavailable(
                     key, f"no service answers this command (waited {timeout:g} s)"
                 )

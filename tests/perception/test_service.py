@@ -84,12 +84,16 @@ def test_frames_become_targets_placed_in_ned(router, child_env, bus_factory):
             )
             seq += 1
 
+        # a frame that came before perception heard any telemetry is detected but not placed
+        def with_pose(t: Targets) -> bool:
+            return bool(t.detections) and t.altitude_m is not None
+
         def placed():
             feed()
-            return any(t.detections for t in targets)
+            return any(with_pose(t) for t in targets)
 
         wait_for(placed, 30, interval=0.2, what="targets with detections")
-        msg = next(t for t in targets if t.detections)
+        msg = next(t for t in targets if with_pose(t))
         assert msg.camera == "top" and msg.altitude_m == ALT and msg.detector == "colour"
         det = min(
             msg.detections,

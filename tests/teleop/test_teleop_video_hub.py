@@ -10,6 +10,7 @@ import base64
 import os
 import socket
 import struct
+import threading
 
 import pytest
 
@@ -34,7 +35,14 @@ def take(hub: VideoHub, cursor: Cursor) -> list[int]:
             out.append((await hub.next("top", cursor)).n)
         return out
 
-    return asyncio.run(units())
+    # on a loop of its own thread: an earlier page test's browser (Playwright's sync API)
+    # may still run a loop on this one
+    got: list[list[int]] = []
+    worker = threading.Thread(target=lambda: got.append(asyncio.run(units())))
+    worker.start()
+    worker.join(30)
+    assert got, "the hub's units did not come"
+    return got[0]
 
 
 def test_a_viewer_gets_every_unit_in_order_while_it_keeps_up():
