@@ -44,14 +44,21 @@ class LinkMonitor:
         self.reboots = 0
         self.losses = 0
         self._boot_ms: int | None = None
+        self._after_loss = False  # no uptime heard since the link was lost
 
     def on_heartbeat(self, now: float) -> None:
         self.last_heartbeat = now
 
     def on_boot_time(self, time_boot_ms: int) -> bool:
-        """Track the autopilot's uptime; True when it went back (a reboot)."""
-        rebooted = self._boot_ms is not None and time_boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms
+        """Track the autopilot's uptime; True when it went back (a reboot): by more than
+        ``REBOOT_BACKSTEP_MS`` (a late datagram is not a reboot), or at all across a link loss
+        (an autopilot that rebooted soon after its last boot is back at a smaller uptime)."""
+        old = self._boot_ms
+        rebooted = old is not None and (
+            time_boot_ms + REBOOT_BACKSTEP_MS < old or (self._after_loss and time_boot_ms < old)
+        )
         self._boot_ms = time_boot_ms
+        self._after_loss = False
         if rebooted:
             self.reboots += 1
         return rebooted
@@ -78,6 +85,7 @@ class LinkMonitor:
         self.state = new
         if new == "lost":
             self.losses += 1
+            self._after_loss = True
         return new
 
     @property

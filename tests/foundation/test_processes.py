@@ -41,9 +41,11 @@ def test_malformed_payloads_leave_the_service_healthy(router, child_env, bus_fac
     listener = spawn_component("tests.components.listener", "listener", router, child_env)
     try:
         wait_for(lambda: "listener" in health, 15, what="listener health")
-        key = obs.key(TICKS)
+        # its health comes before its subscriptions: put once the listener's is known here
+        pub = obs.session.declare_publisher(obs.key(TICKS))
+        wait_for(lambda: pub.matching_status.matching, 15, what="the listener subscribed")
         for bad in (b"\x00\xff", b"[]", b'{"n": "x"}', b'{"n": 1.5}', b"{}" * 1000):
-            obs.session.put(key, bad)
+            pub.put(bad)
         wait_for(
             lambda: health["listener"].counters.get("bus.dropped", 0) >= 5,
             10,

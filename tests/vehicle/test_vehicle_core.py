@@ -466,3 +466,18 @@ def test_the_pilot_climbing_or_yawing_takes_the_axis_from_its_hold(rig):
     rig.core.on_pilot(Axes(0, 0, 800, 0), rig.now)
     assert rig.core.holds.depth is None
     assert rig.core.take_notes()[-1] == "depth hold released: the pilot is climbing"
+
+
+def test_a_reboot_is_an_uptime_going_back_by_half_a_second_or_at_all_across_a_link_loss():
+    from services.vehicle.state import REBOOT_BACKSTEP_MS, LinkMonitor
+
+    link = LinkMonitor(timeout_s=3.0)
+    link.on_heartbeat(0.0)
+    link.update(0.0)
+    assert not link.on_boot_time(5_000)
+    assert not link.on_boot_time(5_000 - REBOOT_BACKSTEP_MS + 100)  # a late datagram
+    assert link.on_boot_time(1_000) and link.reboots == 1  # far back: rebooted
+    assert not link.on_boot_time(1_200)
+    assert link.update(10.0) == "lost"  # silence, then an autopilot that booted again lately
+    assert link.on_boot_time(900) and link.reboots == 2
+    assert not link.on_boot_time(800)  # after the first uptime heard: only by the margin
