@@ -17,8 +17,10 @@ from tests.mission.test_dive_cli import ONE as PLAN  # one animal near the start
 
 REPO = Path(__file__).resolve().parents[2]
 UNDER_LOAD = REPO.parent / "shared" / "tools" / "under-load"
-# what watches the machine runs on its (wall) time: the launcher, the clock and the logger
-WALL_TIMED = ("/launcher/health", "/sim.clock/health", "/logger/health", "/logger/status")
+# what watches the machine runs on its (wall) time: the launcher, the clock and the logger;
+# and every process's health: its first one after start-up depends on when the process noticed
+# its first step (seen: 58 vs 57 beside busy loops), so health is left out of the comparison
+WALL_TIMED = ("/health", "/logger/status")
 SAME = ("outcome", "seen", "attempts", "grasps", "picked", "placed", "lost", "species_placed")
 
 
