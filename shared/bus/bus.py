@@ -209,10 +209,21 @@ class Bus:
         # lockstep sim (shared/runtime/lockstep.py): stamps what is published, holds what
         # arrives until its step; one priority for everything, so no message overtakes another
         self.gate: Any = None
+        self._in_order = False  # every publication at the lockstep QoS (see publish_in_order)
+
+    def publish_in_order(self) -> None:
+        """Publish everything at the lockstep QoS from now on, without taking part: the
+        lockstep clock's ticks must not overtake (at a higher priority, in the router's
+        queues) what a participant published before acknowledging the tick before."""
+        self._in_order = True
+        self._forget_publishers()
 
     def enter_lockstep(self, gate: Any) -> None:
         """From now on publish and deliver by the lockstep rules of ``gate``."""
         self.gate = gate
+        self._forget_publishers()
+
+    def _forget_publishers(self) -> None:
         for pub in self._publishers.values():  # declared with per-class priorities
             pub.undeclare()
         self._publishers.clear()
@@ -283,7 +294,7 @@ class Bus:
         pub = self._publishers.get(cache_key)
         if pub is None:
             key = self.key(topic, **params)
-            qos = QOS["lockstep" if self.gate is not None else topic.qos]
+            qos = QOS["lockstep" if self.gate is not None or self._in_order else topic.qos]
             pub = self.session.declare_publisher(
                 key,
                 encoding=_encoding(topic.type),
@@ -301,7 +312,7 @@ class Bus:
         payload = encode(msg)
         extra: dict[str, Any] = {}
         if self.gate is not None:
-            extra["attachment"] = self.gate.stamp()
+            extra["attachment"] = self.gate.stamp(topic.key)
         if topic.latched:  # kept for late joiners, stamped so a joiner takes it once
             extra["timestamp"] = self._latch.keep(
                 str(pub.key_expr), payload, _encoding(topic.type), extra.get("attachment")
@@ -316,6 +327,16 @@ class Bus:
         self.published[topic.key] += 1
 
     # -- subscribe ----------------------------------------------------------------------
+    def _callback(self, fn: Callable[[Any], None]) -> Any:
+        """Zenoh's handler for ``fn``. With a loop, ``fn`` only decodes and hands over to it, so
+        it runs on Zenoh's network thread, in the order samples, queries and ticks came over
+        the link (by default each callback gets a thread of its own, and a sample could then
+        reach the loop after a clock tick that followed it: lockstep's order rule broken).
+        Without a loop, ``fn`` runs the user's code: on a thread of its own, as by default."""
+        if self.loop is None:
+            return fn
+        return zenoh.handlers.Callback(fn, indirect=False)
+
     def subscribe(
         self,
         topic: Topic,
@@ -339,7 +360,7 @@ class Bus:
             raise KeyError(f"topic {topic.key} has no parameter among {sorted(params)}")
         key = full_key(self.vehicle, rel) if params or not topic.params else self.pattern(topic)
         sub = Subscription(self, topic, key, callback, with_key, latest, gated)
-        sub._zenoh = self.session.declare_subscriber(key, sub._on_sample)
+        sub._zenoh = self.session.declare_subscriber(key, self._callback(sub._on_sample))
         self._subs.append(sub)
         if topic.latched:  # what was published before we joined: the publishers' latches
             querier = self.session.declare_querier(
@@ -398,7 +419,8 @@ class Bus:
             else:  # a plain function: no task needed, one hop onto the loop
                 self._call_soon(self._answer_sync, call, handler, request)
 
-        self._queryables.append(self.session.declare_queryable(key, on_query, complete=True))
+        queryable = self.session.declare_queryable(key, self._callback(on_query), complete=True)
+        self._queryables.append(queryable)
 
     async def _answer(self, call: _Call, handler: Handler, request: Any) -> None:
         try:
@@ -448,7 +470,7 @@ class Bus:
                     call.key,
                     encode(reply),
                     encoding=_encoding(expected),
-                    attachment=self.gate.stamp(),
+                    attachment=self.gate.stamp(call.key),
                 )
             else:
                 call.query.reply(call.key, encode(reply), encoding=_encoding(expected))
@@ -458,7 +480,7 @@ class Bus:
     def _reply_error(self, call: _Call, reason: str, code: str) -> None:
         err = CommandError(reason=reason, code=code)  # type: ignore[arg-type]
         if self.gate is not None:
-            err.origin = self.gate.stamp().hex()
+            err.origin = self.gate.stamp(call.key).hex()
         try:
             call.query.reply_err(encode(err), encoding=_encoding(CommandError))
         finally:
@@ -546,14 +568,14 @@ class Bus:
             gate = self.gate
             self.session.get(
                 key,
-                zenoh.handlers.Callback(on_reply, on_done),
+                zenoh.handlers.Callback(on_reply, on_done, indirect=False),
                 payload=payload,
                 encoding=_encoding(topic.type),
                 timeout=max(deadline - sent, 0.01),
                 congestion_control=qos.congestion_control,
                 priority=qos.priority,
                 express=qos.express,
-                attachment=gate.stamp() if gate is not None else None,
+                attachment=gate.stamp(key) if gate is not None else None,
             )
 
         send()

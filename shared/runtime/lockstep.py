@@ -29,6 +29,7 @@ import logging
 import os
 import select
 import struct
+import threading
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -97,6 +98,7 @@ class Inbox:
     def __init__(self) -> None:
         self._items: list[tuple[tuple[int, int], str, str, int, Callable[..., Any], tuple]] = []
         self._seq = 0
+        self.late = 0  # inputs that came after the step they belong to had begun
         self.current: tuple[int, int] = (-1, 0)  # the last step released
 
     def put(
@@ -108,6 +110,11 @@ class Inbox:
         key: str = "",
     ) -> None:
         self._seq += 1
+        if stamp is not None and stamp < self.current:
+            # its step was released already: it arrived after the tick it should precede
+            self.late += 1
+            if TRACE:
+                log.warning("late input %s from %s %s at step %s", key, sender, stamp, self.current)
         at = self.current if stamp is None else stamp
         # outside senders sort after every participant of the same step; one sender's inputs
         # by key, then as they came (a sender's keys may interleave differently from run to
@@ -183,6 +190,7 @@ class Participant:
         self.slow_settles = 0
         self.step_ms = 0.0  # smoothed wall time from a tick's arrival to its acknowledgement
         self.settle_rounds = 0.0  # smoothed loop rounds a step needed to go idle
+        self._thread = threading.get_ident()  # the loop's
         self._started = asyncio.Event()  # the component runs: its start-up is step one's work
         self._install_loop_hooks()
 
@@ -214,8 +222,13 @@ class Participant:
             self._jobs = 0
             self._idle.set()
 
-    def stamp(self) -> bytes:
-        """The attachment for what this component publishes now."""
+    def stamp(self, key: str = "") -> bytes:
+        """The attachment for what this component publishes now (``key``: what, for the trace:
+        a publication between steps may reach its receivers after the next tick)."""
+        if TRACE and self._stepping is None and self.tick >= 0:
+            log.warning("published between steps (after tick %d): %s", self.tick, key)
+        if TRACE and threading.get_ident() != self._thread:
+            log.warning("published off the loop's thread (tick %d): %s", self.tick, key)
         return self._stamp
 
     def submit(

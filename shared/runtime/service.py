@@ -172,6 +172,7 @@ async def _main(component: Component, instance: str, config: Config, common: Com
             if step is not None:  # where a lockstep tick's time goes (docs/architecture.md)
                 health.figures["lockstep.step_ms"] = round(step.step_ms, 3)
                 health.figures["lockstep.settle_rounds"] = round(step.settle_rounds, 2)
+                health.figures["lockstep.late_inputs"] = step.inbox.late
             with contextlib.suppress(Exception):
                 bus.publish(HEALTH, health.message(clock.now_ns(), extra), service=instance)
             await health_period()

@@ -200,6 +200,7 @@ async def run_lockstep(
             loop.call_soon_threadsafe(barrier.left, instance)
         loop.call_soon_threadsafe(changed.set)
 
+    bus.publish_in_order()  # a tick behind the data published before its barrier, never ahead
     bus.subscribe(CLOCK_ACK, on_ack)
     tokens = bus.session.liveliness().declare_subscriber(
         f"seapick/{bus.vehicle}/@lockstep/**", on_token, history=True

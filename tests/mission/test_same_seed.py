@@ -38,13 +38,30 @@ def start(tmp: Path, name: str, speed: str, wrapper: list[str]) -> subprocess.Po
     return subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.PIPE, text=True)
 
 
+def late_inputs(path: Path) -> dict[str, int]:
+    """Each lockstep participant's newest count of inputs that came after the tick they
+    should have preceded (shared/runtime/lockstep.py): any at all breaks the order rule."""
+    late: dict[str, int] = {}
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            if channel.topic.endswith("/health"):
+                health = json.loads(message.data)
+                n = health["figures"].get("lockstep.late_inputs")
+                if n is not None:
+                    late[health["service"]] = n
+    return late
+
+
 def logged(folder: Path) -> tuple[Counter, int, int]:
-    """Messages per topic in a dive's MCAP files, and the first and last log time."""
+    """Messages per topic in a dive's MCAP files, and the first and last log time; no
+    participant had a late input."""
     counts: Counter = Counter()
     first, last = 1 << 63, 0
     files = sorted((folder / "logs").rglob("*.mcap"))
     assert files, f"no dive log under {folder}"
     for path in files:
+        late = late_inputs(path)
+        assert late and not any(late.values()), (path, late)
         with open(path, "rb") as f:
             summary = make_reader(f).get_summary()
         assert summary is not None and summary.statistics is not None, path
