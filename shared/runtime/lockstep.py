@@ -225,7 +225,7 @@ class Participant:
     def stamp(self, key: str = "") -> bytes:
         """The attachment for what this component publishes now (``key``: what, for the trace:
         a publication between steps may reach its receivers after the next tick)."""
-        if TRACE and self._stepping is None and self.tick >= 0:
+        if TRACE and self._stepping is None and self.tick >= 0 and not key.endswith("/log"):
             log.warning("published between steps (after tick %d): %s", self.tick, key)
         if TRACE and threading.get_ident() != self._thread:
             log.warning("published off the loop's thread (tick %d): %s", self.tick, key)

@@ -72,11 +72,13 @@ def perception_figures() -> str:
     )
 
 
-def dive(seed: int, speed: float, timeout_s: float) -> dict:
+def dive(seed: int, speed: float, timeout_s: float, wrapper: tuple[str, ...] = ()) -> dict:
+    """One default dive (``wrapper``: a command it runs under, e.g. under-load)."""
     logs = tempfile.mkdtemp(prefix=f"seapick-bench-{seed}-")
     started = time.monotonic()
     r = subprocess.run(
         [
+            *wrapper,
             sys.executable,
             "-m",
             "shared.cli",

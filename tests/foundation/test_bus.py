@@ -9,7 +9,7 @@ import pytest
 from shared.bus import CommandRejected, CommandUnavailable, Reject
 from shared.messages import Accepted, CommandError, Health, decode
 from shared.topics import Topic
-from tests.components.messages import PING, REPORT, Ping, Report
+from tests.components.messages import PING, REPORT, TICKS, Ping, Report, Tick
 from tests.foundation.stack import wait_for
 
 
@@ -114,6 +114,38 @@ def test_callbacks_run_on_the_service_loop_thread(bus_factory, loop_thread):
     pub.request(PING, Ping())
     assert done.wait(5)
     assert seen_threads == {loop_id}
+
+
+def test_samples_of_two_keys_reach_the_loop_in_the_order_they_were_published(
+    bus_factory, loop_thread
+):
+    """Lockstep's order rule rests on it: a sample published before a clock tick reaches the
+    loop before the tick, whichever subscription each one came by."""
+    got: list[tuple[str, int]] = []
+    done = threading.Event()
+    n = 300
+
+    async def setup():
+        bus = bus_factory("svc", loop=asyncio.get_running_loop())
+        bus.subscribe(TICKS, lambda m: got.append(("tick", m.n)))
+
+        def on_report(m):
+            got.append(("report", m.ticks))
+            if m.ticks == n - 1:
+                done.set()
+
+        bus.subscribe(REPORT, on_report)
+
+    loop_thread.run(setup())
+    pub = bus_factory("pub")
+    time.sleep(0.3)
+    sent = []
+    for i in range(n):
+        pub.publish(TICKS, Tick(n=i))
+        pub.publish(REPORT, Report(ticks=i, last_tick=i, reply=""))
+        sent += [("tick", i), ("report", i)]
+    assert done.wait(10), f"{len(got)} of {2 * n} delivered"
+    assert got == sent
 
 
 def test_async_request_does_not_block_the_loop(bus_factory, loop_thread):

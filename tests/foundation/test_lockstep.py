@@ -67,6 +67,16 @@ def test_an_outside_sender_counts_at_the_next_step():
     assert got == ["seq", "cli"]  # participants of a step first
 
 
+def test_an_input_that_comes_after_its_step_began_is_counted_late():
+    inbox = Inbox()
+    inbox.put((7, 1), "vehicle", print, "in time")
+    inbox.due((8, 0))
+    inbox.put((8, 0), "sim.arm", print, "same step: for the next one")
+    assert inbox.late == 0
+    inbox.put((7, 1), "vehicle", print, "after the tick that followed it")
+    assert inbox.late == 1
+
+
 def test_timers_fire_in_due_order_and_skip_cancelled_ones():
     loop = asyncio.new_event_loop()
     try:
