@@ -210,6 +210,7 @@ class Bus:
         # arrives until its step; one priority for everything, so no message overtakes another
         self.gate: Any = None
         self._in_order = False  # every publication at the lockstep QoS (see publish_in_order)
+        self._link_order = False  # callbacks on Zenoh's thread (see deliver_in_link_order)
 
     def publish_in_order(self) -> None:
         """Publish everything at the lockstep QoS from now on, without taking part: the
@@ -327,13 +328,19 @@ class Bus:
         self.published[topic.key] += 1
 
     # -- subscribe ----------------------------------------------------------------------
+    def deliver_in_link_order(self) -> None:
+        """Take samples, queries and replies on Zenoh's network thread, in the order they came
+        over the link (a simulation in sim time: lockstep's rule that what was published before
+        a tick is delivered before it needs it). By default zenoh-python gives each callback a
+        thread of its own, so a sample and the tick that followed it could reach the loop in
+        either order. Only for a bus with a loop (the callbacks then just decode and hand over);
+        call it before subscribing. Not on a real vehicle: there a process busy in Python would
+        hold Zenoh's network thread back while it waits for the GIL."""
+        self._link_order = self.loop is not None
+
     def _callback(self, fn: Callable[[Any], None]) -> Any:
-        """Zenoh's handler for ``fn``. With a loop, ``fn`` only decodes and hands over to it, so
-        it runs on Zenoh's network thread, in the order samples, queries and ticks came over
-        the link (by default each callback gets a thread of its own, and a sample could then
-        reach the loop after a clock tick that followed it: lockstep's order rule broken).
-        Without a loop, ``fn`` runs the user's code: on a thread of its own, as by default."""
-        if self.loop is None:
+        """Zenoh's handler for ``fn`` (see ``deliver_in_link_order``)."""
+        if not self._link_order:
             return fn
         return zenoh.handlers.Callback(fn, indirect=False)
 
@@ -568,7 +575,7 @@ class Bus:
             gate = self.gate
             self.session.get(
                 key,
-                zenoh.handlers.Callback(on_reply, on_done, indirect=False),
+                zenoh.handlers.Callback(on_reply, on_done, indirect=not self._link_order),
                 payload=payload,
                 encoding=_encoding(topic.type),
                 timeout=max(deadline - sent, 0.01),

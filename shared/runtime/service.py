@@ -94,6 +94,7 @@ def make_clock(
 ) -> WallClock | SimClock:
     if not (common.sim_time and component.sim_time):
         return WallClock()
+    bus.deliver_in_link_order()  # lockstep's order rule (before the clock's subscriptions)
     clock = SimClock()
     last_ack = [0.0]
 

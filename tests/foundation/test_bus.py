@@ -127,6 +127,7 @@ def test_samples_of_two_keys_reach_the_loop_in_the_order_they_were_published(
 
     async def setup():
         bus = bus_factory("svc", loop=asyncio.get_running_loop())
+        bus.deliver_in_link_order()  # as every process in sim time does
         bus.subscribe(TICKS, lambda m: got.append(("tick", m.n)))
 
         def on_report(m):
