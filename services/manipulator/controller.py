@@ -314,6 +314,7 @@ class ArmController:
         self._abort(why)
         self._abort_gripper(why)
         self.mode, self.p0, self.gripper_p0 = "vented", None, None
+        self.gauge_pa = np.zeros(N_CHANNELS)  # what a vented arm is sent: a state says so at once
         self.gripper_mode = "open"
         self.point_m = self.planner.rest_point_m.copy()
         return self.command_id

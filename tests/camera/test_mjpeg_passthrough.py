@@ -18,9 +18,10 @@ def _assert_passed_through(frames: list[CompressedImage], jpegs: list[bytes]) ->
     index = {j: i for i, j in enumerate(jpegs)}
     positions = [index.get(f.data) for f in frames]
     assert None not in positions, "a published frame is not one of the source's JPEGs"
-    # in the source's order (a slow link may lose frames, none is altered or reordered)
-    steps = {(b - a) % len(jpegs) for a, b in zip(positions, positions[1:], strict=False)}
-    assert steps <= set(range(1, len(jpegs) // 2)), steps
+    # in the camera's order: a loaded machine may lose frames (video is sent with congestion
+    # control DROP: seen, 8 in a row beside busy loops), none is altered, repeated or reordered
+    sequences = [f.sequence for f in frames]
+    assert all(a < b for a, b in zip(sequences, sequences[1:], strict=False)), sequences
 
 
 def test_a_file_of_jpegs_is_published_byte_for_byte(router, child_env, bus_factory, tmp_path):

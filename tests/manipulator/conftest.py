@@ -18,10 +18,12 @@ import pytest
 import zenoh
 
 from shared.bus import Bus, ZenohSettings
-from shared.messages import ArmGoto, VehicleTelemetry
+from shared.bus.qos import QOS
+from shared.messages import ArmGoto, ClockAck, VehicleTelemetry, encode
 from shared.runtime.launchfile import free_port
+from shared.runtime.lockstep import PHASE_INDEX, encode_stamp
 from shared.runtime.service import Common
-from shared.topics import CLOCK, topic
+from shared.topics import CLOCK, CLOCK_ACK, topic
 
 REPO = Path(__file__).resolve().parents[2]
 STATE = topic("manipulator/state")
@@ -30,6 +32,7 @@ PNEUMATIC = topic("sim/pneumatic/truth")
 TELEMETRY = topic("vehicle/telemetry")
 GOTO = topic("manipulator/cmd/goto")
 SPEED = 2.0  # sim clock speed of the stack (and the demo tests)
+DEPTH_SOURCE = "test-depth"  # the test's lockstep instance (it stands in for the vehicle)
 
 
 def wait_for(predicate, timeout: float, what: str, interval: float = 0.02):
@@ -129,27 +132,62 @@ class Stack:
         self.sim_ns = 0
         self.depth = 0.0
         self.depth_rate = 0.0  # m/s of sim time, positive descending (as the vehicle reports)
+        self._ramp: tuple[float, float, float, float] | None = None  # from, t0_s, rate, to
         self.publishing = threading.Event()
         self.publishing.set()
         self._stop = threading.Event()
+        self._lock = threading.Lock()
+        # in lockstep the test's depth is a participant of the service phase, as the vehicle
+        # service is: the depth for tick k goes out in step k, so the arm sees the depth of sim
+        # time whatever the load (a wall-timed publisher starved beside busy loops made it jump)
+        self._lockstep, self._acked = False, -1
+        self._token = self.bus.session.liveliness().declare_token(
+            f"seapick/rov1/@lockstep/service/{DEPTH_SOURCE}"
+        )
+        qos = QOS["lockstep"]
+        self._depth_pub, self._ack_pub = (
+            self.bus.session.declare_publisher(
+                self.bus.key(t), congestion_control=qos.congestion_control, priority=qos.priority
+            )
+            for t in (TELEMETRY, CLOCK_ACK)
+        )
         self.bus.subscribe(STATE, self.states.append)
         self.bus.subscribe(TRUTH, self.truths.append)
         self.bus.subscribe(PNEUMATIC, self.pneumatic.append)
         self.bus.subscribe(CLOCK, self._on_clock)
         threading.Thread(target=self._publish_depth, daemon=True).start()
 
-    def _on_clock(self, msg) -> None:
-        self.sim_ns = msg.stamp_ns
+    def _telemetry(self, t_s: float) -> VehicleTelemetry:
+        with self._lock:
+            if self._ramp is not None:
+                start, t0, rate, to = self._ramp
+                sign = 1.0 if to > start else -1.0
+                d = start + sign * rate * (t_s - t0)
+                self.depth = to if (d - to) * sign >= 0 else d
+                self.depth_rate = 0.0 if self.depth == to else sign * rate
+            return VehicleTelemetry(
+                depth_m=self.depth, link="connected", depth_rate_m_s=self.depth_rate
+            )
 
-    def _publish_depth(self) -> None:
-        while not self._stop.wait(0.01):
+    def _on_clock(self, msg) -> None:  # Zenoh's thread
+        self.sim_ns = msg.stamp_ns
+        if not msg.lockstep or msg.phase != "service" or msg.only not in ("", DEPTH_SOURCE):
+            return
+        self._lockstep = True
+        if msg.tick > self._acked:
             if self.publishing.is_set():
-                self.bus.publish(
-                    TELEMETRY,
-                    VehicleTelemetry(
-                        depth_m=self.depth, link="connected", depth_rate_m_s=self.depth_rate
-                    ),
-                )
+                stamp = encode_stamp(msg.tick, PHASE_INDEX["service"], DEPTH_SOURCE)
+                self._depth_pub.put(encode(self._telemetry(msg.stamp_ns / 1e9)), attachment=stamp)
+            self._acked = msg.tick
+        ack = ClockAck(
+            stamp_ns=msg.stamp_ns, instance=DEPTH_SOURCE, tick=self._acked, phase="service"
+        )
+        self._ack_pub.put(encode(ack))
+
+    def _publish_depth(self) -> None:  # a clock that is not lockstep: at 100 Hz of wall time
+        while not self._stop.wait(0.01):
+            if self.publishing.is_set() and not self._lockstep:
+                self.bus.publish(TELEMETRY, self._telemetry(self.sim_s))
 
     @property
     def sim_s(self) -> float:
@@ -190,7 +228,8 @@ class Stack:
         return self.request(GOTO, ArmGoto(point_m=list(point), speed_m_s=speed, wait=wait), 20.0)
 
     def set_depth(self, depth: float) -> None:
-        self.depth = depth
+        with self._lock:
+            self._ramp, self.depth, self.depth_rate = None, depth, 0.0
         # level: the tip's depth, 0.15 m (the mount) + its setpoint's z below the vehicle
         self.wait_state(
             lambda s: abs(s.depth_m - (depth + 0.15 - s.setpoint_m[2])) < 1e-6,
@@ -199,17 +238,12 @@ class Stack:
         )
 
     def ramp_depth(self, to: float, rate_m_s: float = 1.0) -> None:
-        """Change the published depth at ``rate_m_s`` of sim time."""
-        start, t0 = self.depth, self.sim_s
-        sign = 1.0 if to > start else -1.0
-        self.depth_rate = sign * rate_m_s
-        while True:
-            d = start + sign * rate_m_s * (self.sim_s - t0)
-            if (d - to) * sign >= 0:
-                break
-            self.depth = d
-            time.sleep(0.005)
-        self.depth, self.depth_rate = to, 0.0
+        """Change the published depth at ``rate_m_s`` of sim time; returns once it is ``to``."""
+        with self._lock:
+            self._ramp = (self.depth, self.sim_s, rate_m_s, to)
+        wait_for(lambda: self.depth == to, 120, f"the depth ramp to {to} m")
+        with self._lock:
+            self._ramp = None
 
     def next_truths(self, n: int, timeout: float = 10.0) -> list:
         mark = self.truths[-1].stamp_ns if self.truths else 0
@@ -236,6 +270,7 @@ class Stack:
 
     def close(self) -> None:
         self._stop.set()
+        self._token.undeclare()
         self.procs.stop_all()
         self.bus.close()
 

@@ -192,7 +192,9 @@ def test_vent_zeroes_every_channel_and_supersedes_waits():
     cid, _ = ctrl.goto([0.05, 0.0, -0.3], 0.03, 0.0)
     gid = ctrl.gripper(True, 0.0)
     ctrl.tick(DT)  # nothing measured yet: both still under way
+    assert np.any(ctrl.gauge_pa > 0)
     ctrl.vent("test")
+    assert np.all(ctrl.gauge_pa == 0.0), "a state taken before the next tick says vented too"
     events = {e.command_id: e for e in ctrl.take_events()}
     assert not events[cid].ok and not events[gid].ok and "vented: test" in events[cid].detail
     assert np.all(ctrl.tick(0.3) == 0.0) and ctrl.gripper_mode == "open"

@@ -162,13 +162,21 @@ def test_ascent_and_descent_at_1_m_s_keep_every_limit(stack):
 
 
 def test_stale_depth_holds_and_refuses(stack):
+    since = stack.sim_ns  # states from before (the start-up's "no depth yet") are not this test's
     stack.publishing.clear()
     try:
         s = stack.wait_state(lambda s: any("old" in f for f in s.faults), 10, "stale depth")
         assert not s.motion_allowed and "old" in s.refuse_reason
-        time.sleep(0.5)
-        held = [x.setpoints_pa for x in list(stack.states) if "old" in x.refuse_reason]
-        assert len(held) > 10 and all(h == held[0] for h in held)
+
+        def held():
+            states = list(stack.states)
+            return [
+                x.setpoints_pa for x in states if x.stamp_ns > since and "old" in x.refuse_reason
+            ]
+
+        wait_for(lambda: len(held()) > 10, 20, what="ten states refusing on the stale depth")
+        kept = held()
+        assert all(h == kept[0] for h in kept)
         with pytest.raises(CommandRejected, match=r"vehicle depth is .* s old"):
             stack.goto(HOME)
     finally:
