@@ -19,7 +19,7 @@ from pymavlink import mavutil
 from shared.bus import Bus, CommandInvalid, CommandRejected, ZenohSettings
 from shared.messages import SimVehicleInject
 from shared.runtime.launchfile import free_port
-from shared.topics import HEALTH, topic
+from shared.topics import CLOCK, HEALTH, topic
 from sim.vehicle import modes
 from tests.foundation.stack import REPO, wait_for
 from tests.sim_vehicle.helpers import MavClient
@@ -103,22 +103,25 @@ def test_component_in_sim_time_with_truth_injections_and_restart(launched):
     bus, port, tmp_path = launched
     truths = []
     lock = threading.Lock()
+    clock_ns = [0]  # the newest sim/clock stamp heard
 
     def on_truth(msg):
         with lock:
-            truths.append((time.monotonic(), msg))
+            truths.append((clock_ns[0], msg))
 
+    bus.subscribe(CLOCK, lambda m: clock_ns.__setitem__(0, m.stamp_ns))
     bus.subscribe(TRUTH, on_truth)
     c = connect(port)
     try:
         c.wait("HEARTBEAT", timeout=30)
-        wait_for(lambda: len(truths) > 5, 10, what="sim/vehicle/truth")
+        timed = lambda: [t for t in truths if t[0]]  # noqa: E731 - heard after a clock tick
+        wait_for(lambda: len(timed()) > 5, 10, what="sim/vehicle/truth")
         with lock:
-            (w0, first), (w1, last) = truths[0], truths[-1]
-        ratio = (last.stamp_ns - first.stamp_ns) / 1e9 / (w1 - w0)
-        assert 0.5 * SPEED < ratio < 1.5 * SPEED, (
-            f"truth runs at {ratio:.1f}x: it follows the sim clock"
-        )
+            heard, last = timed()[-1]
+        # stamped with the sim clock (10x: far ahead of the wall), not the wall: within a couple
+        # of the clock's seconds of the newest tick heard (a starved process lags a little)
+        assert heard and abs(last.stamp_ns - heard) < 2e9 * SPEED / 10, (last.stamp_ns, heard)
+        assert last.stamp_ns - time.time_ns() > 1e9, "sim time ran ahead of the wall at 10x"
         assert last.seabed_depth_m == 8.0 and last.mode == "MANUAL" and last.autopilot_up
         assert 0.1 < abs(complex(*last.current_ned_m_s[:2])) < 0.5, "the world's current"
 

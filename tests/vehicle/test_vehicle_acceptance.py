@@ -177,8 +177,10 @@ def test_gcs_heartbeat_and_leak_failsafes_take_the_configured_action(tmp_path, s
     muted = stack.bus.request(INJECT, SimVehicleInject(mute_gcs_s=8.0), timeout=10).stamp_ns
     fs = stack.until(lambda t: t.mode == "SURFACE", 20, "the GCS failsafe's SURFACE")
     after = (fs.stamp_ns - muted) / 1e9
-    assert 3.0 <= after <= 5.0, (
-        f"failsafe {after:.1f} s after the heartbeats stopped (FS_GCS_TIMEOUT 3 s)"
+    # FS_GCS_TIMEOUT after the last heartbeat the vehicle heard, which came up to one heartbeat
+    # period (1 s) before the mute (seen beside busy loops: 2.9996 s after it)
+    assert 2.0 <= after <= 5.0, (
+        f"failsafe {after:.3f} s after the heartbeats stopped (FS_GCS_TIMEOUT 3 s)"
     )
     assert (
         "gcs"
