@@ -8,6 +8,11 @@ the sequencer's summary, stops the stack and prints the summary (``--json``: one
 mission, both read from the ``sim/clock`` messages; ``keeping_up`` says whether the parts kept
 pace (the simulated vehicle's real-time factor and skipped time, the cameras' frame rates in sim
 time, perception's frames).
+
+``--autopilot ardusub-sitl`` flies the real firmware instead of the twin: sim.vehicle's
+``autopilot`` (it starts ArduSub SITL, $ARDUSUB_SITL, on a free instance N and steps it in
+lockstep) and the vehicle service on SITL's serial0, tcp 127.0.0.1:5760+10N, with SITL's home
+(sim.vehicle's origin) as its EKF origin.
 """
 
 from __future__ import annotations
@@ -26,8 +31,11 @@ from shared.cliargs import finite_in, int_in, writable_dir
 from shared.config import ConfigError
 from shared.runtime import launchfile
 from shared.runtime.launcher import Launcher
+from shared.sitl import MAX_INSTANCE, free_instance, mavlink_endpoint, resolve_launcher
 
 WORLD_KEYS = {"seed": "world_seed", "current": "current_mps", "depth": "depth_m"}
+AUTOPILOTS = ("twin", "ardusub-sitl")
+ORIGIN_KEYS = ("origin_lat_deg", "origin_lon_deg")  # sim.vehicle's: SITL's home, our EKF origin
 MAX_RESTARTS = 3
 RESUME_WINDOW_S = 10.0  # wall: the logger's heartbeat (its ACTIVE file) is touched every flush
 
@@ -48,6 +56,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=launchfile.parse_speed,
         default=10.0,
         help="sim clock speed asked (x real time; max: as fast as the machine goes)",
+    )
+    parser.add_argument(
+        "--autopilot",
+        choices=AUTOPILOTS,
+        help="who flies the simulated vehicle: twin (the ArduSub twin, the launch file's "
+        "default) or ardusub-sitl (the real firmware in the loop; its launcher from "
+        "ARDUSUB_SITL)",
+    )
+    parser.add_argument(
+        "--sitl-instance",
+        type=int_in(0, MAX_INSTANCE),
+        help="with --autopilot ardusub-sitl: SITL's INSTANCE (default: a free one)",
     )
     parser.add_argument(
         "--video",
@@ -99,6 +119,7 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
     world = {WORLD_KEYS[k]: getattr(args, k) for k in WORLD_KEYS if getattr(args, k) is not None}
     mav_port = launchfile.free_port()
     pty = f"/tmp/seapick-dive-{unique}-pneumatic"
+    sitl: dict[str, Any] | None = None  # ardusub-sitl: the instance and sim.vehicle's origin
     for kind in ("sim", "services"):
         for name, section in data.get(kind, {}).items():
             if not isinstance(section, dict):
@@ -107,12 +128,17 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
             comp = launchfile.find_component(module, str(path), f"{kind}.{name}")
             keys = comp.params.by_name
             section.update({k: v for k, v in world.items() if k in keys})
+            if comp.name == "sim.vehicle" and "autopilot" in keys:
+                sitl = _autopilot(args, section, keys, str(path))
             if "mavlink" in keys:  # one private UDP port between the autopilot twin and the service
                 section["mavlink"] = (
                     f"udpout:127.0.0.1:{mav_port}"
                     if kind == "sim"
                     else f"udpin:127.0.0.1:{mav_port}"
                 )
+                if sitl is not None and kind == "services":  # SITL's serial0, the GCS port
+                    section["mavlink"] = mavlink_endpoint(sitl["instance"])
+                    section.update({k: sitl[k] for k in ORIGIN_KEYS if k in keys})
             if "port" in keys and comp.name in ("sim.pneumatic", "manipulator"):
                 section["port"] = pty
             if comp.name == "sim.camera" and getattr(args, "video", None):
@@ -130,7 +156,31 @@ def prepare(args: argparse.Namespace) -> launchfile.LaunchSpec:
                     section["max_depth_m"] = max(
                         section.get("max_depth_m", 40.0), min(args.depth + 2.0, 50.0)
                     )
+    if getattr(args, "autopilot", None) == "ardusub-sitl" and sitl is None:
+        raise ConfigError(str(path), "--autopilot", "ardusub-sitl needs a [sim.vehicle] section")
     return launchfile.parse(data, str(path), {"speed": args.speed, "duration_s": 0.0})
+
+
+def _autopilot(
+    args: argparse.Namespace, section: dict[str, Any], keys: dict[str, Any], source: str
+) -> dict[str, Any] | None:
+    """Set sim.vehicle's autopilot; for ardusub-sitl its launcher and a free instance (what the
+    vehicle service needs: the instance, the origin). Raises ConfigError naming what to set."""
+    autopilot, instance = getattr(args, "autopilot", None), getattr(args, "sitl_instance", None)
+    if autopilot is not None:
+        section["autopilot"] = autopilot
+    if section.get("autopilot", keys["autopilot"].default) != "ardusub-sitl":
+        if instance is not None:
+            raise ConfigError(source, "--sitl-instance", "only with --autopilot ardusub-sitl")
+        return None
+    try:
+        section["sitl_launcher"] = str(resolve_launcher(section.get("sitl_launcher", "")))
+        section["sitl_instance"] = free_instance() if instance is None else instance
+    except (ValueError, RuntimeError) as exc:
+        raise ConfigError(source, "sim.vehicle", str(exc)) from None
+    out = {k: section.get(k, keys[k].default) for k in ORIGIN_KEYS}
+    out["instance"] = section["sitl_instance"]
+    return out
 
 
 def run(args: argparse.Namespace) -> int:

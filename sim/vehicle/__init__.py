@@ -17,6 +17,50 @@ from sim.world.params import WORLD_PARAMS
 
 OWN_PARAMS = (
     param(
+        "autopilot",
+        str,
+        "twin",
+        choices=("twin", "ardusub-sitl"),
+        help="who flies the vehicle: the ArduSub twin, or the real firmware (ArduSub SITL, a "
+        "child process) on the twin's physics in lockstep; MAVLink is then SITL's, on tcp "
+        "127.0.0.1:5760+10N",
+    ),
+    param(
+        "sitl_launcher",
+        str,
+        "",
+        help="ardusub-sitl: the ArduSub SITL launcher (../shared/ardusub/run); empty: the "
+        "ARDUSUB_SITL environment variable",
+    ),
+    param(
+        "sitl_instance",
+        int,
+        0,
+        min=0,
+        max=5600,
+        help="ardusub-sitl: SITL's INSTANCE N (MAVLink tcp 5760+10N, JSON physics udp "
+        "9002+10N); seapick dive picks a free one",
+    ),
+    param(
+        "sitl_speedup",
+        int,
+        1000,
+        min=1,
+        max=100_000,
+        help="ardusub-sitl: SITL's SPEEDUP, its own ceiling on wall time; large, so that only "
+        "the lockstep paces the firmware",
+    ),
+    param(
+        "sitl_rate_hz",
+        int,
+        400,
+        unit="Hz",
+        min=400,
+        max=2000,
+        help="ardusub-sitl: physics steps per second of sim time (SIM_RATE_HZ; at least "
+        "ArduSub's 400 Hz loop)",
+    ),
+    param(
         "mavlink",
         str,
         "udpout:127.0.0.1:14550",

@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from shared.sitl import JSON_BASE_PORT, json_port
 from sim.vehicle.json_backend import (
     FdmState,
     JsonPhysics,
@@ -32,17 +33,10 @@ from sim.vehicle.runner import hull_from_config
 from sim.vehicle.simulator import world_environment
 from sim.world import generate, world_config
 
+__all__ = ["JsonBackend", "json_port", "physics_from_config", "sitl_arguments"]
 log = logging.getLogger("seapick.sim.vehicle")
-BASE_PORT = 9002
-PORTS_PER_INSTANCE = 10
+BASE_PORT = JSON_BASE_PORT
 LOG_EVERY_S = 10.0
-
-
-def json_port(instance: int) -> int:
-    """SITL's JSON physics port for ``--instance N``: 9002 + 10 N."""
-    if not 0 <= instance <= 6000:
-        raise ValueError(f"instance {instance}: expected 0..6000 (port 9002 + 10 N)")
-    return BASE_PORT + PORTS_PER_INSTANCE * instance
 
 
 def physics_from_config(config: Mapping[str, Any]) -> JsonPhysics:

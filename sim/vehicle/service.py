@@ -77,6 +77,11 @@ def apply_injection(vehicle: SimVehicle, req: SimVehicleInject) -> Accepted:
 
 
 async def run(config: Config, bus, clock: Clock, health: Health) -> None:
+    if config.autopilot == "ardusub-sitl":  # the real firmware on the twin's physics
+        from sim.vehicle import sitl_service
+
+        await sitl_service.run(config, bus, clock, health)
+        return
     try:
         vehicle = SimVehicle(config, clock)
         await vehicle.start()

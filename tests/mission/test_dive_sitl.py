@@ -1,0 +1,77 @@
+"""`seapick dive --sim --autopilot ardusub-sitl`: the whole stack with the real ArduSub firmware
+(SITL, a child of sim.vehicle, on the twin's physics in lockstep) instead of the twin. Needs
+ARDUSUB_SITL (.ci/run sets it when ../shared/ardusub/run exists); the refusals run without."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from shared.sitl import free_instance
+from tests.mission.test_dive_cli import KEYS, ONE, REPO
+from tests.vehicle.sitl import skip_reason
+
+SITL_SKIP = skip_reason()
+TEST_INSTANCES = range(1000, 1050)  # this test's own (other SITL tests: 1..99; dives: 100..999)
+
+
+def dive(*args: str, env: dict[str, str] | None = None, timeout: float = 400):
+    return subprocess.run(
+        [sys.executable, "-m", "shared.cli", "dive", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
+
+
+@pytest.mark.skipif(SITL_SKIP is not None, reason=SITL_SKIP or "")
+def test_a_short_dive_with_the_real_firmware_completes_and_places_an_animal(tmp_path):
+    plan = tmp_path / "one.toml"
+    plan.write_text(ONE)
+    logs = tmp_path / "logs"
+    r = dive(
+        "--sim",
+        "--json",
+        "--autopilot",
+        "ardusub-sitl",
+        "--sitl-instance",
+        str(free_instance(TEST_INSTANCES)),
+        "--mission",
+        str(plan),
+        "--speed",
+        "max",
+        "--timeout",
+        "240",
+        "--log-dir",
+        str(logs),
+    )
+    assert r.returncode == 0, r.stderr[-2000:] + _tail(logs / "sim.vehicle.log")
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary.keys() >= KEYS
+    assert summary["outcome"] == "completed" and summary["placed"] >= 1
+    assert 9.0 < summary["max_depth_m"] < 10.0  # 0.6 m over a 10 m seabed
+    said = (logs / "sim.vehicle.log").read_text(errors="replace")
+    assert "the firmware's first physics step" in said and "ArduSub SITL instance" in said
+    assert "stopped" in said  # SITL, stopped by its PID with the stack
+
+
+def test_the_firmware_without_a_launcher_is_one_line_naming_what_to_set(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "ARDUSUB_SITL"}
+    r = dive("--sim", "--autopilot", "ardusub-sitl", env=env, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "set ARDUSUB_SITL" in r.stderr, r.stderr
+    r = dive("--sim", "--autopilot", "twin", "--sitl-instance", "3", env=env, timeout=60)
+    assert r.returncode == 2 and "only with --autopilot ardusub-sitl" in r.stderr, r.stderr
+
+
+def _tail(path, n: int = 40) -> str:
+    try:
+        return "\n" + "\n".join(path.read_text(errors="replace").splitlines()[-n:])
+    except OSError:
+        return ""
