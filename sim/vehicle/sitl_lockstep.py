@@ -45,6 +45,7 @@ log = logging.getLogger("seapick.sim.vehicle")
 SLACK_S = 1e-6  # a step within 1 us of the target reaches it (float seconds)
 POLL_S = 0.2  # wall: how often a wait for SITL checks that it is still alive
 WARN_EVERY_S = 10.0  # wall: "still waiting for SITL" at most this often
+UNLOCKED_WAIT_S = 0.05  # wall: before lockstep, a step waits this long for SITL's next packet
 MAX_STEPS = 100_000  # per call: one tick of sim time is at most a few hundred packets
 
 
@@ -78,6 +79,7 @@ class SitlExchange:
             raise OSError(f"ardusub-sitl: cannot bind udp {host}:{port}: {exc}") from None
         self.port = port
         self.boot_ns: int | None = None
+        self.locked = False  # a GCS is on serial0: SITL sends a packet per answer, always
         self.pending: tuple[ServoPacket, Any] | None = None
         self.frame_rate = 0
         self.counters = {"packets": 0, "resent": 0, "duplicates": 0, "bad": 0}
@@ -128,9 +130,10 @@ class SitlExchange:
             self.sock.setblocking(True)
         return self.pending is not None
 
-    def wait(self) -> None:
-        """Block until SITL's next packet is held (SitlGone if SITL exits meanwhile)."""
-        self.sock.settimeout(POLL_S)
+    def wait(self, limit_s: float | None = None) -> bool:
+        """Until SITL's next packet is held (True), or ``limit_s`` of wall time passed (False;
+        None: no limit). SitlGone if SITL exits meanwhile."""
+        self.sock.settimeout(POLL_S if limit_s is None else min(POLL_S, limit_s))
         began = warned = time.monotonic()
         while self.pending is None:
             try:
@@ -140,6 +143,8 @@ class SitlExchange:
                 if status is not None:
                     raise SitlGone(f"ArduSub SITL exited with status {status}") from None
                 now = time.monotonic()
+                if limit_s is not None and now - began >= limit_s:
+                    return False
                 if now - warned >= WARN_EVERY_S:
                     warned = now
                     log.warning("ardusub-sitl: no servo packet for %.0f s (wall)", now - began)
@@ -147,6 +152,7 @@ class SitlExchange:
             except OSError as exc:
                 raise SitlGone(f"ArduSub SITL's JSON socket: {exc}") from None
             self._take(data, addr)
+        return True
 
     # -- stepping ----------------------------------------------------------------------------
     def _answer(self) -> None:
@@ -160,28 +166,39 @@ class SitlExchange:
         self.counters["packets"] += 1
         self.sock.sendto(reply, addr)
 
-    def advance_to(self, t_s: float) -> int:
-        """Answer packets until the JSON time reaches ``t_s``, then hold the next; the count."""
+    def advance_to(self, t_s: float, limit_s: float | None = None) -> int:
+        """Answer packets until the JSON time reaches ``t_s``, then hold the next; the count.
+        ``limit_s``: stop when SITL sends nothing that long (it is not in lockstep yet)."""
         n = 0
         while self.pending is not None and self.physics.t < t_s - SLACK_S and n < MAX_STEPS:
             self._answer()
             n += 1
-            self.wait()
+            if not self.wait(limit_s):
+                break
         return n
 
     def step(self, now_ns: int) -> int:
-        """The lockstep step at the caller's time ``now_ns``; returns the packets answered."""
+        """The lockstep step at the caller's time ``now_ns``; returns the packets answered.
+
+        Until a GCS is on serial0 SITL may stop sending at any time (it waits for that client
+        before it boots the vehicle): then a step answers what comes and goes on without it.
+        From then on (``locked``) every step runs the firmware exactly to ``now_ns``."""
         if self.boot_ns is None:
             if not self.poll():
                 if not self.expect_first():
-                    return 0  # SITL is not running its vehicle yet: time goes on without it
+                    return 0  # SITL sends nothing yet: time goes on without it
                 self.wait()
             self.boot_ns = now_ns
-            log.info(
-                "ardusub-sitl: the firmware's first physics step (%d Hz)",
-                self.pending[0].frame_rate,
-            )
-        return self.advance_to((now_ns - self.boot_ns) / 1e9)
+            log.info("ardusub-sitl: the firmware's first physics step")
+        if not self.locked and self.expect_first():
+            self.locked = True
+            log.info("ardusub-sitl: a GCS is on serial0: the firmware runs in lockstep")
+        if self.pending is None and not self.poll():
+            if not self.locked:
+                return 0
+            self.wait()
+        limit = None if self.locked else UNLOCKED_WAIT_S
+        return self.advance_to((now_ns - self.boot_ns) / 1e9, limit)
 
 
 def gcs_connected(port: int) -> bool:

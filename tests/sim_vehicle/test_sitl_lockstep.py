@@ -29,8 +29,8 @@ TICK_NS = 50_000_000
 class FakeSitl:
     """SITL's side of the JSON interface: packet n, wait for its answer, packet n + 1, ..."""
 
-    def __init__(self, port: int, start: bool = True, pwm: int = 1500) -> None:
-        self.port, self.pwm = port, pwm
+    def __init__(self, port: int, start: bool = True, pwm: int = 1500, packets: int = -1) -> None:
+        self.port, self.pwm, self.packets = port, pwm, packets  # packets: then silent
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.1)
@@ -49,7 +49,7 @@ class FakeSitl:
 
     def _run(self) -> None:
         self.go.wait()
-        while not self.stop.is_set():
+        while not self.stop.is_set() and self.sent != self.packets:
             self.send(self.sent)
             self.sent += 1
             while not self.stop.is_set():
@@ -92,12 +92,13 @@ def until(check, limit_s: float = 20.0) -> None:
 
 
 def test_each_step_runs_the_firmware_up_to_the_tick_and_holds_its_next_packet(exchange_factory):
-    ex = exchange_factory()
+    gcs = [False]  # a GCS on SITL's serial0
+    ex = exchange_factory(expect_first=lambda: gcs[0])
     assert ex.step(T0_NS) == 0 and not ex.booted  # SITL not running yet: time goes on
     sitl = FakeSitl(ex.port)
+    gcs[0] = True
     try:
-        until(ex.poll)
-        assert ex.step(T0_NS + TICK_NS) == 0 and ex.booted  # the firmware's time 0
+        assert ex.step(T0_NS + TICK_NS) == 0 and ex.booted and ex.locked  # its time 0
         for k in range(1, 4):
             assert ex.step(T0_NS + (k + 1) * TICK_NS) == RATE * TICK_NS // 10**9
             # the answers' timestamps are the ticks' times from boot; SITL's next packet sent,
@@ -106,6 +107,22 @@ def test_each_step_runs_the_firmware_up_to_the_tick_and_holds_its_next_packet(ex
             assert sitl.sent == len(sitl.times) + 1 and ex.pending is not None
         assert len(sitl.times) == 60 and ex.counters["packets"] == 60
         assert ex.step(T0_NS + 4 * TICK_NS) == 0  # the same time again: nothing to do
+    finally:
+        sitl.close()
+
+
+def test_before_a_gcs_is_on_serial0_a_silent_sitl_does_not_hold_time(exchange_factory):
+    ex = exchange_factory()  # no GCS: SITL may stop sending at any time (it waits for one)
+    sitl = FakeSitl(ex.port, packets=3)
+    try:
+        until(ex.poll)
+        assert ex.step(T0_NS) == 0 and ex.booted and not ex.locked
+        answered, k, end = 0, 1, time.monotonic() + 20
+        while answered < 3 and time.monotonic() < end:
+            answered += ex.step(T0_NS + k * TICK_NS)  # each returns: no packet, no wait
+            k += 1
+        assert answered == 3 and ex.physics.t == pytest.approx(3 / RATE)
+        assert ex.step(T0_NS + (k + 1) * TICK_NS) == 0 and ex.pending is None
     finally:
         sitl.close()
 
