@@ -15,6 +15,7 @@ from shared.config import Config
 from shared.messages import Accepted, SimVehicleInject, SimVehicleTruth
 from shared.runtime import Health
 from shared.topics import topic
+from sim.vehicle.physics import RovPhysics
 from sim.vehicle.runner import SimVehicle
 from sim.vehicle.transport import EndpointError
 
@@ -22,10 +23,9 @@ TRUTH = topic("sim/vehicle/truth")
 INJECT = topic("sim/vehicle/cmd/inject")
 
 
-def truth_message(vehicle: SimVehicle, stamp_ns: int) -> SimVehicleTruth:
-    sim = vehicle.sim
-    s, ph, ap = sim.physics.state, sim.physics, sim.autopilot
-    r = sim.sensors.readings
+def body_truth(ph: RovPhysics, altitude_m: float, stamp_ns: int, **autopilot) -> SimVehicleTruth:
+    """The truth of ``ph``'s body; ``autopilot``: the remaining fields (armed, mode, ...)."""
+    s = ph.state
     return SimVehicleTruth(
         stamp_ns=stamp_ns,
         position_ned_m=(s.north_m, s.east_m, s.down_m),
@@ -33,17 +33,28 @@ def truth_message(vehicle: SimVehicle, stamp_ns: int) -> SimVehicleTruth:
         yaw_rad=s.yaw_rad,
         yaw_rate_rad_s=s.yaw_rate_rad_s,
         depth_m=s.down_m,
-        altitude_m=sim.altitude_m(),
+        altitude_m=altitude_m,
         seabed_depth_m=ph.seabed_depth_m,
         bottom_contact=ph.contact,
         current_ned_m_s=ph.current_ned,
         thrust_n=list(ph.thrust_n),
+        **autopilot,
+    )
+
+
+def truth_message(vehicle: SimVehicle, stamp_ns: int) -> SimVehicleTruth:
+    sim = vehicle.sim
+    ap = sim.autopilot
+    return body_truth(
+        sim.physics,
+        sim.altitude_m(),
+        stamp_ns,
         armed=bool(ap and ap.armed),
         mode=ap.mode_name if ap else "",
         autopilot_up=ap is not None,
         leak=sim.leak,
         depth_sensor_fault=sim.sensors.depth_fault,
-        battery_v=r.battery_v,
+        battery_v=sim.sensors.readings.battery_v,
     )
 
 

@@ -25,6 +25,7 @@ from shared.sitl import resolve_launcher
 from shared.topics import topic
 from sim.vehicle.json_backend import JsonPhysics
 from sim.vehicle.json_link import physics_from_config
+from sim.vehicle.service import body_truth
 from sim.vehicle.sitl_lockstep import SitlExchange, SitlProcess
 
 TRUTH = topic("sim/vehicle/truth")
@@ -34,23 +35,8 @@ WAKE_S = 0.01  # sim time between wake-ups when not in lockstep (in lockstep: ev
 
 def sitl_truth(physics: JsonPhysics, stamp_ns: int, up: bool) -> SimVehicleTruth:
     """The truth of the firmware's vehicle; arming and mode are the firmware's (MAVLink only)."""
-    ph = physics.physics
-    s = ph.state
-    return SimVehicleTruth(
-        stamp_ns=stamp_ns,
-        position_ned_m=(s.north_m, s.east_m, s.down_m),
-        velocity_ned_m_s=s.velocity_ned(),
-        yaw_rad=s.yaw_rad,
-        yaw_rate_rad_s=s.yaw_rate_rad_s,
-        depth_m=s.down_m,
-        altitude_m=physics.altitude_m(),
-        seabed_depth_m=ph.seabed_depth_m,
-        bottom_contact=ph.contact,
-        current_ned_m_s=ph.current_ned,
-        thrust_n=list(ph.thrust_n),
-        armed=False,
-        mode="",
-        autopilot_up=up,
+    return body_truth(
+        physics.physics, physics.altitude_m(), stamp_ns, armed=False, mode="", autopilot_up=up
     )
 
 

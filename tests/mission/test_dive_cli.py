@@ -46,13 +46,14 @@ do = "surface"
 """
 
 
-def dive(*args, timeout=400):
+def dive(*args, timeout=400, env=None):
     return subprocess.run(
         [sys.executable, "-m", "shared.cli", "dive", *args],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=timeout,
+        env=env,
     )
 
 

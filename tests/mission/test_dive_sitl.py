@@ -6,28 +6,15 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
 from shared.sitl import free_instance
-from tests.mission.test_dive_cli import KEYS, ONE, REPO
+from tests.mission.test_dive_cli import KEYS, ONE, dive
 from tests.vehicle.sitl import skip_reason
 
 SITL_SKIP = skip_reason()
 TEST_INSTANCES = range(1000, 1050)  # this test's own (other SITL tests: 1..99; dives: 100..999)
-
-
-def dive(*args: str, env: dict[str, str] | None = None, timeout: float = 400):
-    return subprocess.run(
-        [sys.executable, "-m", "shared.cli", "dive", *args],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-    )
 
 
 @pytest.mark.skipif(SITL_SKIP is not None, reason=SITL_SKIP or "")
@@ -35,22 +22,9 @@ def test_a_short_dive_with_the_real_firmware_completes_and_places_an_animal(tmp_
     plan = tmp_path / "one.toml"
     plan.write_text(ONE)
     logs = tmp_path / "logs"
-    r = dive(
-        "--sim",
-        "--json",
-        "--autopilot",
-        "ardusub-sitl",
-        "--sitl-instance",
-        str(free_instance(TEST_INSTANCES)),
-        "--mission",
-        str(plan),
-        "--speed",
-        "max",
-        "--timeout",
-        "240",
-        "--log-dir",
-        str(logs),
-    )
+    instance = free_instance(TEST_INSTANCES)
+    options = f"--autopilot ardusub-sitl --sitl-instance {instance} --speed max --timeout 240"
+    r = dive("--sim", "--json", *options.split(), "--mission", plan, "--log-dir", logs)
     assert r.returncode == 0, r.stderr[-2000:] + _tail(logs / "sim.vehicle.log")
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary.keys() >= KEYS
