@@ -13,13 +13,16 @@ from pathlib import Path
 
 import pytest
 
+from shared.bus import Reject
 from shared.config import ConfigError
+from shared.messages import SimVehicleInject
 from shared.sitl import free_instance, json_port, mavlink_endpoint, resolve_launcher
 from sim.vehicle import PARAMS
 from sim.vehicle.json_backend import JsonPhysics, ServoPacket, encode_servos
 from sim.vehicle.physics import BodyState
 from sim.vehicle.simulator import uniform_environment
 from sim.vehicle.sitl_lockstep import SitlExchange, SitlGone, SitlProcess, parm_lines
+from sim.vehicle.sitl_service import apply_injection, sitl_truth
 
 RATE = 400
 T0_NS = 1_767_225_600 * 10**9  # the lockstep epoch: the caller's time is epoch nanoseconds
@@ -211,3 +214,23 @@ def test_the_mode_is_one_setting_and_a_missing_launcher_names_what_to_set(monkey
     with pytest.raises(ValueError, match="instance 5601"):
         json_port(5601)
     assert Path(__file__).exists()
+
+
+def test_injections_the_physics_can_do_and_the_firmware_s_own_refused():
+    physics = JsonPhysics(
+        start=BodyState(down_m=2.0), environment=uniform_environment((0.0, 0.0, 0.0), 10.0)
+    )
+    done = apply_injection(
+        physics, SimVehicleInject(current_ned_m_s=(0.5, 0.0, 0.0), teleport_ned_m=(1.0, 2.0, 3.0))
+    )
+    assert "current" in done.detail and "teleport" in done.detail
+    s = physics.physics.state
+    assert (s.north_m, s.east_m, s.down_m) == (1.0, 2.0, 3.0)
+    assert physics.physics.current_ned == (0.5, 0.0, 0.0)
+    truth = sitl_truth(physics, 7, True)
+    assert truth.position_ned_m == (1.0, 2.0, 3.0) and truth.altitude_m == 7.0
+    assert truth.autopilot_up and not truth.armed
+    with pytest.raises(Reject, match="not with the ardusub-sitl autopilot: leak, reboot_s"):
+        apply_injection(physics, SimVehicleInject(leak=True, reboot_s=1.0))
+    with pytest.raises(Reject, match="nothing to inject"):
+        apply_injection(physics, SimVehicleInject())
