@@ -17,8 +17,8 @@ ENV = "ARDUSUB_SITL"
 MAVLINK_BASE_PORT = 5760
 JSON_BASE_PORT = 9002
 PORTS_PER_INSTANCE = 10
-MAX_INSTANCE = 5600  # 9002 + 10 N stays a port number
-DIVE_INSTANCES = range(100, 1000)  # `seapick dive` picks among these (tests use 1..99)
+MAX_INSTANCE = 255  # SITL keeps its instance in a byte (1101 runs as 77)
+DIVE_INSTANCES = range(100, 200)  # `seapick dive` picks among these (tests: 1..99, 200..)
 
 
 def _check(instance: int) -> None:

@@ -197,6 +197,8 @@ class Rov(Seabed, Sightings):
         t = self.telemetry
         if t is None or t.link != "connected":
             return "vehicle telemetry with a connected autopilot"
+        if t.failsafe:  # ArduSub reports CRITICAL while it boots, too
+            return f"vehicle without an active failsafe (now: {', '.join(t.failsafe)})"
         if manipulator and (self.arm.state is None or self.arm.state.link != "connected"):
             return "a manipulator connected to its driver"
         if perception and not self.frames:
@@ -239,7 +241,7 @@ class Rov(Seabed, Sightings):
                 self.runtime.enter("prepare", "arming")
             t = self.vehicle.require()
             if not t.armed:
-                await self.vehicle.arm()
+                await self._arm()
                 if not await self.until(
                     lambda: bool(self.telemetry and self.telemetry.armed), 10.0
                 ):
@@ -254,6 +256,20 @@ class Rov(Seabed, Sightings):
                 await self._descend_to_altitude(target, limit)
 
         await self.runtime.step("dive", run, limit + 30.0)
+
+    async def _arm(self) -> None:
+        """Arm; a refusal (the autopilot's pre-arm checks, e.g. the firmware still booting)
+        is asked again every second for ``arm_wait_s`` of service time."""
+        deadline = self.clock.now() + self.settings.arm_wait_s
+        while True:
+            try:
+                await self.vehicle.arm()
+                return
+            except MissionError as exc:
+                if self.clock.now() >= deadline or not self.vehicle.link_up():
+                    raise
+                self.runtime.note(f"arming refused, asking again in 1 s: {exc}")
+                await self.clock.sleep(1.0)
 
     def search(
         self,

@@ -52,6 +52,9 @@ PARAMS = Params(
               help="longest a single step (a search leg, a pick, a dive) may take"),
         param("surface_timeout_s", float, 300.0, unit="s", min=10.0, max=7200.0,
               help="longest the ascent may take"),
+        param("arm_wait_s", float, 30.0, unit="s", min=0.0, max=600.0,
+              help="an arm the autopilot refuses (pre-arm checks: it is still booting) is "
+                   "asked again every second for this long"),
         param("surface_at_end", bool, True, help="surface when the mission script returns underwater"),
         param("abort_arm", str, "vent", choices=("vent", "stop"),
               help="on abort/failsafe the arm stops, then vents (vent) or holds (stop)"),
@@ -151,6 +154,7 @@ class Settings:
     frames_to_confirm: int
     step_timeout_s: float
     surface_timeout_s: float
+    arm_wait_s: float
     surface_at_end: bool
     abort_arm: str
     abort_vehicle: str

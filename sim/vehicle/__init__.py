@@ -37,7 +37,7 @@ OWN_PARAMS = (
         int,
         0,
         min=0,
-        max=5600,
+        max=255,
         help="ardusub-sitl: SITL's INSTANCE N (MAVLink tcp 5760+10N, JSON physics udp "
         "9002+10N); seapick dive picks a free one",
     ),

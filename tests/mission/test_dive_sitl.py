@@ -14,7 +14,7 @@ from tests.mission.test_dive_cli import KEYS, ONE, dive
 from tests.vehicle.sitl import skip_reason
 
 SITL_SKIP = skip_reason()
-TEST_INSTANCES = range(1000, 1050)  # this test's own (other SITL tests: 1..99; dives: 100..999)
+TEST_INSTANCES = range(200, 250)  # this test's own (other SITL tests: 1..99; dives: 100..199)
 
 
 @pytest.mark.skipif(SITL_SKIP is not None, reason=SITL_SKIP or "")

@@ -90,5 +90,5 @@ def test_bad_backend_arguments_are_refused_with_the_reason():
         cwd=REPO,
         timeout=60,
     )
-    assert out.returncode == 2 and "instance -1: expected 0..5600" in out.stderr, out.stderr
+    assert out.returncode == 2 and "instance -1: expected 0..255" in out.stderr, out.stderr
     assert "Traceback" not in out.stderr

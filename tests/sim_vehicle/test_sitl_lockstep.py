@@ -78,7 +78,7 @@ def exchange_factory():
         physics = JsonPhysics(
             start=BodyState(down_m=2.0), environment=uniform_environment((0.0, 0.0, 0.0), 10.0)
         )
-        ex = SitlExchange(physics, json_port(free_instance(range(3000, 3500))), **kw)
+        ex = SitlExchange(physics, json_port(free_instance(range(250, 256))), **kw)
         made.append(ex)
         return ex
 
@@ -211,8 +211,8 @@ def test_the_mode_is_one_setting_and_a_missing_launcher_names_what_to_set(monkey
     with pytest.raises(ValueError, match="ARDUSUB_SITL = .*nothing: not an executable"):
         resolve_launcher("")
     assert mavlink_endpoint(3) == "tcp:127.0.0.1:5790"
-    with pytest.raises(ValueError, match="instance 5601"):
-        json_port(5601)
+    with pytest.raises(ValueError, match="instance 256"):
+        json_port(256)
     assert Path(__file__).exists()
 
 
