@@ -36,6 +36,9 @@ def launcher_restarts(stack: FuzzStack) -> dict[str, int]:
     return {k: v for k, v in h.counters.items() if k.startswith("restarts.")}
 
 
+# ~20 s on a quiet machine; 128 s beside a load average of 15, over 300 s beside a second suite
+# and two busy loops: the campaign's work, not a hang (each reply is checked for one itself)
+@pytest.mark.timeout(900)
 def test_every_command_key_answers_fuzz_with_reasons_and_nothing_breaks(stack):
     camp = run_campaign(stack, N, seed=7, typed_n=TYPED_N)
     print(table(camp))
