@@ -13,25 +13,27 @@ from shared.bus import Reject
 from shared.clock import WallClock
 from shared.messages import Accepted, VehicleTelemetry
 from shared.topics import topic
+from tests.foundation.stack import wait_for
 
 TELEMETRY = topic("vehicle/telemetry")
-
-
-def until(check, limit_s: float = 20.0) -> None:
-    end = time.monotonic() + limit_s
-    while not check():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
 
 
 def test_not_ready_while_a_failsafe_is_active_and_a_refused_arm_is_asked_again(bus_factory):
     vehicle = bus_factory("vehicle")
     rov = Rov(bus_factory("sequencer"), WallClock(), Settings.defaults())
     booting = VehicleTelemetry(stamp_ns=1, link="connected", failsafe=["unknown"])
-    until(lambda: (vehicle.publish(TELEMETRY, booting), rov.telemetry)[1] is not None)
+    wait_for(
+        lambda: (vehicle.publish(TELEMETRY, booting), rov.telemetry)[1] is not None,
+        20,
+        interval=0.02,
+    )
     assert "without an active failsafe (now: unknown)" in rov.missing(False, False)
     ready = VehicleTelemetry(stamp_ns=2, link="connected")
-    until(lambda: (vehicle.publish(TELEMETRY, ready), rov.missing(False, False))[1] == "")
+    wait_for(
+        lambda: (vehicle.publish(TELEMETRY, ready), rov.missing(False, False))[1] == "",
+        20,
+        interval=0.02,
+    )
 
     asked: list[float] = []
 

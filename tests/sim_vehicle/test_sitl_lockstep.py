@@ -23,6 +23,7 @@ from sim.vehicle.physics import BodyState
 from sim.vehicle.simulator import uniform_environment
 from sim.vehicle.sitl_lockstep import SitlExchange, SitlGone, SitlProcess, parm_lines
 from sim.vehicle.sitl_service import apply_injection, sitl_truth
+from tests.foundation.stack import wait_for
 
 RATE = 400
 T0_NS = 1_767_225_600 * 10**9  # the lockstep epoch: the caller's time is epoch nanoseconds
@@ -87,13 +88,6 @@ def exchange_factory():
         ex.close()
 
 
-def until(check, limit_s: float = 20.0) -> None:
-    end = time.monotonic() + limit_s
-    while not check():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.01)
-
-
 def test_each_step_runs_the_firmware_up_to_the_tick_and_holds_its_next_packet(exchange_factory):
     gcs = [False]  # a GCS on SITL's serial0
     ex = exchange_factory(expect_first=lambda: gcs[0])
@@ -118,7 +112,7 @@ def test_before_a_gcs_is_on_serial0_a_silent_sitl_does_not_hold_time(exchange_fa
     ex = exchange_factory()  # no GCS: SITL may stop sending at any time (it waits for one)
     sitl = FakeSitl(ex.port, packets=3)
     try:
-        until(ex.poll)
+        wait_for(ex.poll, 20, interval=0.01)
         assert ex.step(T0_NS) == 0 and ex.booted and not ex.locked
         answered, k, end = 0, 1, time.monotonic() + 20
         while answered < 3 and time.monotonic() < end:
@@ -137,7 +131,7 @@ def test_a_re_sent_packet_is_answered_again_and_a_re_sent_held_one_is_not_steppe
     peer = FakeSitl(ex.port, start=False)
     try:
         peer.send(0)
-        until(ex.poll)
+        wait_for(ex.poll, 20, interval=0.01)
         ex.step(T0_NS)
         peer.send(0)  # SITL re-sends the frame we hold (it waited 10 s wall)
         time.sleep(0.1)
