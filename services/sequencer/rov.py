@@ -213,8 +213,18 @@ class Rov(Seabed, Sightings):
 
         async def ready() -> None:
             # polled on the clock (sim time: the mission starts at the same tick of every run
-            # of a lockstep dive), bounded by the wall timeout below
-            while self.missing(require_manipulator, require_perception):
+            # of a lockstep dive), bounded by the wall timeout below. Ready for ready_settle_s
+            # on end: ArduSub flickers CRITICAL for its first ~3 s of uptime (its leak
+            # detector counts a leak until 3 s after boot, with no STATUSTEXT for 20 s)
+            since = None
+            while True:
+                now = self.clock.monotonic()
+                if self.missing(require_manipulator, require_perception):
+                    since = None
+                elif since is None:
+                    since = now
+                if since is not None and now - since >= self.settings.ready_settle_s:
+                    return
                 await self.clock.sleep(0.1)
 
         try:

@@ -52,6 +52,9 @@ PARAMS = Params(
               help="longest a single step (a search leg, a pick, a dive) may take"),
         param("surface_timeout_s", float, 300.0, unit="s", min=10.0, max=7200.0,
               help="longest the ascent may take"),
+        param("ready_settle_s", float, 3.0, unit="s", min=0.0, max=60.0,
+              help="the stack must have been ready this long before the mission starts (a "
+                   "booting autopilot's failsafe flag can come and go)"),
         param("arm_wait_s", float, 30.0, unit="s", min=0.0, max=600.0,
               help="an arm the autopilot refuses (pre-arm checks: it is still booting) is "
                    "asked again every second for this long"),
@@ -154,6 +157,7 @@ class Settings:
     frames_to_confirm: int
     step_timeout_s: float
     surface_timeout_s: float
+    ready_settle_s: float
     arm_wait_s: float
     surface_at_end: bool
     abort_arm: str

@@ -307,8 +307,19 @@ class Bus:
         return pub
 
     def publish(self, topic: Topic, msg: Any, **params: str) -> None:
+        """Publish ``msg`` on ``topic``. After close() a publication is dropped, not an error:
+        a capture thread's or a queued callback's last one while the service stops."""
         if not isinstance(msg, topic.type):
             raise TypeError(f"{topic.key} carries {topic.type.__name__}, not {type(msg).__name__}")
+        if self._closed:
+            return
+        try:
+            self._publish(topic, msg, params)
+        except zenoh.ZError:
+            if not self._closed:  # closed by another thread between the check and the put
+                raise
+
+    def _publish(self, topic: Topic, msg: Any, params: dict[str, str]) -> None:
         pub = self.publisher(topic, **params)
         payload = encode(msg)
         extra: dict[str, Any] = {}

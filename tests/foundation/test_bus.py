@@ -25,6 +25,17 @@ def test_typed_publish_subscribe(bus_factory):
         a.publish(REPORT, Health(service="a", state="ok"))
 
 
+def test_a_publication_after_close_is_dropped_not_an_error(bus_factory):
+    """A capture thread's last frame can come after its service closed the bus."""
+    a = bus_factory("a")
+    a.publish(REPORT, Report(ticks=1, last_tick=1, reply="before"))  # its publisher is declared
+    a.close()
+    a.publish(REPORT, Report(ticks=2, last_tick=2, reply="after"))
+    assert a.published[REPORT.key] == 1
+    with pytest.raises(TypeError):  # a wrong type is still the caller's error
+        a.publish(REPORT, Health(service="a", state="ok"))
+
+
 def test_malformed_samples_are_dropped_counted_and_logged(bus_factory, caplog):
     a, b = bus_factory("a"), bus_factory("b")
     got = []

@@ -46,3 +46,24 @@ def test_not_ready_while_a_failsafe_is_active_and_a_refused_arm_is_asked_again(b
     vehicle.serve(topic("vehicle/cmd/arm"), arm)
     asyncio.run(asyncio.wait_for(rov._arm(), 30.0))
     assert len(asked) == 3 and asked[2] - asked[1] >= 0.9  # once a second
+
+
+def test_the_mission_starts_only_once_the_stack_was_ready_for_the_settle_time(bus_factory):
+    """ArduSub flickers CRITICAL for its first ~3 s of uptime: one clear report is not ready."""
+    rov = Rov(bus_factory("sequencer"), WallClock(), Settings.defaults(ready_settle_s=0.5))
+    ok = VehicleTelemetry(stamp_ns=1, link="connected")
+    flicker = VehicleTelemetry(stamp_ns=2, link="connected", failsafe=["unknown"])
+
+    async def scenario() -> tuple[float, float]:
+        rov.vehicle.telemetry = ok
+        waiting = asyncio.create_task(rov.wait_ready(30.0, False, False))
+        await asyncio.sleep(0.2)
+        rov.vehicle.telemetry = flicker
+        await asyncio.sleep(0.2)
+        rov.vehicle.telemetry = ok
+        clear = time.monotonic()
+        await waiting
+        return clear, time.monotonic()
+
+    clear, started = asyncio.run(scenario())
+    assert started - clear >= 0.5 - 0.11  # a whole settle time after the flicker (0.1 s polls)
