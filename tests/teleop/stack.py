@@ -91,6 +91,7 @@ class TeleopStack:
         self.arm_state: list[Any] = []
         self.telemetry: list[Any] = []
         self.health: dict[str, Health] = {}
+        self.status: list[Any] = []  # station a's TeleopStatus
         self._mav = mavlink.MAVLink(None)
         self.bus.subscribe(topic("vehicle/mavlink"), self._on_packet)
         self.bus.subscribe(topic("sim/vehicle/truth"), self.truth.append)
@@ -98,6 +99,7 @@ class TeleopStack:
         self.bus.subscribe(topic("manipulator/state"), self.arm_state.append)
         self.bus.subscribe(topic("vehicle/telemetry"), self.telemetry.append)
         self.bus.subscribe(HEALTH, lambda h: self.health.__setitem__(h.service, h))
+        self.bus.subscribe(topic("teleop/{station}/status"), self.status.append, station="a")
 
     def _on_packet(self, p: Any) -> None:
         if p.direction != "tx" or p.name != "MANUAL_CONTROL":
@@ -129,14 +131,26 @@ class TeleopStack:
         time.sleep(seconds)
         self.pad(buttons={button: False})
 
-    def hold_until(self, button: str, predicate: Any, timeout: float, what: str) -> Any:
+    def hold_until(
+        self, button: str, predicate: Any, timeout: float, what: str, press_s: float = 5.0
+    ) -> Any:
         """Keep ``button`` pressed until ``predicate()`` holds: a held action (arm) needs its
-        hold time on the teleop's clock, which a loaded machine may start late."""
-        self.pad(buttons={button: True})
-        try:
-            return wait_for(predicate, timeout, what=what)
-        finally:
-            self.pad(buttons={button: False})
+        hold time on the teleop's clock, which a loaded machine may start late. A held action
+        fires once per press, so as an operator would, press again after ``press_s`` without
+        the result (the first may have been refused, e.g. while the lease was changing)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self.pad(buttons={button: True})
+            try:
+                left = deadline - time.monotonic()
+                return wait_for(predicate, min(press_s, max(left, 0.0)), what=what)
+            except AssertionError:
+                if time.monotonic() >= deadline:
+                    raise AssertionError(
+                        f"timed out after {timeout} s waiting for {what}"
+                    ) from None
+            finally:
+                self.pad(buttons={button: False})
 
     def pid(self, instance: str) -> int:
         return wait_for(

@@ -35,6 +35,8 @@ def test_pad_drives_the_simulated_vehicle_and_arm(stack):
         )
         wait_for(lambda: stack.sent, 20, what="MANUAL_CONTROL from the vehicle service")
         stack.pad()  # the station answers: it is up
+        # a held action fires once; fired before the station holds the lease it is refused
+        wait_for(lambda: stack.status and stack.status[-1].holds_lease, 20, what="the lease")
         # arm with the pad: start held (for its hold time of a second) until the vehicle arms
         stack.hold_until("start", lambda: stack.telemetry[-1].armed, 20, "armed by the pad")
         # stick ahead: MANUAL_CONTROL x = 500 (gain 0.5) and the vehicle moves ahead
