@@ -143,7 +143,11 @@ def qos_class(key: str) -> str:
 
 class Prefetch:
     """Reads messages ahead on a thread, bounded in bytes, so decompressing a chunk never
-    delays a message that is due. ``None`` marks the end of one pass."""
+    delays a message that is due. ``None`` marks the end of one pass.
+
+    Once full, the reader waits until the player has drained it below half (hysteresis): it
+    then reads in bursts, not one message per message taken, which would wake it and hand it
+    the GIL for every message the player publishes."""
 
     def __init__(
         self,
@@ -156,26 +160,36 @@ class Prefetch:
         self._max_bytes, self._max_items = max_bytes, max_items
         self._items: deque[LogMessage | None] = deque()
         self._bytes = 0
-        self._cond = threading.Condition()
+        lock = threading.Lock()
+        self._filled = threading.Condition(lock)  # the player waits for items
+        self._drained = threading.Condition(lock)  # the reader waits for room
+        self._reader_waits = False
         self._closed = False
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="replay-read", daemon=True)
         self._thread.start()
 
+    def _full(self, size: int) -> bool:
+        return bool(self._items) and (
+            self._bytes + size > self._max_bytes or len(self._items) >= self._max_items
+        )
+
+    def _low(self) -> bool:
+        return self._bytes <= self._max_bytes // 2 and len(self._items) <= self._max_items // 2
+
     def _put(self, item: LogMessage | None) -> bool:
         size = len(item.data) if item is not None else 0
-        with self._cond:
-            while (
-                not self._closed
-                and self._items
-                and (self._bytes + size > self._max_bytes or len(self._items) >= self._max_items)
-            ):
-                self._cond.wait(0.1)
+        with self._drained:
+            if not self._closed and self._full(size):
+                self._reader_waits = True
+                while not self._closed and not self._low():
+                    self._drained.wait(0.1)
+                self._reader_waits = False
             if self._closed:
                 return False
             self._items.append(item)
             self._bytes += size
-            self._cond.notify_all()
+            self._filled.notify_all()
         return True
 
     def _run(self) -> None:
@@ -188,42 +202,45 @@ class Prefetch:
                     return
         except BaseException as exc:  # surfaced to the player
             self.error = exc
-            with self._cond:
-                self._cond.notify_all()
+            with self._filled:
+                self._filled.notify_all()
 
     def wait_ready(self, items: int = READY_ITEMS, timeout_s: float = 10.0) -> None:
         """Until ``items`` messages (or the end of a pass, or as many bytes as it may hold) are
         read ahead, the reader failed or ``timeout_s`` passed."""
         deadline = time.monotonic() + timeout_s
-        with self._cond:
+        with self._filled:
             while (
                 len(self._items) < items
                 and None not in self._items
                 and self._bytes < self._max_bytes // 2
+                and not self._reader_waits
                 and self.error is None
                 and self._thread.is_alive()
                 and (left := deadline - time.monotonic()) > 0
             ):
-                self._cond.wait(min(left, 0.1))
+                self._filled.wait(min(left, 0.1))
 
     def get(self, timeout_s: float = 0.5) -> LogMessage | None | bool:
         """The next message, None at the end of a pass, False on timeout."""
-        with self._cond:
+        with self._filled:
             if not self._items:
-                self._cond.wait(timeout_s)
+                self._filled.wait(timeout_s)
             if not self._items:
                 if self.error is not None:
                     raise self.error
                 return False
             item = self._items.popleft()
             self._bytes -= len(item.data) if item is not None else 0
-            self._cond.notify_all()
+            if self._reader_waits and self._low():
+                self._drained.notify()
             return item
 
     def close(self) -> None:
-        with self._cond:
+        with self._filled:
             self._closed = True
-            self._cond.notify_all()
+            self._drained.notify_all()
+            self._filled.notify_all()
 
 
 @dataclass

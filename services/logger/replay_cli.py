@@ -153,6 +153,28 @@ class Publishers:
             p.undeclare()
 
 
+WARM_UP_QUERIES = 4
+WARM_UP_BYTES = 256 << 10  # about a 720p JPEG frame
+WARM_UP_KEY = "@/*/router"  # the router's admin space: it is always there to receive it
+
+
+def warm_up_link(session: zenoh.Session, timeout_s: float = 0.5) -> None:
+    """Send a few frame-sized queries to the router before the timeline starts.
+
+    The first large (fragmented) messages on a new link took 13-20 ms each to put, and at
+    --rate 10 every message due behind them was late: that was the replay's p99 of ~20-30 ms
+    (tests/bench/replay.py). Queries to the router's admin space carry the same sizes over the
+    same link with no data on the replayed keys; whether the router answers (an ACL may deny
+    it) does not matter, only that they crossed."""
+    payload = bytes(WARM_UP_BYTES)
+    pending = [
+        session.get(WARM_UP_KEY, payload=payload, timeout=timeout_s) for _ in range(WARM_UP_QUERIES)
+    ]
+    for replies in pending:
+        for _ in replies:  # until the router's reply or the timeout
+            pass
+
+
 def _open_session(args: argparse.Namespace) -> zenoh.Session:
     env = ZenohSettings.from_env()
     connect = tuple(args.connect or env.connect or ("tcp/127.0.0.1:7447",))
@@ -191,7 +213,10 @@ def run(args: argparse.Namespace) -> int:
     # A thread that wakes for a due message gets the GIL within 0.2 ms, not Python's default 5 ms.
     sys.setswitchinterval(2e-4)
     try:
+        for topic in sorted(topics):  # declared before the start, not at a key's first message
+            publishers.get(topic, channels[topic].zenoh_encoding)
         time.sleep(args.delay)  # let subscribers' declarations reach us
+        warm_up_link(session)
         timeline = Timeline(start, args.rate, args.paused)
         prefetch = Prefetch(lambda: log.messages(topics, start, end), args.loop)
         player = Player(prefetch, timeline, start, publishers.publish, end)

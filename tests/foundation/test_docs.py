@@ -27,3 +27,33 @@ def test_methods_named_in_the_guide_exist():
             assert hasattr(cls, attr), (
                 f"docs/architecture.md names {owner}.{attr}, {cls.__name__} has none"
             )
+
+
+def _resolves(dotted: str) -> bool:
+    """``pkg.module.attr...`` names an importable module and attributes under it."""
+    import importlib
+
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            if not hasattr(obj, attr):
+                return False
+            obj = getattr(obj, attr)
+        return True
+    return False
+
+
+def test_dotted_names_in_the_docs_resolve():
+    """`services.x.y`, `shared.x.y` and `sim.x.y` written in a doc are real modules/attributes."""
+    named = [
+        (doc.name, m.group(1))
+        for doc in [*sorted((REPO / "docs").glob("*.md")), REPO / "README.md"]
+        for m in re.finditer(r"`((?:services|shared|sim)(?:\.\w+)+)", doc.read_text())
+    ]
+    assert len(named) > 20
+    missing = [f"{doc}: {name}" for doc, name in named if not _resolves(name)]
+    assert not missing, f"docs name what does not exist: {missing}"

@@ -101,3 +101,35 @@ def test_the_timeline_starts_only_once_the_reader_is_ahead():
     opened.set()  # ready (the pass is read): anchored at the start, then played
     thread.join(30.0)
     assert sent == [0, 1, 2] and player.stats.published == 3
+
+
+def test_a_full_reader_waits_until_drained_below_half():
+    """Once the read-ahead is full the reader resumes only below half of it, in a burst: one
+    message taken must not wake the reader (and hand it the GIL) for every message played."""
+    import threading
+
+    from services.logger.logfile import LogMessage
+    from services.logger.replay import Prefetch
+    from tests.foundation.stack import wait_for
+
+    read: list[int] = []
+
+    def one_pass():
+        for i in range(100):
+            read.append(i)
+            yield LogMessage(None, i * MS, 0, i, b"{}", 0)
+
+    prefetch = Prefetch(one_pass, loop=False, max_items=10)
+    try:
+        wait_for(lambda: len(read) == 11, 30.0, what="the read-ahead full, one more read")
+        assert prefetch.get().sequence == 0
+        threading.Event().wait(0.3)  # the reader had every chance to refill one
+        assert len(read) == 11  # 9 held: above half, the reader still waits
+        for seq in range(1, 5):
+            assert prefetch.get().sequence == seq
+        # 5 held: the reader refills to 10 (and reads the next one it then waits with)
+        wait_for(lambda: len(read) == 16, 30.0, what="the reader's refill burst")
+        assert [prefetch.get().sequence for _ in range(100 - 5)] == list(range(5, 100))
+        assert prefetch.get() is None  # the end of the pass
+    finally:
+        prefetch.close()
