@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -73,8 +74,11 @@ def perception_figures() -> str:
 
 
 def dive(seed: int, speed: float, timeout_s: float, wrapper: tuple[str, ...] = ()) -> dict:
-    """One default dive (``wrapper``: a command it runs under, e.g. under-load)."""
-    logs = tempfile.mkdtemp(prefix=f"seapick-bench-{seed}-")
+    """One default dive (``wrapper``: a command it runs under, e.g. under-load), in a folder of
+    its own: the dive log goes to its ``logs/`` (dives side by side never share one, where a
+    second logger refuses to write) and each component's output to ``components/``."""
+    work = Path(tempfile.mkdtemp(prefix=f"seapick-bench-{seed}-"))
+    logs = str(work / "components")
     started = time.monotonic()
     r = subprocess.run(
         [
@@ -94,7 +98,8 @@ def dive(seed: int, speed: float, timeout_s: float, wrapper: tuple[str, ...] = (
             "--log-dir",
             logs,
         ],
-        cwd=REPO,
+        cwd=work,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
         capture_output=True,
         text=True,
     )

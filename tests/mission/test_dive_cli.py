@@ -2,6 +2,7 @@
 its refusals (no --sim, a mission that does not check, a bad launch file) before anything runs."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -46,10 +47,15 @@ do = "surface"
 """
 
 
-def dive(*args, timeout=400, env=None):
+def dive(*args, cwd=REPO, timeout=400, env=None):
+    """``seapick dive ...`` in ``cwd``: a dive writes its log to the launch file's
+    ``directory = "logs"`` there, so a test that dives passes its own tmp_path (the repo's
+    logs/ is the user's, and tests running side by side must not share a dive folder)."""
+    env = dict(os.environ if env is None else env)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     return subprocess.run(
         [sys.executable, "-m", "shared.cli", "dive", *args],
-        cwd=REPO,
+        cwd=cwd,
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -70,7 +76,8 @@ def test_a_short_simulated_dive_prints_its_summary(tmp_path):
         "--timeout",
         "300",
         "--log-dir",
-        str(tmp_path / "logs"),
+        str(tmp_path / "components"),
+        cwd=tmp_path,
     )
     assert r.returncode == 0, r.stderr[-2000:]
     summary = json.loads(r.stdout.strip().splitlines()[-1])
@@ -89,6 +96,7 @@ def test_a_short_simulated_dive_prints_its_summary(tmp_path):
     # asked 10x, a ceiling: what the lockstep clock achieved on this machine, never more
     assert 0 < summary["speed_factor"] <= 10.5
     assert summary["log"] and Path(summary["log"]).is_absolute() and Path(summary["log"]).exists()
+    assert Path(summary["log"]).is_relative_to(tmp_path / "logs")  # the launch file's, in cwd
     assert summary["keeping_up"]["frames_per_sim_s"]["camera/top/image"] > 0
 
 
@@ -112,7 +120,7 @@ def test_without_a_dvl_the_search_flies_timed_legs_and_says_so(tmp_path):
     no_dvl.write_text(launch.replace("\n[sim.vehicle]\n", "\n[sim.vehicle]\ndvl = false\n"))
     plan = tmp_path / "one.toml"
     plan.write_text(ONE)
-    logs = tmp_path / "logs"
+    logs = tmp_path / "components"  # each component's output; the dive log goes to logs/
     r = dive(
         "--sim",
         "--json",
@@ -124,6 +132,7 @@ def test_without_a_dvl_the_search_flies_timed_legs_and_says_so(tmp_path):
         "300",
         "--log-dir",
         str(logs),
+        cwd=tmp_path,
     )
     assert r.returncode == 0, r.stderr[-2000:]
     summary = json.loads(r.stdout.strip().splitlines()[-1])

@@ -27,11 +27,20 @@ def test_a_short_dive_with_the_real_firmware_completes(tmp_path):
     short.write_text(
         launch.replace("\n[services.sequencer]\n", "\n[services.sequencer]\nretries = 0\n")
     )
-    logs = tmp_path / "logs"
+    logs = tmp_path / "components"  # each component's output; the dive log goes to logs/
     instance = free_instance(TEST_INSTANCES)
     options = f"--autopilot ardusub-sitl --sitl-instance {instance} --speed max --timeout 240"
     r = dive(
-        "--sim", "--json", *options.split(), "--launch", short, "--mission", plan, "--log-dir", logs
+        "--sim",
+        "--json",
+        *options.split(),
+        "--launch",
+        short,
+        "--mission",
+        plan,
+        "--log-dir",
+        logs,
+        cwd=tmp_path,
     )
     assert r.returncode == 0, r.stderr[-2000:] + _tail(logs / "sim.vehicle.log")
     summary = json.loads(r.stdout.strip().splitlines()[-1])
