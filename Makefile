@@ -19,8 +19,11 @@ venv: $(STAMP)
 dive: $(STAMP)
 	$(BIN)/seapick dive --sim
 
+# two test processes (pytest-xdist), each taking whole files (a file's stacks and fixtures stay
+# together); every test waits on events and sim time, so they do not race each other
+TEST_JOBS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -28,10 +28,11 @@ HEARTBEAT_WALL_S = 0.2  # 1 Hz of sim time at SPEEDUP 5 (the GCS failsafe is off
 ALT_HOLD, MANUAL = 2, 19
 
 
-def free_instance(first: int, last: int = 60) -> int:
-    """The first SITL instance from ``first`` whose ports (tcp 5760+10N..5763+10N, udp
-    9002+10N) are free now: another test or developer may hold an instance."""
-    for n in range(first, last):
+def free_instance(first: int, last: int | None = None) -> int:
+    """The first SITL instance from ``first`` (up to ``last``, default ``first`` + 10) whose
+    ports (tcp 5760+10N..5763+10N, udp 9002+10N) are free now: another test or developer may
+    hold an instance."""
+    for n in range(first, first + 10 if last is None else last):
         try:
             for kind, port in ((socket.SOCK_STREAM, 5760 + 10 * n + k) for k in range(4)):
                 with socket.socket(socket.AF_INET, kind) as s:

@@ -14,6 +14,9 @@ from tests.sim_vehicle.sitl_json import ALT_HOLD, JsonSitl, needs_sitl
 
 SEABED_M = 10.0
 RANGEFINDER_DOWN_M = 0.15  # shared.frames: the echosounder below base_link
+# the first instance tried, 90..99: not the vehicle tests' (1..89, tests/vehicle/sitl.py), which
+# may be claiming one while this one starts (dives 100..199, the dive test 200..249, 250..255)
+JSON_INSTANCES = 90
 
 
 @pytest.fixture
@@ -48,7 +51,7 @@ def held(s: JsonSitl, depth_m: float, band_m: float, for_s: float):
 def test_the_firmware_holds_5_m_over_seapick_s_seabed_and_its_rangefinder_sees_it(
     sitl_factory,
 ):
-    s = sitl_factory(5, "--seabed", str(SEABED_M), "--current", "0")
+    s = sitl_factory(JSON_INSTANCES, "--seabed", str(SEABED_M), "--current", "0")
     s.pump(lambda: "range_m" in s.state and "depth_m" in s.state, 60.0, what="telemetry")
     # afloat: the firmware's depth is the backend's, its rangefinder the backend's rng_1
     assert abs(s.state["depth_m"]) < 0.2
@@ -65,7 +68,9 @@ def test_the_firmware_holds_5_m_over_seapick_s_seabed_and_its_rangefinder_sees_i
 @needs_sitl
 def test_a_current_pushes_the_firmware_s_vehicle(sitl_factory):
     # 0.3 m/s towards the east (1 m above the seabed; ~0.38 m/s at 5 m over a 10 m seabed)
-    s = sitl_factory(6, "--seabed", str(SEABED_M), "--current", "0.3", "--current-heading", "90")
+    s = sitl_factory(
+        JSON_INSTANCES, "--seabed", str(SEABED_M), "--current", "0.3", "--current-heading", "90"
+    )
     s.set_mode(ALT_HOLD)
     s.arm()
     target = s.depth_target(5.0)

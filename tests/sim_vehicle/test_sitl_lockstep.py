@@ -54,8 +54,8 @@ class FakeSitl:
     def _run(self) -> None:
         self.go.wait()
         while not self.stop.is_set() and self.sent != self.packets:
-            self.send(self.sent)
-            self.sent += 1
+            self.sent += 1  # counted before it goes: the exchange may hold it at once
+            self.send(self.sent - 1)
             while not self.stop.is_set():
                 try:
                     data, _ = self.sock.recvfrom(4096)

@@ -171,9 +171,11 @@ def browser_or_reason(
     return NoBrowser("needs Chromium: apt-get install chromium (Debian's)", fatal=False)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def chromium() -> Iterator[Any]:
-    """Headless Chromium (Debian's, as CI installs it: apt-get install chromium)."""
+    """Headless Chromium (Debian's, as CI installs it: apt-get install chromium). Per module:
+    Playwright's sync API keeps an asyncio loop running in the main thread while it is open,
+    and a later test's asyncio.run() in the same process would refuse to start."""
     found = browser_or_reason(os.environ, shutil.which)
     if isinstance(found, NoBrowser):
         if found.fatal:

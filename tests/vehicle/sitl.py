@@ -19,7 +19,8 @@ import tempfile
 from pathlib import Path
 
 ENV = "ARDUSUB_SITL"
-INSTANCES = range(1, 100)  # 5770 .. 6750; 0 (5760) is left to people's own runs
+INSTANCES = range(1, 90)  # 5770 .. 6650; 0 (5760) is left to people's own runs, 90..99
+# to the JSON-backend tests (tests/sim_vehicle/test_json_sitl.py)
 
 
 def launcher() -> Path | None:
@@ -89,7 +90,7 @@ class Sitl:
                 f.close()
                 continue
             return n, f
-        raise RuntimeError("no free ArduSub SITL instance (ports 5770..6750 all busy)")
+        raise RuntimeError("no free ArduSub SITL instance (ports 5770..6650 all busy)")
 
     def alive(self) -> bool:
         return self.proc.poll() is None
