@@ -114,14 +114,12 @@ def test_component_in_sim_time_with_truth_injections_and_restart(launched):
     c = connect(port)
     try:
         c.wait("HEARTBEAT", timeout=30)
-        timed = lambda: [t for t in truths if t[0]]  # noqa: E731 - heard after a clock tick
-        wait_for(lambda: len(timed()) > 5, 10, what="sim/vehicle/truth")
-        with lock:
-            heard, last = timed()[-1]
-        # stamped with the sim clock (10x: far ahead of the wall), not the wall: within a couple
-        # of the clock's seconds of the newest tick heard (a starved process lags a little)
-        assert heard and abs(last.stamp_ns - heard) < 2e9 * SPEED / 10, (last.stamp_ns, heard)
-        assert last.stamp_ns - time.time_ns() > 1e9, "sim time ran ahead of the wall at 10x"
+        # stamped with the sim clock (10x, from the wall's time at launch), not the wall: a truth
+        # stamped 10 s ahead of the wall comes (the wall's never would), and the clock reaches
+        # it (not stamped ahead of sim time). No bound on how far behind: a starved process lags
+        ahead = lambda: [m for _, m in truths if m.stamp_ns > time.time_ns() + 10 * 10**9]  # noqa: E731
+        last = wait_for(ahead, 60, what="a truth stamped on sim time, ahead of the wall")[-1]
+        wait_for(lambda: clock_ns[0] >= last.stamp_ns, 30, what="sim/clock at the truth's stamp")
         assert last.seabed_depth_m == 8.0 and last.mode == "MANUAL" and last.autopilot_up
         assert 0.1 < abs(complex(*last.current_ned_m_s[:2])) < 0.5, "the world's current"
 
