@@ -165,14 +165,19 @@ def warm_up_link(session: zenoh.Session, timeout_s: float = 0.5) -> None:
     --rate 10 every message due behind them was late: that was the replay's p99 of ~20-30 ms
     (tests/bench/replay.py). Queries to the router's admin space carry the same sizes over the
     same link with no data on the replayed keys; whether the router answers (an ACL may deny
-    it) does not matter, only that they crossed."""
+    it) does not matter, only that they crossed. A session that fails here (the router went
+    away) is left to the replay itself, which reports it: the warm-up is only an optimisation."""
     payload = bytes(WARM_UP_BYTES)
-    pending = [
-        session.get(WARM_UP_KEY, payload=payload, timeout=timeout_s) for _ in range(WARM_UP_QUERIES)
-    ]
-    for replies in pending:
-        for _ in replies:  # until the router's reply or the timeout
-            pass
+    try:
+        pending = [
+            session.get(WARM_UP_KEY, payload=payload, timeout=timeout_s)
+            for _ in range(WARM_UP_QUERIES)
+        ]
+        for replies in pending:
+            for _ in replies:  # until the router's reply or the timeout
+                pass
+    except zenoh.ZError as exc:
+        print(f"seapick replay: link warm-up skipped: {exc}", file=sys.stderr)
 
 
 def _open_session(args: argparse.Namespace) -> zenoh.Session:

@@ -58,17 +58,26 @@ def sessions():
     router.close()
 
 
+def matched_publishers(client: zenoh.Session, *keys: str) -> list[zenoh.Publisher]:
+    """Publishers of a just-opened raw session, once each sees the router's subscriber: until
+    then Zenoh filters its writes out locally (shared/bus/join.py does this for a service)."""
+    block = zenoh.CongestionControl.BLOCK  # as the topic table's telemetry: never dropped
+    pubs = [client.declare_publisher(k, congestion_control=block) for k in keys]
+    wait_for(lambda: all(p.matching_status.matching for p in pubs), 10, what="matching")
+    return pubs
+
+
 def test_a_restarted_logger_fetches_every_sample_since_a_time_but_no_video(sessions):
     router, client = sessions
     server = HistoryServer(router, "rov1", keep_s=30.0, max_bytes=1 << 20)
     telemetry = f"seapick/rov1/{topic('vehicle/telemetry').key}"
     image = f"seapick/rov1/{topic('camera/{camera}/image').relative(camera='top')}"
+    to_telemetry, to_image = matched_publishers(client, telemetry, image)
     t0 = time.time_ns()
     for i in range(200):
         msg = VehicleTelemetry(stamp_ns=i, depth_m=float(i))
-        client.put(telemetry, encode(msg), encoding=encoding_of(VehicleTelemetry))
-        client.put(
-            image,
+        to_telemetry.put(encode(msg), encoding=encoding_of(VehicleTelemetry))
+        to_image.put(
             encode(
                 CompressedImage(
                     timestamp=Time(sec=0, nsec=0), frame_id="top", data=b"\xff\xd8", format="jpeg"
@@ -134,9 +143,12 @@ def test_the_launcher_keeps_a_history_only_for_a_recorder_and_not_what_it_leaves
     try:
         assert logged.history is not None
         client = zenoh.open(ZenohSettings(connect=tuple(logged.spec.zenoh.listen)).to_config())
+        ack, telemetry = matched_publishers(
+            client, "seapick/rovh/sim/clock/ack", "seapick/rovh/vehicle/telemetry"
+        )
         t0 = time.time_ns()
-        client.put("seapick/rovh/sim/clock/ack", b'{"instance": "x"}')
-        client.put("seapick/rovh/vehicle/telemetry", b"{}")
+        ack.put(b'{"instance": "x"}')
+        telemetry.put(b"{}")
         wait_for(lambda: len(logged.history.recent) >= 1, 10, what="a sample kept")
         time.sleep(0.2)
         assert [s.key for s in fetch(client, "rovh", t0)] == ["seapick/rovh/vehicle/telemetry"]

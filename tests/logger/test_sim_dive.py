@@ -25,8 +25,15 @@ from tests.foundation.stack import REPO
 from tests.logger.conftest import SEAPICK, dive_folders, foxglove_schema, log_info, seapick
 
 NS = 1_000_000_000
-WALL_S = 12.0
+SIM_S = 40.0  # s of sim time the dive runs before it is stopped
 SPEED = 5.0
+STREAMS = (
+    "seapick/rov1/vehicle/telemetry",
+    "seapick/rov1/vehicle/mavlink",
+    "seapick/rov1/camera/top/image",
+    "seapick/rov1/manipulator/state",
+    "seapick/rov1/sim/clock",
+)
 
 
 def private_launch(tmp_path) -> tuple[str, str]:
@@ -63,42 +70,54 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     # the logger's own timeline (sim time: the sender's lockstep tick), for this subscriber too
     stamper = LogTime(LOCKSTEP_EPOCH_NS)
 
+    seen: set[str] = set()
+    enough = threading.Event()  # the dive ran SIM_S of sim time and every stream was heard
+
     def on_sample(s) -> None:
-        if str(s.key_expr).endswith("/sim/clock"):
+        key = str(s.key_expr)
+        if key.endswith("/sim/clock"):
             stamper.on_clock(s.payload.to_bytes())
         t = stamper.of_sample(s)
         with lock:
-            got.append((t, str(s.key_expr), s.payload.to_bytes()))
+            got.append((t, key, s.payload.to_bytes()))
+            seen.add(key)
+            if t - LOCKSTEP_EPOCH_NS >= SIM_S * NS and set(STREAMS) <= seen:
+                enough.set()
 
-    proc = subprocess.Popen(
-        [
-            *SEAPICK,
-            "launch",
-            launch,
-            "--speed",
-            str(SPEED),
-            "--duration",
-            str(WALL_S),
-            "--no-table",
-            "--log-dir",
-            str(tmp_path / "out"),
-        ],
-        env=env,
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    console = tmp_path / "launch.out"
+    with console.open("w") as sink:
+        proc = subprocess.Popen(
+            [
+                *SEAPICK,
+                "launch",
+                launch,
+                "--speed",
+                str(SPEED),
+                "--no-table",
+                "--log-dir",
+                str(tmp_path / "out"),
+            ],
+            env=env,
+            cwd=tmp_path,
+            stdout=sink,
+            stderr=subprocess.STDOUT,
+        )
     session = zenoh.open(ZenohSettings(connect=(endpoint,)).to_config())  # waits for the router
     sub = session.declare_subscriber("seapick/rov1/**", on_sample)
     try:
-        out, _ = proc.communicate(timeout=WALL_S + 90)
+        # stopped on an event (sim time reached), never after wall seconds: a loaded machine
+        # starts the stack and runs the dive slower, not differently
+        while not enough.wait(0.5):
+            assert proc.poll() is None, console.read_text()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
     finally:
         if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            proc.communicate(timeout=30)
+            proc.kill()
+            proc.wait()
         sub.undeclare()
         session.close()
+    out = console.read_text()
     assert proc.returncode == 0, out
     (folder,) = dive_folders(tmp_path / "logs")
     log = DiveLog([folder])
@@ -136,13 +155,7 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     )
     assert not (rec_in - mine_all)
     per_topic = Counter(k for k, _p in mine_in.elements())
-    for key in (
-        "seapick/rov1/vehicle/telemetry",
-        "seapick/rov1/vehicle/mavlink",
-        "seapick/rov1/camera/top/image",
-        "seapick/rov1/manipulator/state",
-        "seapick/rov1/sim/clock",
-    ):
+    for key in STREAMS:
         assert per_topic[key] > 0, key
     # the autopilot's parameters (read at connect, once per dive) and its STATUSTEXTs are in
     # the dive log ([ardusub] item 4)
