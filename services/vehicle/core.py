@@ -124,6 +124,7 @@ class VehicleCore:
                 )
             self.origin.on_origin(event.lat_deg, event.lon_deg, event.alt_m)
         elif isinstance(event, mapping.Rebooted):
+            self.state.origin_alt_m = None  # asked again below; depth is relative_alt until then
             self.notes.append(
                 "the autopilot restarted (its uptime went back): asking for its streams, "
                 "parameters and origin again"

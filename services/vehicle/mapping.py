@@ -95,11 +95,20 @@ def on_sys_status(state: VehicleState, msg: Any, now: float) -> Event:
 
 
 def on_global_position_int(state: VehicleState, msg: Any, now: float) -> Event:
-    # relative_alt is valid from boot (alt only once the EKF has an origin): mm, up positive
-    state.depth_ekf_m = -msg.relative_alt / 1000.0
+    rebooted = _boot_time(state, msg)
+    if rebooted:  # a restarted autopilot has no EKF origin until it is set again
+        state.origin_alt_m = None
+    # mm, up positive. Depth is measured from the EKF origin, the frame ArduSub's depth targets
+    # are held in: relative_alt is from home, which ArduSub moves to where the vehicle is when
+    # it arms once it has a position (a DVL), so it can be off by the depth it armed at. alt is
+    # valid once the EKF has an origin; before that relative_alt is all there is.
+    if state.origin_alt_m is not None:
+        state.depth_ekf_m = state.origin_alt_m - msg.alt / 1000.0
+    else:
+        state.depth_ekf_m = -msg.relative_alt / 1000.0
     state.depth_rate_m_s = msg.vz / 100.0  # cm/s, down positive
     state.depth_ekf_t = now
-    return Rebooted() if _boot_time(state, msg) else None
+    return Rebooted() if rebooted else None
 
 
 def on_scaled_pressure2(state: VehicleState, msg: Any, now: float) -> Event:
@@ -171,6 +180,7 @@ def on_param_value(state: VehicleState, msg: Any, now: float) -> Event:
 
 
 def on_gps_global_origin(state: VehicleState, msg: Any, now: float) -> Event:
+    state.origin_alt_m = msg.altitude / 1000.0
     return Origin(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
 
 

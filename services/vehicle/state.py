@@ -162,6 +162,7 @@ class VehicleState:
     system_status: int = 0
     # sensors: value, time received
     depth_ekf_m: float | None = None
+    origin_alt_m: float | None = None  # the EKF origin's altitude (GPS_GLOBAL_ORIGIN), once known
     depth_rate_m_s: float | None = None
     depth_ekf_t: float = -math.inf
     pressure_pa: float | None = None

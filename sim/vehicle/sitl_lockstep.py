@@ -236,8 +236,8 @@ class SitlProcess:
         workdir.mkdir(parents=True, exist_ok=True)
         parm = workdir / "seapick.parm"
         parm.write_text(parm_lines(config))
-        defaults = sitl_arguments(launcher)
-        self.args = [str(launcher), defaults[0], f"{defaults[1]},{parm}"]
+        defaults, files, *device = sitl_arguments(launcher, external_nav=bool(config["dvl"]))
+        self.args = [str(launcher), defaults, f"{files},{parm}", *device]
         home = (
             config["origin_lat_deg"],
             config["origin_lon_deg"],

@@ -47,9 +47,12 @@ def test_a_short_dive_with_the_real_firmware_completes(tmp_path):
     assert summary.keys() >= KEYS
     assert summary["outcome"] == "completed"
     assert 9.0 < summary["max_depth_m"] < 10.0  # 0.6 m over a 10 m seabed: the firmware's depth
-    # the firmware holds depth, the cameras see the seabed, perception finds an animal and the
-    # arm tries it; placing it is not reached yet: without a position source (no DVL, no GPS
-    # underwater) the firmware drifts 2-5 cm during a grasp (docs/sim-vehicle.md)
+    # the firmware holds depth and, on SITL's external navigation (as on a DVL), its place:
+    # the search flies gotos on its local position, the cameras see the seabed, perception
+    # finds an animal and the arm tries it. Whether one try holds is not asserted: hovering in
+    # the 0.2 m/s current the vehicle wanders ~15 mm (std) with the firmware as with the twin,
+    # and about half the closures hold (docs/sim-vehicle.md has the seeded dive's figures)
+    assert summary["navigation"] == "dvl", summary
     assert summary["seen"] >= 1 and summary["attempts"] >= 1
     said = (logs / "sim.vehicle.log").read_text(errors="replace")
     assert f"ArduSub SITL instance {instance} started" in said

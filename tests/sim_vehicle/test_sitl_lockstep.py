@@ -182,6 +182,10 @@ def test_the_firmware_s_parameters_and_its_process_stopped_by_pid(tmp_path):
     assert sitl.env["MODEL"] == "JSON" and sitl.env["INSTANCE"] == "7"
     assert sitl.env["SITL_HOME"] == "38.87,121.6,0,0" and sitl.json_port == 9072
     assert sitl.args[1] == "--defaults" and sitl.args[2].endswith("work/seapick.parm")
+    # a vehicle with a DVL: the firmware gets a position source (EKF3 external navigation)
+    assert "ardusub_extnav.parm" in sitl.args[2] and sitl.args[3:] == ["--serial5=sim:vicon:"]
+    without = SitlProcess(launcher, config(dvl=False), tmp_path / "work2")
+    assert "ardusub_extnav.parm" not in without.args[2] and len(without.args) == 3
     sitl.start()
     try:
         assert sitl.status() is None and sitl.pid > 0

@@ -235,3 +235,26 @@ def test_outbound_manual_control_commands_and_intervals():
     assert (mi.command, mi.param1, mi.param2) == (511, 30.0, 50_000.0)
     hb = mapping.gcs_heartbeat()
     assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID)
+
+
+def test_depth_is_from_the_ekf_origin_once_known_not_from_a_home_that_moved(ap):
+    """ArduSub holds depth targets in the EKF origin's frame and moves home to where it arms
+    (once it has a position): relative_alt is then off by the depth it armed at (6 cm in a
+    dive with the firmware, whose depth hold never "reached" its target)."""
+
+    def position(alt_mm: int, rel_mm: int, boot_ms: int):
+        msg = mavlink.MAVLink_global_position_int_message(
+            boot_ms, 388700000, 1216000000, alt_mm, rel_mm, 0, 0, 0, 0xFFFF
+        )
+        return ap.parsed(msg)
+
+    st = VehicleState()
+    feed(st, position(0, -9680, 1000))  # no origin yet: relative_alt is all there is
+    assert st.depth_ekf_m == pytest.approx(9.68)
+    origin = mavlink.MAVLink_gps_global_origin_message(388700000, 1216000000, 0)
+    assert isinstance(feed(st, ap.parsed(origin)), mapping.Origin)
+    feed(st, position(-9740, -9680, 2000))  # home set 6 cm below the origin at arming
+    assert st.depth_ekf_m == pytest.approx(9.74) and st.depth_m(10.0) == pytest.approx(9.74)
+    # a restarted autopilot has no origin: relative_alt again, until the origin is set anew
+    assert isinstance(feed(st, position(0, -1000, 500)), mapping.Rebooted)
+    assert st.origin_alt_m is None and st.depth_ekf_m == pytest.approx(1.0)
