@@ -118,6 +118,15 @@ class Stack:
 def stack(tmp_path_factory):
     s = Stack(tmp_path_factory.mktemp("acl"))
     time.sleep(1.0)  # declarations reach the router (a missed one shows as a failure below)
+    # and the reader's subscription reached every writer: until then a client filters its
+    # puts out locally, the fence too (a slow machine takes longer than the second above)
+    fence = full_key(VEHICLE, HEALTH.relative(service="fence"))
+    for writer in s.writers.values():
+        pub = writer.declare_publisher(fence)
+        deadline = time.monotonic() + WAIT_S
+        while not pub.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.02)
+        pub.undeclare()
     yield s
     s.close()
 
