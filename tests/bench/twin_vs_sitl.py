@@ -46,6 +46,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from services.vehicle import mapping  # noqa: E402
 from shared.runtime.launchfile import free_port  # noqa: E402
+from sim.vehicle.json_link import EXTNAV_PARM_FILE, EXTNAV_SERIAL  # noqa: E402
 from tests.foundation.stack import REPO, stop  # noqa: E402
 from tests.sim_vehicle.sitl_json import free_instance  # noqa: E402
 
@@ -376,12 +377,20 @@ def run_twin(workdir: Path, wall_limit_s: float) -> dict[str, Any]:
     return measure(proc, port, wall_limit_s)
 
 
-def run_sitl(launcher: str, first: int, workdir: Path, wall_limit_s: float) -> dict[str, Any]:
+def run_sitl(
+    launcher: str, first: int, workdir: Path, wall_limit_s: float, external_nav: bool = True
+) -> dict[str, Any]:
+    """SITL on its own vectored physics; with ``external_nav`` (the default) also its
+    external-navigation device, as the twin's DVL: a position and velocity for the EKF."""
     instance = free_instance(first)
     env = dict(os.environ, INSTANCE=str(instance), SPEEDUP="1", TMPDIR=str(workdir))
     env.pop("MODEL", None)
+    args = [launcher]
+    if external_nav:
+        sub_parm = Path(launcher).resolve().with_name("sub.parm")
+        args += ["--defaults", f"{sub_parm},{EXTNAV_PARM_FILE}", EXTNAV_SERIAL]
     log = (workdir / "sitl.out").open("w")
-    proc = subprocess.Popen([launcher], env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT)
     out = measure(proc, 5760 + 10 * instance, wall_limit_s)
     out["instance"] = instance
     return out
@@ -455,6 +464,11 @@ def main() -> int:
     parser.add_argument("--wall-limit", type=float, default=180.0, help="wall s per phase")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--texts", action="store_true", help="also print every STATUSTEXT")
+    parser.add_argument(
+        "--no-external-nav",
+        action="store_true",
+        help="SITL without its position source (as a vehicle without a DVL; the twin has one)",
+    )
     args = parser.parse_args()
     if args.instance < 20:
         parser.error("--instance: use 20 or more (lower instances belong to the tests)")
@@ -468,7 +482,9 @@ def main() -> int:
         elif not Path(launcher).exists():
             print(f"ARDUSUB_SITL={launcher}: no such file; SITL skipped")
         else:
-            sitl = run_sitl(launcher, args.instance, workdir, args.wall_limit)
+            sitl = run_sitl(
+                launcher, args.instance, workdir, args.wall_limit, not args.no_external_nav
+            )
     if args.json:
         print(json.dumps({"twin": twin, "sitl": sitl}, indent=1))
         return 0
