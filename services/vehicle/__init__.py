@@ -445,6 +445,15 @@ PARAMS = Params(
             help="goto: integral of the velocity error (learns the current's push)",
         ),
         param(
+            "goto_thrust_expo",
+            float,
+            1.0,
+            min=1.0,
+            max=3.0,
+            help="goto: invert a thrust that grows as |command|^expo (T200: ~2) so the gains "
+            "hold at every push; 1: no inversion (docs/sim-vehicle.md: 2 steadies the twin)",
+        ),
+        param(
             "surface_pressure_pa",
             float,
             101325.0,

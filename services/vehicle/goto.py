@@ -5,6 +5,13 @@ the position error gives a wanted ground velocity (P, at most ``max_speed_m_s``)
 velocity error gives the thrust request. The integral learns the push of the current; ArduSub
 maps the stick to thrust, not speed, so this is what holds station in a current. The request is
 rotated into the body frame as MANUAL_CONTROL x (forward) / y (right), -1000..1000.
+
+The request is a force, but a thruster's force grows with the square of its command (the T200,
+ArduPilot's SIM_Submarine, the twin): near the small push that holds station in a weak current
+the loop's gain is a few per cent of its design and it hunts for the balance in a ~11 s cycle
+of +-20 mm (docs/sim-vehicle.md). ``thrust_expo`` > 1 inverts that curve (stick =
+force ^ (1/expo)) so the gains mean the same at every push: 2 cut the twin's wander four-fold,
+but the firmware's hover got worse with it, so the default (1) leaves the stick linear.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ class GotoGains:
     max_axis: int = 1000  # |(x, y)| limit
     slow_m_s: float = 0.1  # "arrived" also needs the speed below this
     settle_s: float = 1.0
+    thrust_expo: float = 1.0  # > 1: invert a thrust ~ |command| ^ expo (1: the stick is linear)
 
 
 DEFAULT_GAINS = GotoGains()
@@ -68,7 +76,7 @@ class GotoController:
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         x = c * un + s * ue  # NED -> body (FRD): rotate by -yaw
         y = -s * un + c * ue
-        return _axis(x), _axis(y)
+        return _axis(_stick(x, g.thrust_expo)), _axis(_stick(y, g.thrust_expo))
 
     def arrived(
         self, position_ne: tuple[float, float], velocity_ne: tuple[float, float], now: float
@@ -89,6 +97,11 @@ class GotoController:
 def _clamp_norm(a: float, b: float, limit: float) -> tuple[float, float]:
     norm = math.hypot(a, b)
     return (a * limit / norm, b * limit / norm) if norm > limit else (a, b)
+
+
+def _stick(force: float, expo: float) -> float:
+    """The stick (-1000..1000) whose thrust is ``force`` on the same scale."""
+    return math.copysign(1000.0 * (min(abs(force), 1000.0) / 1000.0) ** (1.0 / expo), force)
 
 
 def _axis(value: float) -> int:

@@ -106,6 +106,7 @@ def settings_from(config: Config) -> CoreSettings:
             max_speed_m_s=config.goto_max_speed_m_s,
             kv_per_m_s=config.goto_kv,
             ki_per_m=config.goto_ki,
+            thrust_expo=config.goto_thrust_expo,
         ),
         local_position_timeout_s=config.local_position_timeout_s,
         surface_pressure_pa=config.surface_pressure_pa,

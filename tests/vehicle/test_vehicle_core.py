@@ -481,3 +481,22 @@ def test_a_reboot_is_an_uptime_going_back_by_half_a_second_or_at_all_across_a_li
     assert link.update(10.0) == "lost"  # silence, then an autopilot that booted again lately
     assert link.on_boot_time(900) and link.reboots == 2
     assert not link.on_boot_time(800)  # after the first uptime heard: only by the margin
+
+
+def test_the_goto_can_invert_a_quadratic_thrust_curve():
+    """With thrust_expo 2 the stick is chosen so that a thrust ~ stick^2 is the force asked
+    for (linear in the errors); with 1 (the default) the stick is the request itself."""
+    from services.vehicle.goto import GotoController, GotoGains
+
+    def stick(expo: float, speed_error: float) -> int:
+        gains = GotoGains(thrust_expo=expo, ki_per_m=0.0)  # P on the velocity only
+        ctl = GotoController(0.0, 100.0, 0.1, gains)  # far east: wants max speed east
+        x, y = ctl.step((0.0, 0.0), (0.0, gains.max_speed_m_s - speed_error), 0.0, 0.05)
+        assert x == 0
+        return y
+
+    for error in (0.02, 0.1, 0.3):
+        asked = 1500.0 * error  # goto_kv x the velocity error: MANUAL_CONTROL units of force
+        assert stick(1.0, error) == round(asked)
+        assert (stick(2.0, error) / 1000.0) ** 2 * 1000.0 == pytest.approx(asked, rel=0.01)
+    assert stick(2.0, 1.0) == 1000  # saturated either way
