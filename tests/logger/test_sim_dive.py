@@ -133,6 +133,17 @@ def test_a_simulated_dive_is_logged_completely_and_every_tool_reads_it(tmp_path)
     mine = [
         (t, k, p) for t, k, p in got if not any(x.intersects(zenoh.KeyExpr(k)) for x in left_out)
     ]
+    # a tick the clock published again (nobody had acknowledged it within republish_s, as on a
+    # loaded machine) the logger records once: the repeats are the machine's, not the dive's
+    last_clock: dict[str, bytes] = {}
+    once = []
+    for t, k, p in mine:
+        if k.endswith(("/sim/clock", "/sim/clock/twins")):
+            if last_clock.get(k) == p:
+                continue
+            last_clock[k] = p
+        once.append((t, k, p))
+    mine = once
     first, last = recorded[0].log_time_ns, recorded[-1].log_time_ns
     stopping = next(
         (

@@ -89,7 +89,9 @@ def test_commands_are_refused_with_the_reason(stack):
 def test_gripper_closes_and_opens(stack):
     reply = stack.request(GRIPPER, ArmGripper(action="close", wait=True))
     assert reply.detail == "gripper closed"
-    assert stack.next_truths(3)[-1].gripper_closed and stack.states[-1].gripper == "closed"
+    assert stack.next_truths(3)[-1].gripper_closed
+    # the state stream says so too (its next sample: the reply can come before it, loaded)
+    stack.wait_state(lambda s: s.gripper == "closed", 10, "a closed gripper in the state")
     stack.request(GRIPPER, ArmGripper(action="open", wait=True))
     assert stack.next_truths(3)[-1].gripper_closure < 0.1
 
