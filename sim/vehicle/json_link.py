@@ -128,15 +128,21 @@ EXTNAV_PARM_FILE = Path(__file__).with_name("ardusub_extnav.parm")
 EXTNAV_SERIAL = "--serial5=sim:vicon:"  # SITL's external-navigation device (see that file)
 
 
-def sitl_arguments(launcher: str | Path, external_nav: bool = False) -> list[str]:
-    """The extra arguments ArduSub SITL needs on this backend, for its launcher at ``launcher``
-    (``../shared/ardusub/run``): its own sub.parm, then ardusub_json.parm (rng_1 as the
-    rangefinder), with ``external_nav`` also ardusub_extnav.parm and its device (a position
-    source, as a DVL gives a real vehicle). Start SITL with
-    ``MODEL=JSON INSTANCE=N launcher *these``."""
+def defaults_arguments(
+    launcher: str | Path, *parm_files: Path, external_nav: bool = False
+) -> list[str]:
+    """``--defaults`` for SITL's launcher at ``launcher`` (``../shared/ardusub/run``): its own
+    sub.parm, then ``parm_files``; with ``external_nav`` also ardusub_extnav.parm and its
+    device (a position source, as a DVL gives a real vehicle)."""
     sub_parm = Path(launcher).resolve().with_name("sub.parm")
     if not sub_parm.exists():
         raise FileNotFoundError(f"no sub.parm next to the SITL launcher {launcher}")
-    if external_nav:
-        return ["--defaults", f"{sub_parm},{PARM_FILE},{EXTNAV_PARM_FILE}", EXTNAV_SERIAL]
-    return ["--defaults", f"{sub_parm},{PARM_FILE}"]
+    files = [sub_parm, *parm_files, *([EXTNAV_PARM_FILE] if external_nav else [])]
+    return ["--defaults", ",".join(map(str, files)), *([EXTNAV_SERIAL] if external_nav else [])]
+
+
+def sitl_arguments(launcher: str | Path, external_nav: bool = False) -> list[str]:
+    """The extra arguments ArduSub SITL needs on this backend: ``defaults_arguments`` with
+    ardusub_json.parm (rng_1 as the rangefinder). Start SITL with
+    ``MODEL=JSON INSTANCE=N launcher *these``."""
+    return defaults_arguments(launcher, PARM_FILE, external_nav=external_nav)

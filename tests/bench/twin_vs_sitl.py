@@ -46,7 +46,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from services.vehicle import mapping  # noqa: E402
 from shared.runtime.launchfile import free_port  # noqa: E402
-from sim.vehicle.json_link import EXTNAV_PARM_FILE, EXTNAV_SERIAL  # noqa: E402
+from sim.vehicle.json_link import defaults_arguments  # noqa: E402
 from tests.foundation.stack import REPO, stop  # noqa: E402
 from tests.sim_vehicle.sitl_json import free_instance  # noqa: E402
 
@@ -385,10 +385,7 @@ def run_sitl(
     instance = free_instance(first)
     env = dict(os.environ, INSTANCE=str(instance), SPEEDUP="1", TMPDIR=str(workdir))
     env.pop("MODEL", None)
-    args = [launcher]
-    if external_nav:
-        sub_parm = Path(launcher).resolve().with_name("sub.parm")
-        args += ["--defaults", f"{sub_parm},{EXTNAV_PARM_FILE}", EXTNAV_SERIAL]
+    args = [launcher, *(defaults_arguments(launcher, external_nav=True) if external_nav else [])]
     log = (workdir / "sitl.out").open("w")
     proc = subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT)
     out = measure(proc, 5760 + 10 * instance, wall_limit_s)

@@ -30,6 +30,7 @@ MAY = {
 }
 WAIT_S = 20.0  # generous: a loaded machine, never a timing assertion
 QUERY_S = 3.0
+FENCE = full_key(VEHICLE, HEALTH.relative(service="fence"))  # a key every writer may put
 
 
 def key(t: Topic) -> str:
@@ -87,14 +88,13 @@ class Stack:
             self.seen.clear()
         for k in keys:
             writer.put(k, payload)
-        fence = full_key(VEHICLE, HEALTH.relative(service="fence"))
-        writer.put(fence, payload)
+        writer.put(FENCE, payload)
         deadline = time.monotonic() + WAIT_S
-        while (fence, payload) not in self.seen and time.monotonic() < deadline:
+        while (FENCE, payload) not in self.seen and time.monotonic() < deadline:
             time.sleep(0.02)
         with self.lock:
-            assert (fence, payload) in self.seen, "the fence never arrived"
-            return {k for k, p in self.seen if p == payload and k != fence}
+            assert (FENCE, payload) in self.seen, "the fence never arrived"
+            return {k for k, p in self.seen if p == payload and k != FENCE}
 
     def answered(self, asker: zenoh.Session, keys: list[str], payload: bytes = b"{}") -> set[str]:
         """Query every key at once; the keys some server answered ``served``."""
@@ -120,9 +120,8 @@ def stack(tmp_path_factory):
     time.sleep(1.0)  # declarations reach the router (a missed one shows as a failure below)
     # and the reader's subscription reached every writer: until then a client filters its
     # puts out locally, the fence too (a slow machine takes longer than the second above)
-    fence = full_key(VEHICLE, HEALTH.relative(service="fence"))
     for writer in s.writers.values():
-        pub = writer.declare_publisher(fence)
+        pub = writer.declare_publisher(FENCE)
         deadline = time.monotonic() + WAIT_S
         while not pub.matching_status.matching and time.monotonic() < deadline:
             time.sleep(0.02)
