@@ -290,6 +290,10 @@ class Recorder:
             self._dropped_write += 1
             return
         self._dive_messages += 1
+        if self._part.size() >= self.settings.part.split_size_bytes:
+            # by what was written, not when the next flush tick comes: a starved writer thread
+            # would otherwise pour a whole backlog into one part
+            self._rotate("split by size")
         ident = (sample.key, sample.encoding)
         if ident not in self._kinds:
             self._kinds[ident] = spec.status
