@@ -30,11 +30,14 @@ FINGER_WIDTH_M = 0.014
 @dataclass(frozen=True)
 class FingerColour:
     """What a finger pixel looks like (BGR levels): much redder than blue, redder than green
-    (the sand is green-grey, a scallop cream, an urchin purple), and lit."""
+    (the sand is green-grey, a scallop cream, an urchin purple), and lit; and orange, its blue
+    under half its red whatever the light (a pink-orange scallop passes the differences, blue
+    about 0.6 of red: its pixels pulled the measured tip 5-22 mm towards it)."""
 
     red_over_blue: int = 60
     red_over_green: int = 10
     min_red: int = 90
+    max_blue_over_red: float = 0.5
     min_share: float = 0.3  # at least this part of the model's finger pixels must be found
 
 
@@ -118,7 +121,10 @@ def find_tip(
     roi = image_bgr[y0:y1, x0:x1].astype(np.int16)
     b_, g_, r_ = roi[..., 0], roi[..., 1], roi[..., 2]
     found = (
-        (r_ - b_ > colour.red_over_blue) & (r_ - g_ > colour.red_over_green) & (r_ > colour.min_red)
+        (r_ - b_ > colour.red_over_blue)
+        & (r_ - g_ > colour.red_over_green)
+        & (r_ > colour.min_red)
+        & (b_ <= colour.max_blue_over_red * r_)
     ).astype(np.uint8)
     found = cv2.morphologyEx(found, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
     seen = _centroid(found)

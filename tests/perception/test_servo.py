@@ -52,6 +52,34 @@ def test_the_tip_is_found_where_it_truly_is(scene, offset):
         assert err < 0.0025 + 0.2 * math.hypot(*offset), (a.species, offset, err)
 
 
+def test_a_pink_orange_scallop_under_the_fingers_does_not_move_the_tip():
+    # pink-orange scallops (tint > 0.6) pass the finger colour's red-over-blue and -green
+    # differences; before the blue-over-red ratio they pulled the measured tip 5-22 mm towards
+    # them, and the servo closed beside them (seed 1's dive missed one five times)
+    world = generate({"world_seed": 1})
+    rig = CameraRig.of("top", 320, 240, math.radians(80))
+    renderer, camera = Renderer(world, rig), CameraModel.top(rig.K, 320, 240)
+    mount = DEFAULT_MOUNTS.arm_mount_m
+    pink = [a for a in world.animals if a.species == "scallop" and a.tint > 0.6]
+    assert len(pink) >= 3
+    for a in pink:
+        pose = VehiclePose(
+            north_m=a.north_m - mount[0],
+            east_m=a.east_m - mount[1],
+            depth_m=world.depth_m - ALT_M - DEFAULT_MOUNTS.rangefinder_m[2],
+            yaw_rad=0.0,
+            seabed_depth_m=world.depth_m,
+        )
+        z = ALT_M + DEFAULT_MOUNTS.rangefinder_m[2] - visible_height_m(a.species, a.length_m)
+        for offset in [(0.0, 0.0), (-0.01, 0.0), (0.0, -0.01), (0.02, 0.02)]:
+            true = (mount[0] + offset[0], mount[1] + offset[1], z - 0.005)
+            img = renderer.render(pose, None, ArmView.from_arm_frame(_arm(true), 1.0), 0)
+            seen = find_tip(img, camera, _arm((mount[0], mount[1], z - 0.005)), 1.0)
+            assert not isinstance(seen, str), seen
+            err = math.dist(seen.tip_body_m[:2], true[:2])
+            assert err < 0.0025 + 0.2 * math.hypot(*offset), (a.id, a.tint, offset, err)
+
+
 def test_no_gripper_in_view_is_said(scene):
     world, rig, renderer, camera = scene
     pose = VehiclePose(0.0, 0.0, world.depth_m - 0.5, 0.0, world.depth_m)
