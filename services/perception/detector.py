@@ -72,6 +72,11 @@ class ColourDetector:
     round_aspect: float = 1.6  # dark and rounder than this: an urchin, else a sea cucumber
     body_ratio: float = 0.36  # a dark body is this dark on average (stones' shadows are not)
     min_area_px: int = 25
+    # a shell's outline is sharp (its rim, its shadow); a warm glare of the sand is soft: the
+    # 90th percentile of the grey gradient around it over its mean level. Measured on two
+    # dives' frames (2026-12-22): scallops 0.73-1.37, glare the mission tried to pick
+    # 0.09-0.63 (95 % under 0.35)
+    min_edge_contrast: float = 0.6
     background_px: int = 11  # median window on the 1/8 image: the sand's level around objects
     lookalikes: LookalikeRules = field(default_factory=LookalikeRules)
 
@@ -119,6 +124,8 @@ class ColourDetector:
             for i in range(1, count):
                 if stats[i, cv2.CC_STAT_AREA] < self.min_area_px:
                     continue
+                if kind == "warm" and edge_contrast(img, stats[i]) < self.min_edge_contrast:
+                    continue  # a soft warm patch: sand in the light, not a shell
                 det = self._classify(kind, labels, i, stats[i], ratio, gr, br, m_per_px)
                 if det is not None:
                     out.append(det)
@@ -187,6 +194,18 @@ class ColourDetector:
             rejected=lookalike(species, shape, self.lookalikes),
             shape=shape,
         )
+
+
+def edge_contrast(img: np.ndarray, stat: np.ndarray, margin_px: int = 2) -> float:
+    """How sharp a blob's edges are: the 90th percentile of the grey level's gradient (Sobel)
+    in its box and a margin around it, over the box's mean grey level."""
+    x, y, w, h = (int(v) for v in stat[:4])
+    y0, x0 = max(y - margin_px, 0), max(x - margin_px, 0)
+    roi = img[y0 : y + h + margin_px, x0 : x + w + margin_px]
+    grey = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    return float(np.percentile(cv2.magnitude(gx, gy), 90)) / max(float(grey.mean()), 1.0)
 
 
 def _ends_midpoint(contour: np.ndarray) -> tuple[float, float]:

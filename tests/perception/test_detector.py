@@ -1,11 +1,18 @@
 """The classical detector on frames rendered by the simulated camera, scored against its
 ground truth (sim/camera/truth.py): precision and recall, per species, and bad input."""
 
+import math
+
 import numpy as np
 import pytest
 
-from services.perception.detector import ColourDetector, make_detector
-from tests.perception.dataset import frames, score
+from services.perception.detector import ColourDetector, make_detector, seabed_m_per_px
+from services.perception.selfmask import SelfMask
+from shared.frames import DEFAULT_MOUNTS
+from sim.camera.geometry import CameraRig, VehiclePose
+from sim.camera.renderer import Renderer
+from sim.world import generate
+from tests.perception.dataset import frames, parked_arm, score
 
 MIN_PRECISION = 0.85
 MIN_RECALL = 0.85
@@ -40,6 +47,39 @@ def test_empty_sand_and_the_masked_vehicle_give_nothing(data):
     f = data[0]
     everything = np.full(f.mask.shape, 255, np.uint8)
     assert det.detect(f.image, f.m_per_px, everything) == []
+
+
+@pytest.fixture(scope="module")
+def bare_sand():
+    """72 frames of seabeds without animals or look-alikes (stones and the sand's light only),
+    at the pick and search altitudes, the vehicle's arm parked and masked."""
+    rig = CameraRig.of("top", 320, 240, math.radians(80))
+    arm, backbone_arm = parked_arm()
+    mask = SelfMask(rig.K, 320, 240).mask(backbone_arm)
+    rng = np.random.default_rng(1)
+    out = []
+    for w in range(6):
+        sea = generate(world_seed=w + 1, sea_cucumbers=0, urchins=0, scallops=0)
+        assert not sea.animals and not sea.lookalikes
+        renderer = Renderer(sea, rig)
+        for k in range(12):
+            alt = (0.33, 0.45, 0.6)[k % 3]
+            n, e = rng.uniform(-4.0, 4.0, 2)
+            depth = sea.depth_m - DEFAULT_MOUNTS.rangefinder_m[2] - alt
+            pose = VehiclePose(n, e, depth, float(rng.uniform(-math.pi, math.pi)))
+            height = alt + DEFAULT_MOUNTS.rangefinder_m[2] - DEFAULT_MOUNTS.camera_top_m[2]
+            img = renderer.render(pose, arm=arm, frame_index=k)
+            out.append((img, seabed_m_per_px(rig.K, height), mask))
+    return out
+
+
+def test_warm_glare_on_bare_sand_is_not_a_scallop(bare_sand):
+    # the sand's light makes soft warm patches the colour rule takes for shells (a dive spent
+    # five closures on one); a shell's outline is sharp, the glare's is not
+    soft = ColourDetector(min_edge_contrast=0.0)
+    assert sum(len(soft.detect(*f)) for f in bare_sand) >= 2  # the frames do show such glare
+    det = ColourDetector()
+    assert [d.species for f in bare_sand for d in det.detect(*f)] == []
 
 
 @pytest.mark.parametrize(
