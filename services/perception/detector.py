@@ -17,7 +17,7 @@ vehicle's own arm and basket).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import cv2
@@ -77,6 +77,10 @@ class ColourDetector:
     # dives' frames (2026-12-22): scallops 0.73-1.37, glare the mission tried to pick
     # 0.09-0.63 (95 % under 0.35)
     min_edge_contrast: float = 0.6
+    # its pixel sizes (windows, kernels, areas) are a 320 px wide image's: a wider frame is
+    # looked at shrunk to this width (a 1280x720 frame at full size: precision and recall
+    # under 0.2) and the detections scaled back
+    work_width_px: int = 320
     background_px: int = 11  # median window on the 1/8 image: the sand's level around objects
     lookalikes: LookalikeRules = field(default_factory=LookalikeRules)
 
@@ -110,6 +114,15 @@ class ColourDetector:
         img = np.asarray(image_bgr)
         if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
             raise ValueError(f"expected a BGR uint8 image, got shape {img.shape} {img.dtype}")
+        scale = img.shape[1] / self.work_width_px if self.work_width_px > 0 else 1.0
+        if scale > 1.0:
+            found = self._detect_all(*_shrunk(img, mask, scale), _scaled(m_per_px, scale))
+            return [_enlarged(d, scale) for d in found]
+        return self._detect_all(img, mask, m_per_px)
+
+    def _detect_all(
+        self, img: np.ndarray, mask: np.ndarray | None, m_per_px: float | None
+    ) -> list[PixelDetection]:
         ratio, gr, br = self.features(img)
         keep = np.ones(img.shape[:2], bool) if mask is None else np.asarray(mask) == 0
         dark = (ratio < self.dark_ratio) & keep
@@ -194,6 +207,38 @@ class ColourDetector:
             rejected=lookalike(species, shape, self.lookalikes),
             shape=shape,
         )
+
+
+def _shrunk(
+    img: np.ndarray, mask: np.ndarray | None, scale: float
+) -> tuple[np.ndarray, np.ndarray | None]:
+    h, w = img.shape[:2]
+    size = (max(round(w / scale), 1), max(round(h / scale), 1))
+    small = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+    if mask is None:
+        return small, None
+    # a pixel that is partly the vehicle is the vehicle
+    vehicle = (np.asarray(mask) > 0).astype(np.uint8) * 255
+    return small, cv2.resize(vehicle, size, interpolation=cv2.INTER_AREA)
+
+
+def _scaled(m_per_px: float | None, scale: float) -> float | None:
+    return None if m_per_px is None else m_per_px * scale
+
+
+def _enlarged(d: PixelDetection, scale: float) -> PixelDetection:
+    """A detection on the shrunk image in the frame's own pixels."""
+    x, y, w, h = d.box_px
+    box = (
+        int(math.floor(x * scale)),
+        int(math.floor(y * scale)),
+        int(math.ceil(w * scale)),
+        int(math.ceil(h * scale)),
+    )
+    centre = ((d.center_px[0] + 0.5) * scale - 0.5, (d.center_px[1] + 0.5) * scale - 0.5)
+    return replace(
+        d, box_px=box, center_px=centre, length_px=d.length_px * scale, width_px=d.width_px * scale
+    )
 
 
 def edge_contrast(img: np.ndarray, stat: np.ndarray, margin_px: int = 2) -> float:

@@ -34,6 +34,18 @@ def test_precision_and_recall_on_rendered_frames(data):
     assert s.precision >= MIN_PRECISION and s.recall >= MIN_RECALL
 
 
+@pytest.mark.parametrize("size", [(640, 480), (1280, 720)], ids=lambda s: f"{s[0]}x{s[1]}")
+def test_a_vehicle_camera_s_frames_score_as_well(size):
+    # its pixel windows are a 320 px image's: a wider frame is looked at shrunk (at full size
+    # a 1280x720 frame scored precision 0.19, recall 0.18)
+    data = frames(24, seed=11, width=size[0], height=size[1])
+    s = score(ColourDetector(), data)
+    assert s.true_pos >= 15
+    assert s.precision >= MIN_PRECISION and s.recall >= MIN_RECALL, (s.precision, s.recall)
+    found = [d for f in data for d in ColourDetector().detect(f.image, f.m_per_px, f.mask)]
+    assert all(0 <= d.center_px[0] < size[0] and 0 <= d.center_px[1] < size[1] for d in found)
+
+
 def test_every_species_is_found(data):
     det = ColourDetector()
     found = {d.species for f in data for d in det.detect(f.image, f.m_per_px, f.mask)}
