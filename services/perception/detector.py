@@ -64,11 +64,16 @@ class Detector(Protocol):
 class ColourDetector:
     name: str = "colour"
     dark_ratio: float = 0.5  # darker than this times the local sand: a dark body
-    warm_br: float = -7.0  # a shell: (blue - red) this far below the sand's (cream, not blue-grey)
-    warm_gr: float = -5.0  # ... and (green - red) below the sand's (not the green sand's glare)
-    warm_ratio: float = 0.7  # ... and not dark
-    shell_br: float = -11.0  # the whole region: warmer still on average
-    shell_gr: float = -8.0
+    # a shell: (blue - red) this far below the sand's (cream, not blue-grey) and (green - red)
+    # below the sand's, and not dark; then the whole region warmer still on average. A pale
+    # cream scallop is only a little warmer than the sand: with -7 / -5 / -11 / -8 its pixels
+    # broke up and 12 of 33 rendered pale ones were not found (now 3); the sand's warm glare
+    # that these let in has soft edges (``min_edge_contrast``)
+    warm_br: float = -3.0
+    warm_gr: float = -2.0
+    warm_ratio: float = 0.7
+    shell_br: float = -7.0
+    shell_gr: float = -5.0
     round_aspect: float = 1.6  # dark and rounder than this: an urchin, else a sea cucumber
     body_ratio: float = 0.36  # a dark body is this dark on average (stones' shadows are not)
     min_area_px: int = 25

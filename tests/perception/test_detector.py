@@ -2,6 +2,8 @@
 ground truth (sim/camera/truth.py): precision and recall, per species, and bad input."""
 
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -46,6 +48,34 @@ def test_a_vehicle_camera_s_frames_score_as_well(size):
     assert all(0 <= d.center_px[0] < size[0] and 0 <= d.center_px[1] < size[1] for d in found)
 
 
+def test_pale_cream_scallops_are_found():
+    # the default dive's worlds (deploy/sim.toml's [sim] table), every scallop paler than the
+    # middle tint, from the search and pick altitudes: only a little warmer than the sand, they
+    # broke up under the old warm thresholds (21 of 33 found; seed 1's dive never saw one)
+    with open(Path(__file__).resolve().parents[2] / "deploy" / "sim.toml", "rb") as f:
+        sim = tomllib.load(f)["sim"]
+    world = {k: v for k, v in sim.items() if not isinstance(v, dict)}
+    rig = CameraRig.of("top", 320, 240, math.radians(80))
+    arm, backbone_arm = parked_arm()
+    mask = SelfMask(rig.K, 320, 240).mask(backbone_arm)
+    found = []
+    for seed in range(1, 11):
+        sea = generate({**world, "world_seed": seed})
+        renderer = Renderer(sea, rig)
+        for a in sea.animals[:7]:
+            if a.species != "scallop" or a.tint >= 0:
+                continue
+            for alt in (0.6, 0.45, 0.33):
+                n = a.north_m - DEFAULT_MOUNTS.camera_top_m[0] + 0.05
+                depth = sea.depth_m - DEFAULT_MOUNTS.rangefinder_m[2] - alt
+                img = renderer.render(VehiclePose(n, a.east_m - 0.05, depth, yaw_rad=0.3), arm=arm)
+                height = alt + DEFAULT_MOUNTS.rangefinder_m[2] - DEFAULT_MOUNTS.camera_top_m[2]
+                seen = ColourDetector().detect(img, seabed_m_per_px(rig.K, height), mask)
+                found.append(any(d.species == "scallop" for d in seen))
+    assert len(found) >= 24
+    assert sum(found) >= 0.85 * len(found), f"{sum(found)} of {len(found)}"
+
+
 def test_every_species_is_found(data):
     det = ColourDetector()
     found = {d.species for f in data for d in det.detect(f.image, f.m_per_px, f.mask)}
@@ -78,7 +108,7 @@ def bare_sand():
             alt = (0.33, 0.45, 0.6)[k % 3]
             n, e = rng.uniform(-4.0, 4.0, 2)
             depth = sea.depth_m - DEFAULT_MOUNTS.rangefinder_m[2] - alt
-            pose = VehiclePose(n, e, depth, float(rng.uniform(-math.pi, math.pi)))
+            pose = VehiclePose(n, e, depth, yaw_rad=float(rng.uniform(-math.pi, math.pi)))
             height = alt + DEFAULT_MOUNTS.rangefinder_m[2] - DEFAULT_MOUNTS.camera_top_m[2]
             img = renderer.render(pose, arm=arm, frame_index=k)
             out.append((img, seabed_m_per_px(rig.K, height), mask))
