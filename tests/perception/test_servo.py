@@ -30,24 +30,30 @@ def _arm(point_body):
     return backbone(inverse(body_to_arm(np.asarray(point_body))), DEFAULT_GEOMETRY, 6)
 
 
+def _tip_error(world, renderer, camera, a, offset, frame: int) -> float:
+    """The measured tip's error (m) with the gripper ``offset`` from where the arm's model puts
+    it, right over animal ``a`` at the pick altitude."""
+    mount = DEFAULT_MOUNTS.arm_mount_m
+    pose = VehiclePose(
+        north_m=a.north_m - mount[0],
+        east_m=a.east_m - mount[1],
+        depth_m=world.depth_m - ALT_M - DEFAULT_MOUNTS.rangefinder_m[2],
+        yaw_rad=0.0,
+        seabed_depth_m=world.depth_m,
+    )
+    z = ALT_M + DEFAULT_MOUNTS.rangefinder_m[2] - visible_height_m(a.species, a.length_m)
+    true = (mount[0] + offset[0], mount[1] + offset[1], z - 0.005)
+    img = renderer.render(pose, None, ArmView.from_arm_frame(_arm(true), 1.0), frame)
+    seen = find_tip(img, camera, _arm((mount[0], mount[1], z - 0.005)), 1.0)
+    assert not isinstance(seen, str), seen
+    return math.dist(seen.tip_body_m[:2], true[:2])
+
+
 @pytest.mark.parametrize("offset", [(0.0, 0.0), (0.03, 0.0), (-0.02, 0.02), (0.0, -0.03)])
 def test_the_tip_is_found_where_it_truly_is(scene, offset):
     world, rig, renderer, camera = scene
-    mount = DEFAULT_MOUNTS.arm_mount_m
     for i, a in enumerate(world.animals[:4]):
-        pose = VehiclePose(
-            north_m=a.north_m - mount[0],
-            east_m=a.east_m - mount[1],
-            depth_m=world.depth_m - ALT_M - DEFAULT_MOUNTS.rangefinder_m[2],
-            yaw_rad=0.0,
-            seabed_depth_m=world.depth_m,
-        )
-        z = ALT_M + DEFAULT_MOUNTS.rangefinder_m[2] - visible_height_m(a.species, a.length_m)
-        true = (mount[0] + offset[0], mount[1] + offset[1], z - 0.005)
-        img = renderer.render(pose, None, ArmView.from_arm_frame(_arm(true), 1.0), i)
-        seen = find_tip(img, camera, _arm((mount[0], mount[1], z - 0.005)), 1.0)
-        assert not isinstance(seen, str), seen
-        err = math.dist(seen.tip_body_m[:2], true[:2])
+        err = _tip_error(world, renderer, camera, a, offset, i)
         # within 2.5 mm when on target; a little short when far off (the loop closes it)
         assert err < 0.0025 + 0.2 * math.hypot(*offset), (a.species, offset, err)
 
@@ -59,24 +65,11 @@ def test_a_pink_orange_scallop_under_the_fingers_does_not_move_the_tip():
     world = generate({"world_seed": 1})
     rig = CameraRig.of("top", 320, 240, math.radians(80))
     renderer, camera = Renderer(world, rig), CameraModel.top(rig.K, 320, 240)
-    mount = DEFAULT_MOUNTS.arm_mount_m
     pink = [a for a in world.animals if a.species == "scallop" and a.tint > 0.6]
     assert len(pink) >= 3
     for a in pink:
-        pose = VehiclePose(
-            north_m=a.north_m - mount[0],
-            east_m=a.east_m - mount[1],
-            depth_m=world.depth_m - ALT_M - DEFAULT_MOUNTS.rangefinder_m[2],
-            yaw_rad=0.0,
-            seabed_depth_m=world.depth_m,
-        )
-        z = ALT_M + DEFAULT_MOUNTS.rangefinder_m[2] - visible_height_m(a.species, a.length_m)
         for offset in [(0.0, 0.0), (-0.01, 0.0), (0.0, -0.01), (0.02, 0.02)]:
-            true = (mount[0] + offset[0], mount[1] + offset[1], z - 0.005)
-            img = renderer.render(pose, None, ArmView.from_arm_frame(_arm(true), 1.0), 0)
-            seen = find_tip(img, camera, _arm((mount[0], mount[1], z - 0.005)), 1.0)
-            assert not isinstance(seen, str), seen
-            err = math.dist(seen.tip_body_m[:2], true[:2])
+            err = _tip_error(world, renderer, camera, a, offset, 0)
             assert err < 0.0025 + 0.2 * math.hypot(*offset), (a.id, a.tint, offset, err)
 
 
