@@ -45,8 +45,14 @@ RELINK_WALL_S = 8.0  # a command that failed while its link was down is sent aga
 
 
 def wall_timeout(clock: Any, sim_s: float) -> float:
-    """Wall seconds to wait for something that takes ``sim_s`` of service time."""
-    return sim_s / max(float(getattr(clock, "speed", 1.0)), 1e-3) + WALL_MARGIN_S
+    """Wall seconds to wait for something that takes ``sim_s`` of service time. In lockstep
+    the speed asked is a ceiling a loaded machine may be far from (beside two busy loops a
+    land command's answer took longer than its 10 s at 10x, 4 s of wall), and a stalled
+    participant stalls time for everyone: wait as if in real time."""
+    speed = max(float(getattr(clock, "speed", 1.0)), 1e-3)
+    if getattr(clock, "lockstep", None) is not None:
+        speed = min(speed, 1.0)
+    return sim_s / speed + WALL_MARGIN_S
 
 
 class LandUnavailable(MissionError):

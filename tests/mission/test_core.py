@@ -1,15 +1,17 @@
+
 """Pure parts of the sequencer: target tracking, pick geometry, the runtime's steps and pause,
 and the dry run's surface matching the real API's."""
 
 import asyncio
 import inspect
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from services.sequencer.checks import MissionError
 from services.sequencer.dryrun import CheckArm, CheckRov, CheckVehicle
-from services.sequencer.links import ArmLink, VehicleLink
+from services.sequencer.links import WALL_MARGIN_S, ArmLink, VehicleLink, wall_timeout
 from services.sequencer.machine import Context
 from services.sequencer.picking import plan_grasp, vehicle_goal_ned
 from services.sequencer.rov import Rov
@@ -149,3 +151,13 @@ def test_the_dry_run_offers_every_call_of_the_real_api(real, check):
             pa = list(inspect.signature(a).parameters)
             pb = list(inspect.signature(b).parameters)
             assert pa == pb, (name, pa, pb)
+
+
+def test_a_lockstep_command_waits_as_in_real_time_whatever_the_speed_asked():
+    # free running at 10x: 10 s of sim time is 1 s of wall
+    assert wall_timeout(SimpleNamespace(speed=10.0, lockstep=None), 10.0) == 1.0 + WALL_MARGIN_S
+    # lockstep: 10x is a ceiling a loaded machine may be far from
+    lockstep = SimpleNamespace(speed=10.0, lockstep=object())
+    assert wall_timeout(lockstep, 10.0) == 10.0 + WALL_MARGIN_S
+    slow = SimpleNamespace(speed=0.5, lockstep=object())  # below real time: the speed counts
+    assert wall_timeout(slow, 10.0) == 20.0 + WALL_MARGIN_S

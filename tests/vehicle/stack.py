@@ -45,9 +45,11 @@ class SimStack:
         sim: dict | None = None,
         service: dict | None = None,
         twin: bool = True,
+        clock: dict | None = None,
     ):
         """``twin``: sim.clock and sim.vehicle on the sim clock; False: the vehicle service
-        alone on the wall clock, on the autopilot ``service["mavlink"]`` names (ArduSub SITL)."""
+        alone on the wall clock, on the autopilot ``service["mavlink"]`` names (ArduSub SITL).
+        ``clock``: [sim.clock] keys (e.g. ``lockstep``)."""
         self.zenoh = f"tcp/127.0.0.1:{free_port()}"
         port = free_port()
         # as deploy/sim.toml and ArduSub SITL: the autopilot sends to the port the service listens on
@@ -64,7 +66,8 @@ class SimStack:
             "",
         ]
         if twin:
-            lines += ["[sim.clock]", "", "[sim.vehicle]"]
+            lines += ["[sim.clock]"] + [f"{k} = {_toml(v)}" for k, v in (clock or {}).items()]
+            lines += ["", "[sim.vehicle]"]
             lines += [f"{k} = {_toml(v)}" for k, v in sim.items()]
         lines += ["", "[services.vehicle]"] + [f"{k} = {_toml(v)}" for k, v in service.items()]
         self.path = tmp / "stack.toml"

@@ -24,6 +24,9 @@ def stack(tmp_path):
         speed=SPEED,
         service={"link_timeout_s": 5.0},
         sim={"depth_m": SEABED_M, "start_depth_m": 8.5},
+        # lockstep: pressing down must follow the landing in sim time whatever the machine's
+        # load (free running, a loaded run once saw the twin float 0.18 m up after "landed")
+        clock={"lockstep": True},
     )
     yield s
     out = s.close()
